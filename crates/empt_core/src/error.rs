@@ -1,0 +1,112 @@
+//! Errors, one enum per domain, nested in [`EmptError`].
+//!
+//! Every variant carries structured fields (the offending field's path, the value, the allowed
+//! range) so that the Python binding can raise a precise exception.
+
+use thiserror::Error;
+
+/// Model description and assembly errors.
+#[derive(Debug, Clone, Error, PartialEq)]
+pub enum ModelError {
+    /// A parameter is outside its allowed range (or not finite).
+    #[error("invalid parameter `{field}` = {value}: allowed {allowed}")]
+    InvalidParameter { field: String, value: f64, allowed: String },
+    /// The description could not be parsed (unknown key, missing field, wrong type).
+    #[error("invalid model description at `{field}`: {message}")]
+    Parse { field: String, message: String },
+    /// A connection names a component or port that does not exist.
+    #[error("unknown component or port `{name}` in `{field}`; known ports: {known}")]
+    UnknownComponent { field: String, name: String, known: String },
+    /// Tooth counts that cannot form a planetary stage.
+    #[error("impossible tooth counts in `{field}`: ring {ring} != sun {sun} + 2 x planet {planet}")]
+    ToothCounts { field: String, sun: u32, planet: u32, ring: u32 },
+    /// The element graph does not have exactly one rigid-body mode.
+    #[error("the power-train must be one connected chain with one rigid-body mode; found {modes} (check `{field}`)")]
+    Connectivity { field: String, modes: usize },
+    /// The steady operating point could not be found.
+    #[error("no steady operating point: {message}")]
+    SteadyState { message: String },
+}
+
+/// Integration errors.
+#[derive(Debug, Clone, Error, PartialEq)]
+pub enum IntegrationError {
+    #[error("step size {h:e} s became too small at t = {t} s")]
+    StepSizeTooSmall { t: f64, h: f64 },
+    #[error("simulation diverged at t = {t} s: {cause} (DOF or state `{dof}`)")]
+    Diverged { t: f64, dof: String, cause: String },
+    #[error("Newton iteration failed to converge at t = {t} s (step {h:e} s)")]
+    NewtonFailed { t: f64, h: f64 },
+    #[error("invalid option `{field}` = {value}: allowed {allowed}")]
+    InvalidOption { field: String, value: String, allowed: String },
+    #[error("unknown output channel `{name}`; available: {known}")]
+    UnknownChannel { name: String, known: String },
+    #[error("simulation cancelled at t = {t} s")]
+    Cancelled { t: f64 },
+}
+
+/// Signal-processing errors.
+#[derive(Debug, Clone, Error, PartialEq)]
+pub enum SignalError {
+    #[error("`{field}` has length {found}, expected {expected}")]
+    WrongLength { field: String, expected: usize, found: usize },
+    #[error("`{field}` contains a non-finite value at index {index}")]
+    NonFinite { field: String, index: usize },
+    #[error("`{field}` is not monotonic at index {index}")]
+    NonMonotonic { field: String, index: usize },
+    #[error("invalid parameter `{field}` = {value}: allowed {allowed}")]
+    InvalidParameter { field: String, value: f64, allowed: String },
+}
+
+/// The crate's error type.
+#[derive(Debug, Clone, Error, PartialEq)]
+pub enum EmptError {
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    #[error(transparent)]
+    Integration(#[from] IntegrationError),
+    #[error(transparent)]
+    Signal(#[from] SignalError),
+}
+
+pub type Result<T, E = EmptError> = std::result::Result<T, E>;
+
+/// Check that `value` is finite and in `[lo, hi]` (bounds inclusive; use infinities for open ends).
+pub(crate) fn check_range(field: &str, value: f64, lo: f64, hi: f64) -> Result<f64, ModelError> {
+    if value.is_finite() && value >= lo && value <= hi {
+        Ok(value)
+    } else {
+        Err(ModelError::InvalidParameter {
+            field: field.to_string(),
+            value,
+            allowed: describe_range(lo, hi, false),
+        })
+    }
+}
+
+/// Check that `value` is finite and strictly positive.
+pub(crate) fn check_positive(field: &str, value: f64) -> Result<f64, ModelError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(ModelError::InvalidParameter {
+            field: field.to_string(),
+            value,
+            allowed: "finite and > 0".into(),
+        })
+    }
+}
+
+/// Check that `value` is finite and >= 0.
+pub(crate) fn check_nonneg(field: &str, value: f64) -> Result<f64, ModelError> {
+    check_range(field, value, 0.0, f64::INFINITY)
+}
+
+fn describe_range(lo: f64, hi: f64, _open: bool) -> String {
+    match (lo.is_finite(), hi.is_finite()) {
+        (true, true) => format!("finite in [{lo}, {hi}]"),
+        (true, false) => format!("finite and >= {lo}"),
+        (false, true) => format!("finite and <= {hi}"),
+        (false, false) => "finite".into(),
+    }
+}

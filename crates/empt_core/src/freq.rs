@@ -1,0 +1,1 @@
+//! Characteristic frequencies: mesh, planetary tooth-fault, rolling-bearing (2.15).

@@ -1,0 +1,1 @@
+//! Gear-rattle analysis (thesis Ch. 4).

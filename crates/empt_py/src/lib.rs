@@ -1,0 +1,17 @@
+//! Python bindings for empt_core: conversion and error mapping only, no physics.
+use pyo3::prelude::*;
+
+mod errors;
+mod rattle;
+mod signal;
+mod sim;
+
+#[pymodule]
+fn _empt(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    errors::register(m)?;
+    sim::register(m)?;
+    signal::register(m)?;
+    rattle::register(m)?;
+    Ok(())
+}

@@ -1,0 +1,2 @@
+"""empt.detect (placeholder)."""
+__all__: list = []

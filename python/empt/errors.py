@@ -1,0 +1,112 @@
+"""Exception hierarchy of empt.
+
+Every error raised by the Rust core arrives as one of these classes, with the structured fields
+of the core error as attributes (``field``, ``value``, ``allowed``, ``t``, ``dof`` ...). Argument
+and shape errors also derive from :class:`ValueError`, as python-control does.
+"""
+
+from __future__ import annotations
+
+
+class EmptError(Exception):
+    """Base class of every empt error."""
+
+    def __init__(self, message: str = "", **fields):
+        super().__init__(message)
+        self.fields = dict(fields)
+        for k, v in fields.items():
+            setattr(self, k, v)
+
+
+# --- model description and assembly
+class ModelError(EmptError):
+    """The power-train description is wrong."""
+
+
+class InvalidParameterError(ModelError, ValueError):
+    """A parameter is outside its allowed range; ``.field`` names it, ``.allowed`` the range."""
+
+
+class ParseError(ModelError, ValueError):
+    """The description cannot be read (unknown key, missing field, wrong type)."""
+
+
+class UnknownComponentError(ModelError, ValueError):
+    """A connection or override names a component or port that does not exist."""
+
+
+class ToothCountError(InvalidParameterError):
+    """Planetary tooth counts violate N_ring = N_sun + 2 N_planet."""
+
+
+class ConnectivityError(ModelError, ValueError):
+    """The component graph is not one connected power-train."""
+
+
+class SteadyStateError(ModelError):
+    """No steady operating point exists for the requested load."""
+
+
+# --- integration
+class IntegrationError(EmptError):
+    """A simulation could not be completed."""
+
+
+class StepSizeTooSmallError(IntegrationError):
+    """The adaptive step fell below its floor (``.t``, ``.h``)."""
+
+
+class DivergedError(IntegrationError):
+    """The run diverged (``.t`` the time, ``.dof`` the state that blew up, ``.cause``)."""
+
+
+class NewtonError(IntegrationError):
+    """The implicit method's Newton iteration did not converge (``.t``, ``.h``)."""
+
+
+class InvalidOptionError(IntegrationError, ValueError):
+    """A simulation option is invalid (``.field``, ``.value``, ``.allowed``)."""
+
+
+class UnknownChannelError(IntegrationError, KeyError, ValueError):
+    """An output channel that the model does not have was asked for."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return Exception.__str__(self)
+
+
+class CancelledError(IntegrationError):
+    """The run was interrupted (KeyboardInterrupt or a progress callback)."""
+
+
+# --- signal processing
+class SignalError(EmptError):
+    """Bad input to the fault-detection pipeline."""
+
+
+class WrongLengthError(SignalError, ValueError):
+    """Arrays of inconsistent length (``.field``, ``.expected``, ``.found``)."""
+
+
+class NonFiniteError(SignalError, ValueError):
+    """NaN or infinity in an input array (``.field``, ``.index``)."""
+
+
+class NonMonotonicError(SignalError, ValueError):
+    """An angle or time axis that is not increasing (``.field``, ``.index``)."""
+
+
+class SignalParameterError(SignalError, ValueError):
+    """A pipeline parameter out of range (``.field``, ``.value``, ``.allowed``)."""
+
+
+# --- scenarios and I/O (raised from Python)
+class ScenarioError(ModelError, ValueError):
+    """A scenario file or override is malformed."""
+
+
+class DataError(SignalError, ValueError):
+    """A measurement file is missing a column or has unusable data."""
+
+
+__all__ = [name for name, obj in list(globals().items()) if isinstance(obj, type) and issubclass(obj, Exception)]

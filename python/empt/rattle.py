@@ -1,0 +1,2 @@
+"""empt.rattle (placeholder)."""
+__all__: list = []
