@@ -1,1 +1,1016 @@
-//! integrate
+//! Event-aware time integration.
+//!
+//! Two methods behind one driver:
+//! - [`Method::GAlpha`]: first-order generalized-alpha (Jansen, Whiting & Hulbert 2000), the
+//!   first-order form of the Newmark family the thesis uses; A-stable, second order, with
+//!   high-frequency dissipation set by `rho_inf` (1 = none: the implicit midpoint rule). Every
+//!   state (mechanical, electrical, controller) is integrated implicitly together; the Newton
+//!   matrix is factorised once per (element-state pattern, step size) and reused.
+//! - [`Method::Dopri5`]: explicit Dormand-Prince 5(4) with error control and its 4th-order dense
+//!   output.
+//!
+//! Every discontinuity (mesh-stiffness switch, fault-window edge, backlash contact change, speed
+//! profile breakpoint) is located inside the step: the crossing is predicted from the event
+//! function's rate and acceleration, the step is cut there, and a step that still passes a
+//! boundary is redone to the root of the event function on the dense output. Within a step
+//! every element state is held constant, so each method keeps its order across events.
+
+use crate::dynamics::{Crossing, Dynamics};
+use crate::error::{EmptError, IntegrationError, ModelError};
+use crate::model::{ElementKind, MachineDrive, System};
+use crate::pmsm::dq_to_abc;
+use nalgebra::{DMatrix, DVector};
+use std::collections::HashMap;
+use std::f64::consts::PI;
+
+/// Integration method.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Method {
+    /// implicit generalized-alpha, spectral radius at infinity `rho_inf` in [0, 1]
+    GAlpha { rho_inf: f64 },
+    /// explicit Dormand-Prince 5(4), adaptive
+    Dopri5,
+}
+
+impl Method {
+    /// Parse "galpha" (rho_inf 0.9), "galpha:0.5", "midpoint" (rho_inf 1), "dopri5".
+    pub fn parse(s: &str) -> Result<Method, IntegrationError> {
+        let bad = || IntegrationError::InvalidOption {
+            field: "method".into(),
+            value: s.into(),
+            allowed: "\"dopri5\", \"galpha\", \"galpha:RHO\" (RHO in [0, 1]), \"midpoint\"".into(),
+        };
+        match s {
+            "dopri5" | "rk45" | "dp5" => Ok(Method::Dopri5),
+            "galpha" | "generalized-alpha" | "newmark" => Ok(Method::GAlpha { rho_inf: 0.9 }),
+            "midpoint" | "trapezoidal" => Ok(Method::GAlpha { rho_inf: 1.0 }),
+            _ => {
+                if let Some(r) = s.strip_prefix("galpha:") {
+                    let rho: f64 = r.parse().map_err(|_| bad())?;
+                    if (0.0..=1.0).contains(&rho) {
+                        return Ok(Method::GAlpha { rho_inf: rho });
+                    }
+                }
+                Err(bad())
+            }
+        }
+    }
+
+    #[must_use]
+    pub fn name(&self) -> String {
+        match self {
+            Method::Dopri5 => "dopri5".into(),
+            Method::GAlpha { rho_inf } => format!("galpha:{rho_inf}"),
+        }
+    }
+}
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct SimOptions {
+    /// simulated time (s)
+    pub duration: f64,
+    /// output sample rate (Hz)
+    pub fs: f64,
+    /// fixed step of a fixed-step method; cap of an adaptive one (s)
+    pub dt: Option<f64>,
+    pub method: Method,
+    /// tolerance: error per step relative to the state scales (adaptive) and Newton tolerance
+    pub rtol: f64,
+    /// channel names; None = the default set
+    pub channels: Option<Vec<String>>,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        SimOptions { duration: 1.0, fs: 50_000.0, dt: None, method: Method::Dopri5, rtol: 1e-6, channels: None }
+    }
+}
+
+/// Counters of a run.
+#[derive(Debug, Clone, Default)]
+pub struct Stats {
+    pub steps: u64,
+    pub rejected: u64,
+    pub events: u64,
+    pub located: u64,
+    pub rhs: u64,
+    pub factorizations: u64,
+    pub jacobians: u64,
+}
+
+/// One recorded channel: `width` columns, row-major.
+#[derive(Debug, Clone)]
+pub struct Channel {
+    pub name: String,
+    pub width: usize,
+    pub data: Vec<f64>,
+}
+
+/// The result of a run.
+#[derive(Debug, Clone)]
+pub struct SimOutput {
+    pub t: Vec<f64>,
+    pub fs: f64,
+    pub channels: Vec<Channel>,
+    pub stats: Stats,
+    pub method: String,
+}
+
+impl SimOutput {
+    #[must_use]
+    pub fn get(&self, name: &str) -> Option<&Channel> {
+        self.channels.iter().find(|c| c.name == name)
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Ch {
+    Theta(usize),
+    Speed(usize),
+    Accel(usize),
+    Id(usize),
+    Iq(usize),
+    Iabc(usize),
+    Vdq(usize),
+    Vd(usize),
+    Vq(usize),
+    Torque(usize),
+    Encoder(usize),
+    Force(usize),
+    Dte(usize),
+    Stiffness(usize),
+    Contact(usize),
+    Twist(usize),
+    CouplingTorque(usize),
+}
+
+fn channel_table(sys: &System) -> Vec<(String, Ch, bool)> {
+    // (name, channel, in the default set)
+    let mut v = vec![];
+    for (port, &d) in &sys.ports {
+        let primary = sys.dofs[d].name == *port;
+        v.push((format!("{port}.theta"), Ch::Theta(d), primary));
+        v.push((format!("{port}.speed"), Ch::Speed(d), primary));
+        v.push((format!("{port}.accel"), Ch::Accel(d), false));
+    }
+    for (mi, m) in sys.machines.iter().enumerate() {
+        let n = &m.name;
+        v.push((format!("{n}.torque"), Ch::Torque(mi), true));
+        if !matches!(m.drive, MachineDrive::TorqueSource { .. }) {
+            v.push((format!("{n}.i_d"), Ch::Id(mi), true));
+            v.push((format!("{n}.i_q"), Ch::Iq(mi), true));
+            v.push((format!("{n}.i_abc"), Ch::Iabc(mi), true));
+            v.push((format!("{n}.v_dq"), Ch::Vdq(mi), true));
+            v.push((format!("{n}.v_d"), Ch::Vd(mi), false));
+            v.push((format!("{n}.v_q"), Ch::Vq(mi), false));
+        }
+        v.push((format!("{n}.encoder"), Ch::Encoder(mi), true));
+    }
+    for (e, el) in sys.elements.iter().enumerate() {
+        let n = &el.name;
+        match el.kind {
+            ElementKind::Mesh => {
+                v.push((format!("{n}.force"), Ch::Force(e), true));
+                v.push((format!("{n}.dte"), Ch::Dte(e), true));
+                v.push((format!("{n}.stiffness"), Ch::Stiffness(e), false));
+                if el.half_backlash > 0.0 {
+                    v.push((format!("{n}.contact"), Ch::Contact(e), true));
+                }
+            }
+            ElementKind::Coupling => {
+                v.push((format!("{n}.torque"), Ch::CouplingTorque(e), true));
+                v.push((format!("{n}.twist"), Ch::Twist(e), false));
+            }
+        }
+    }
+    v
+}
+
+/// Every channel name a model can record, default set first.
+#[must_use]
+pub fn available_channels(sys: &System) -> Vec<String> {
+    let t = channel_table(sys);
+    let mut out: Vec<String> = t.iter().filter(|c| c.2).map(|c| c.0.clone()).collect();
+    out.extend(t.iter().filter(|c| !c.2).map(|c| c.0.clone()));
+    out
+}
+
+/// Steady operating point: rigid rotation at the initial nominal speed, static element
+/// deflections under the steady load, machine fluxes and controller states in steady state.
+///
+/// # Errors
+/// [`ModelError::SteadyState`] if the static problem has no solution.
+pub fn initial_state(sys: &System) -> Result<Vec<f64>, ModelError> {
+    let nf = sys.n_free;
+    let mut y = vec![0.0; sys.n_states];
+    let w0 = sys.profile.initial_speed();
+    let mut torque = vec![0.0; sys.dofs.len()];
+    // load torques; the (first) speed-controlled motor balances them
+    let balance = sys.rigid_load_power_coefficient();
+    let vc: Vec<usize> = sys
+        .machines
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| matches!(m.drive, MachineDrive::VectorControl { .. }))
+        .map(|(i, _)| i)
+        .collect();
+    let reference_prescribed = sys.dofs[sys.reference].prescribed.is_some();
+    if vc.len() > 1 {
+        return Err(ModelError::SteadyState { message: "more than one speed-controlled machine".into() });
+    }
+    if vc.is_empty() && !reference_prescribed && balance.abs() > 1e-9 {
+        return Err(ModelError::SteadyState {
+            message: format!("external torques do not balance at the operating point (net power coefficient {balance:.4} N.m): add a speed-controlled motor, a speed source, or a balancing torque source (torque = null)"),
+        });
+    }
+    for (mi, m) in sys.machines.iter().enumerate() {
+        let w = w0 * sys.kappa[m.dof];
+        let s = m.state;
+        let p = &m.params;
+        match m.drive {
+            MachineDrive::Resistive { resistance } => {
+                let (i_d, i_q) = p.resistive_steady_currents(resistance, w);
+                y[s] = p.ld * i_d + p.flux;
+                y[s + 1] = p.lq * i_q;
+                torque[m.dof] += p.torque(i_d, i_q);
+            }
+            MachineDrive::TorqueSource { torque: t } => torque[m.dof] += t,
+            MachineDrive::VectorControl { .. } => {
+                let _ = mi;
+                let t_m = -balance / sys.kappa[m.dof];
+                let i_q = t_m / (1.5 * p.pole_pairs * p.flux);
+                y[s] = p.flux;
+                y[s + 1] = p.lq * i_q;
+                y[s + 2] = i_q;
+                y[s + 3] = 0.0;
+                y[s + 4] = p.rs * i_q;
+                torque[m.dof] += t_m;
+            }
+        }
+    }
+    for d in &sys.drags {
+        torque[d.dof] -= d.model.torque(w0 * sys.kappa[d.dof]);
+    }
+    for t in &sys.torques {
+        torque[t.dof] += t.mean;
+    }
+    // static deflections: K(t=0 states) q = T (+ transmission-error and backlash offsets);
+    // minimum-norm solution (orthogonal to the rigid mode); contact sides found by iteration
+    let mut dynm = Dynamics::new(sys);
+    dynm.set_modes(0.0, &y);
+    let mut contact: Vec<i8> = sys.elements.iter().map(|e| if e.half_backlash > 0.0 { 1 } else { 1 }).collect();
+    let phi0 = sys.profile.angle(0.0);
+    let mut q = DVector::zeros(nf);
+    for _iter in 0..8 {
+        let kel: Vec<f64> = (0..sys.elements.len())
+            .map(|e| if sys.elements[e].half_backlash > 0.0 && contact[e] == 0 { 0.0 } else { dynm.kel[e] })
+            .collect();
+        let k = sys.stiffness_with(&kel);
+        let mut rhs = DVector::from_iterator(nf, torque.iter().take(nf).copied());
+        for (e, el) in sys.elements.iter().enumerate() {
+            let mut off: f64 = el.te.iter().map(|te| te.amplitude * (te.rate * phi0 + te.phase).sin()).sum();
+            if el.half_backlash > 0.0 {
+                off += contact[e] as f64 * el.half_backlash;
+            }
+            for &(j, c) in &el.row {
+                if j < nf {
+                    rhs[j] += kel[e] * off * c;
+                }
+            }
+        }
+        let svd = k.svd(true, true);
+        let smax = svd.singular_values.max();
+        q = svd
+            .solve(&rhs, 1e-10 * smax.max(1e-300))
+            .map_err(|e| ModelError::SteadyState { message: format!("static deflection: {e}") })?;
+        // update backlash contact sides from the deflections
+        let mut changed = false;
+        for (e, el) in sys.elements.iter().enumerate() {
+            if el.half_backlash <= 0.0 {
+                continue;
+            }
+            let d: f64 = el.row.iter().filter(|(j, _)| *j < nf).map(|&(j, c)| c * q[j]).sum();
+            let new = if d > el.half_backlash + 1e-15 {
+                1
+            } else if d < -el.half_backlash - 1e-15 {
+                -1
+            } else {
+                0
+            };
+            if new != contact[e] {
+                contact[e] = new;
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    // keep the reference DOF at zero deviation (a rigid shift changes no deflection)
+    if sys.reference < nf {
+        let shift = q[sys.reference];
+        for i in 0..nf {
+            q[i] -= shift * sys.kappa[i];
+        }
+    }
+    y[..nf].copy_from_slice(q.as_slice());
+    // prescribed DOFs start with their prescribed speed fluctuation
+    Ok(y)
+}
+
+/// Per-state error scales (mechanical angles, speeds, fluxes, controller states).
+fn state_scales(sys: &System) -> (Vec<f64>, Vec<f64>) {
+    let nf = sys.n_free;
+    let mut abs = vec![1e-5; sys.n_states];
+    let mut rel = vec![0.0; sys.n_states];
+    for i in nf..2 * nf {
+        abs[i] = 1e-5 * 2.0 * PI * 1000.0;
+    }
+    for m in &sys.machines {
+        let s = m.state;
+        for k in 0..m.n_states() {
+            rel[s + k] = 1.0;
+            abs[s + k] = match k {
+                0 | 1 => m.params.flux,
+                2 => 1.0,
+                _ => 10.0,
+            };
+        }
+    }
+    (abs, rel)
+}
+
+trait Stepper {
+    /// derivative at the current point (for event prediction)
+    fn derivative(&self) -> &[f64];
+    fn proposed(&self) -> f64;
+    /// attempt a step of size h; Ok(true) accepted (by the error test), Ok(false) rejected
+    fn try_step(&mut self, dy: &mut Dynamics, t: f64, y: &[f64], h: f64, limited: bool) -> Result<bool, EmptError>;
+    fn y_new(&self) -> &[f64];
+    fn interpolate(&self, y: &[f64], theta: f64, out: &mut [f64]);
+    fn accept(&mut self);
+    fn reset(&mut self, dy: &mut Dynamics, t: f64, y: &[f64]);
+    fn stats(&self, s: &mut Stats);
+}
+
+// ---------------------------------------------------------------- Dormand-Prince 5(4)
+
+const C2: f64 = 1.0 / 5.0;
+const C3: f64 = 3.0 / 10.0;
+const C4: f64 = 4.0 / 5.0;
+const C5: f64 = 8.0 / 9.0;
+const A21: f64 = 1.0 / 5.0;
+const A31: f64 = 3.0 / 40.0;
+const A32: f64 = 9.0 / 40.0;
+const A41: f64 = 44.0 / 45.0;
+const A42: f64 = -56.0 / 15.0;
+const A43: f64 = 32.0 / 9.0;
+const A51: f64 = 19372.0 / 6561.0;
+const A52: f64 = -25360.0 / 2187.0;
+const A53: f64 = 64448.0 / 6561.0;
+const A54: f64 = -212.0 / 729.0;
+const A61: f64 = 9017.0 / 3168.0;
+const A62: f64 = -355.0 / 33.0;
+const A63: f64 = 46732.0 / 5247.0;
+const A64: f64 = 49.0 / 176.0;
+const A65: f64 = -5103.0 / 18656.0;
+const A71: f64 = 35.0 / 384.0;
+const A73: f64 = 500.0 / 1113.0;
+const A74: f64 = 125.0 / 192.0;
+const A75: f64 = -2187.0 / 6784.0;
+const A76: f64 = 11.0 / 84.0;
+const E1: f64 = 71.0 / 57600.0;
+const E3: f64 = -71.0 / 16695.0;
+const E4: f64 = 71.0 / 1920.0;
+const E5: f64 = -17253.0 / 339200.0;
+const E6: f64 = 22.0 / 525.0;
+const E7: f64 = -1.0 / 40.0;
+const D1: f64 = -12715105075.0 / 11282082432.0;
+const D3: f64 = 87487479700.0 / 32700410799.0;
+const D4: f64 = -10690763975.0 / 1880347072.0;
+const D5: f64 = 701980252875.0 / 199316789632.0;
+const D6: f64 = -1453857185.0 / 822651844.0;
+const D7: f64 = 69997945.0 / 29380423.0;
+
+struct Dopri5 {
+    k: [Vec<f64>; 7],
+    tmp: Vec<f64>,
+    ynew: Vec<f64>,
+    h: f64,
+    h_used: f64,
+    hmax: f64,
+    rtol: f64,
+    abs: Vec<f64>,
+    rel: Vec<f64>,
+    rejected: u64,
+}
+
+impl Dopri5 {
+    fn new(n: usize, h0: f64, hmax: f64, rtol: f64, abs: Vec<f64>, rel: Vec<f64>) -> Self {
+        Dopri5 {
+            k: std::array::from_fn(|_| vec![0.0; n]),
+            tmp: vec![0.0; n],
+            ynew: vec![0.0; n],
+            h: h0,
+            h_used: h0,
+            hmax,
+            rtol,
+            abs,
+            rel,
+            rejected: 0,
+        }
+    }
+}
+
+impl Stepper for Dopri5 {
+    fn derivative(&self) -> &[f64] {
+        &self.k[0]
+    }
+    fn proposed(&self) -> f64 {
+        self.h.min(self.hmax)
+    }
+    fn try_step(&mut self, dy: &mut Dynamics, t: f64, y: &[f64], h: f64, limited: bool) -> Result<bool, EmptError> {
+        let n = y.len();
+        let [k1, k2, k3, k4, k5, k6, k7] = &mut self.k;
+        let tmp = &mut self.tmp;
+        for i in 0..n {
+            tmp[i] = y[i] + h * A21 * k1[i];
+        }
+        dy.rhs(t + C2 * h, tmp, k2);
+        for i in 0..n {
+            tmp[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]);
+        }
+        dy.rhs(t + C3 * h, tmp, k3);
+        for i in 0..n {
+            tmp[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
+        }
+        dy.rhs(t + C4 * h, tmp, k4);
+        for i in 0..n {
+            tmp[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
+        }
+        dy.rhs(t + C5 * h, tmp, k5);
+        for i in 0..n {
+            tmp[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
+        }
+        dy.rhs(t + h, tmp, k6);
+        for i in 0..n {
+            self.ynew[i] = y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
+        }
+        dy.rhs(t + h, &self.ynew, k7);
+        let mut err = 0.0;
+        for i in 0..n {
+            let e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+            let sc = self.rtol * (self.abs[i] + self.rel[i] * y[i].abs().max(self.ynew[i].abs()));
+            err += (e / sc) * (e / sc);
+        }
+        let err = (err / n as f64).sqrt();
+        if !err.is_finite() {
+            self.h = h * 0.2;
+            self.rejected += 1;
+            return Ok(false);
+        }
+        let fac = if err == 0.0 { 5.0 } else { (0.9 * err.powf(-0.2)).clamp(0.2, 5.0) };
+        if err <= 1.0 {
+            self.h_used = h;
+            // an event-cut step says little about the step the error allows
+            if !limited || fac < 1.0 {
+                self.h = (h * fac).min(self.hmax);
+            }
+            Ok(true)
+        } else {
+            self.rejected += 1;
+            self.h = h * fac.min(1.0);
+            Ok(false)
+        }
+    }
+    fn y_new(&self) -> &[f64] {
+        &self.ynew
+    }
+    fn interpolate(&self, y: &[f64], th: f64, out: &mut [f64]) {
+        // Hairer's dense output of DOPRI5 (contd5)
+        let h = self.h_used;
+        let th1 = 1.0 - th;
+        let k = &self.k;
+        for i in 0..y.len() {
+            let r1 = y[i];
+            let r2 = self.ynew[i] - y[i];
+            let r3 = h * k[0][i] - r2;
+            let r4 = r2 - h * k[6][i] - r3;
+            let r5 = h * (D1 * k[0][i] + D3 * k[2][i] + D4 * k[3][i] + D5 * k[4][i] + D6 * k[5][i] + D7 * k[6][i]);
+            out[i] = r1 + th * (r2 + th1 * (r3 + th * (r4 + th1 * r5)));
+        }
+    }
+    fn accept(&mut self) {
+        self.k.swap(0, 6); // FSAL
+    }
+    fn reset(&mut self, dy: &mut Dynamics, t: f64, y: &[f64]) {
+        let (first, _) = self.k.split_at_mut(1);
+        dy.rhs(t, y, &mut first[0]);
+    }
+    fn stats(&self, s: &mut Stats) {
+        s.rejected = self.rejected;
+    }
+}
+
+// ---------------------------------------------------------------- generalized-alpha
+
+struct GAlpha {
+    am: f64,
+    af: f64,
+    gamma: f64,
+    ydot: Vec<f64>,
+    z: Vec<f64>,
+    ynew: Vec<f64>,
+    y1: Vec<f64>,
+    yaf: Vec<f64>,
+    fv: Vec<f64>,
+    res: DVector<f64>,
+    jac: DMatrix<f64>,
+    jac_valid: bool,
+    /// factorisations by (mode pattern, step size bits)
+    cache: HashMap<(crate::dynamics::Modes, u64), nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>>,
+    jac_cache: HashMap<crate::dynamics::Modes, DMatrix<f64>>,
+    h: f64,
+    h_used: f64,
+    tol: Vec<f64>,
+    factorizations: u64,
+    jacobians: u64,
+}
+
+impl GAlpha {
+    fn new(n: usize, rho: f64, h: f64, rtol: f64, abs: &[f64]) -> Self {
+        let am = 0.5 * (3.0 - rho) / (1.0 + rho);
+        let af = 1.0 / (1.0 + rho);
+        GAlpha {
+            am,
+            af,
+            gamma: 0.5 + am - af,
+            ydot: vec![0.0; n],
+            z: vec![0.0; n],
+            ynew: vec![0.0; n],
+            y1: vec![0.0; n],
+            yaf: vec![0.0; n],
+            fv: vec![0.0; n],
+            res: DVector::zeros(n),
+            jac: DMatrix::zeros(n, n),
+            jac_valid: false,
+            cache: HashMap::new(),
+            jac_cache: HashMap::new(),
+            h,
+            h_used: h,
+            tol: abs.iter().map(|a| a * rtol * 1e-3).collect(),
+            factorizations: 0,
+            jacobians: 0,
+        }
+    }
+
+    fn jacobian(&mut self, dy: &mut Dynamics, t: f64, y: &[f64]) {
+        if let Some(j) = self.jac_cache.get(&dy.modes) {
+            self.jac.copy_from(j);
+            self.jac_valid = true;
+            return;
+        }
+        let n = y.len();
+        let mut yp = y.to_vec();
+        let mut f0 = vec![0.0; n];
+        let mut f1 = vec![0.0; n];
+        dy.rhs(t, y, &mut f0);
+        for j in 0..n {
+            let d = 1e-7 * (y[j].abs() + self.tol[j] * 1e9);
+            yp[j] = y[j] + d;
+            dy.rhs(t, &yp, &mut f1);
+            yp[j] = y[j];
+            for i in 0..n {
+                self.jac[(i, j)] = (f1[i] - f0[i]) / d;
+            }
+        }
+        self.jacobians += 1;
+        self.jac_valid = true;
+        if self.jac_cache.len() > 256 {
+            self.jac_cache.clear();
+        }
+        self.jac_cache.insert(dy.modes.clone(), self.jac.clone());
+    }
+}
+
+impl Stepper for GAlpha {
+    fn derivative(&self) -> &[f64] {
+        &self.ydot
+    }
+    fn proposed(&self) -> f64 {
+        self.h
+    }
+    fn try_step(&mut self, dy: &mut Dynamics, t: f64, y: &[f64], h: f64, _limited: bool) -> Result<bool, EmptError> {
+        let n = y.len();
+        if !self.jac_valid {
+            self.jacobian(dy, t, y);
+        }
+        let key = (dy.modes.clone(), h.to_bits());
+        if !self.cache.contains_key(&key) {
+            let m = DMatrix::<f64>::identity(n, n) * self.am - &self.jac * (self.af * self.gamma * h);
+            if self.cache.len() > 512 {
+                self.cache.clear();
+            }
+            self.cache.insert(key.clone(), m.lu());
+            self.factorizations += 1;
+        }
+        self.z.copy_from_slice(&self.ydot);
+        let (am, af, g) = (self.am, self.af, self.gamma);
+        let mut converged = false;
+        for _it in 0..12 {
+            for i in 0..n {
+                self.y1[i] = y[i] + h * ((1.0 - g) * self.ydot[i] + g * self.z[i]);
+                self.yaf[i] = y[i] + af * (self.y1[i] - y[i]);
+            }
+            dy.rhs(t + af * h, &self.yaf, &mut self.fv);
+            for i in 0..n {
+                self.res[i] = -((1.0 - am) * self.ydot[i] + am * self.z[i] - self.fv[i]);
+            }
+            let lu = &self.cache[&key];
+            if !lu.solve_mut(&mut self.res) {
+                return Err(IntegrationError::NewtonFailed { t, h }.into());
+            }
+            let mut worst: f64 = 0.0;
+            for i in 0..n {
+                self.z[i] += self.res[i];
+                worst = worst.max((h * g * self.res[i]).abs() / self.tol[i]);
+            }
+            if !worst.is_finite() {
+                break;
+            }
+            if worst < 1.0 {
+                converged = true;
+                break;
+            }
+        }
+        if !converged {
+            return Err(IntegrationError::NewtonFailed { t, h }.into());
+        }
+        for i in 0..n {
+            self.ynew[i] = y[i] + h * ((1.0 - g) * self.ydot[i] + g * self.z[i]);
+        }
+        self.h_used = h;
+        Ok(true)
+    }
+    fn y_new(&self) -> &[f64] {
+        &self.ynew
+    }
+    fn interpolate(&self, y: &[f64], th: f64, out: &mut [f64]) {
+        // cubic Hermite on the end values and (algorithmic) rates
+        let h = self.h_used;
+        let (h00, h10, h01, h11) = (
+            (1.0 + 2.0 * th) * (1.0 - th) * (1.0 - th),
+            th * (1.0 - th) * (1.0 - th),
+            th * th * (3.0 - 2.0 * th),
+            th * th * (th - 1.0),
+        );
+        for i in 0..y.len() {
+            out[i] = h00 * y[i] + h10 * h * self.ydot[i] + h01 * self.ynew[i] + h11 * h * self.z[i];
+        }
+    }
+    fn accept(&mut self) {
+        std::mem::swap(&mut self.ydot, &mut self.z);
+    }
+    fn reset(&mut self, dy: &mut Dynamics, t: f64, y: &[f64]) {
+        // a discontinuity: restart the algorithmic rate from the equations, new Jacobian
+        dy.rhs(t, y, &mut self.ydot);
+        self.jac_valid = false;
+    }
+    fn stats(&self, s: &mut Stats) {
+        s.factorizations = self.factorizations;
+        s.jacobians = self.jacobians;
+    }
+}
+
+// ---------------------------------------------------------------- driver
+
+struct Recorder<'s> {
+    chans: Vec<(Ch, usize)>,
+    out: Vec<Channel>,
+    need_accel: bool,
+    sys: &'s System,
+    ydot: Vec<f64>,
+}
+
+impl<'s> Recorder<'s> {
+    fn new(sys: &'s System, names: Option<&[String]>, n_out: usize) -> Result<Self, IntegrationError> {
+        let table = channel_table(sys);
+        let wanted: Vec<String> = match names {
+            Some(n) => n.to_vec(),
+            None => table.iter().filter(|c| c.2).map(|c| c.0.clone()).collect(),
+        };
+        let mut chans = vec![];
+        let mut out = vec![];
+        for name in wanted {
+            let Some((_, ch, _)) = table.iter().find(|c| c.0 == name) else {
+                let known: Vec<&str> = table.iter().map(|c| c.0.as_str()).collect();
+                return Err(IntegrationError::UnknownChannel { name, known: known.join(", ") });
+            };
+            let width = match ch {
+                Ch::Iabc(_) => 3,
+                Ch::Vdq(_) => 2,
+                _ => 1,
+            };
+            chans.push((*ch, width));
+            out.push(Channel { name, width, data: Vec::with_capacity(n_out * width) });
+        }
+        let need_accel = chans.iter().any(|c| matches!(c.0, Ch::Accel(_)));
+        Ok(Recorder { chans, out, need_accel, sys, ydot: vec![0.0; sys.n_states] })
+    }
+
+    fn record(&mut self, dy: &mut Dynamics, t: f64, y: &[f64]) {
+        let sys = self.sys;
+        let nf = sys.n_free;
+        let phi = sys.profile.angle(t);
+        let w = sys.profile.speed(t);
+        if self.need_accel {
+            dy.rhs(t, y, &mut self.ydot);
+        }
+        let qd = |d: usize, dy: &Dynamics| -> (f64, f64, f64) {
+            if d < nf {
+                (y[d], y[nf + d], 0.0)
+            } else {
+                dy.prescribed(d, t)
+            }
+        };
+        for (ci, &(ch, _)) in self.chans.iter().enumerate() {
+            let data = &mut self.out[ci].data;
+            match ch {
+                Ch::Theta(d) => data.push(sys.kappa[d] * phi + qd(d, dy).0),
+                Ch::Speed(d) => data.push(sys.kappa[d] * w + qd(d, dy).1),
+                Ch::Accel(d) => {
+                    let a = if d < nf { self.ydot[nf + d] } else { qd(d, dy).2 };
+                    data.push(a + sys.kappa[d] * sys.profile.accel(t));
+                }
+                Ch::Id(m) | Ch::Iq(m) | Ch::Iabc(m) | Ch::Vdq(m) | Ch::Vd(m) | Ch::Vq(m) | Ch::Torque(m) | Ch::Encoder(m) => {
+                    let mach = &sys.machines[m];
+                    let (q, u, _) = qd(mach.dof, dy);
+                    let theta = sys.kappa[mach.dof] * phi + q;
+                    let ev = dy.machine(m, t, y, sys.kappa[mach.dof] * w + u);
+                    match ch {
+                        Ch::Id(_) => data.push(ev.i_d),
+                        Ch::Iq(_) => data.push(ev.i_q),
+                        Ch::Iabc(_) => data.extend_from_slice(&dq_to_abc(ev.i_d, ev.i_q, mach.params.pole_pairs * theta)),
+                        Ch::Vdq(_) => data.extend_from_slice(&[ev.v_d, ev.v_q]),
+                        Ch::Vd(_) => data.push(ev.v_d),
+                        Ch::Vq(_) => data.push(ev.v_q),
+                        Ch::Torque(_) => data.push(ev.torque),
+                        _ => {
+                            let ppr = mach.encoder_ppr as f64;
+                            data.push((theta * ppr / (2.0 * PI)).floor() * 2.0 * PI / ppr);
+                        }
+                    }
+                }
+                Ch::Force(e) | Ch::Dte(e) | Ch::Stiffness(e) | Ch::Contact(e) | Ch::Twist(e) | Ch::CouplingTorque(e) => {
+                    let (d, v) = dy.gap(e, t, y);
+                    data.push(match ch {
+                        Ch::Force(_) | Ch::CouplingTorque(_) => dy.element_force(e, d, v),
+                        Ch::Dte(_) | Ch::Twist(_) => d,
+                        Ch::Stiffness(_) => dy.kel[e],
+                        _ => dy.modes.contact[e] as f64,
+                    });
+                }
+            }
+        }
+    }
+}
+
+/// Run a simulation from the steady operating point.
+///
+/// `progress(fraction)` is called about every 1% of simulated time; returning `false` cancels.
+///
+/// # Errors
+/// Invalid options, unknown channels, a diverging run (with the time and the state), a step
+/// size collapse or a Newton failure.
+pub fn simulate(sys: &System, opts: &SimOptions, progress: &mut dyn FnMut(f64) -> bool) -> Result<SimOutput, EmptError> {
+    if !(opts.duration.is_finite() && opts.duration > 0.0 && opts.duration <= 1e5) {
+        return Err(IntegrationError::InvalidOption {
+            field: "duration".into(),
+            value: opts.duration.to_string(),
+            allowed: "finite, > 0 and <= 1e5 s".into(),
+        }
+        .into());
+    }
+    if !(opts.fs.is_finite() && opts.fs > 0.0 && opts.fs <= 1e8) {
+        return Err(IntegrationError::InvalidOption {
+            field: "fs".into(),
+            value: opts.fs.to_string(),
+            allowed: "finite, > 0 and <= 1e8 Hz".into(),
+        }
+        .into());
+    }
+    if let Some(dt) = opts.dt {
+        if !(dt.is_finite() && dt > 0.0 && dt <= opts.duration) {
+            return Err(IntegrationError::InvalidOption {
+                field: "dt".into(),
+                value: dt.to_string(),
+                allowed: "finite, > 0 and <= duration".into(),
+            }
+            .into());
+        }
+    }
+    if !(opts.rtol.is_finite() && opts.rtol >= 1e-14 && opts.rtol <= 1e-1) {
+        return Err(IntegrationError::InvalidOption {
+            field: "rtol".into(),
+            value: opts.rtol.to_string(),
+            allowed: "in [1e-14, 0.1]".into(),
+        }
+        .into());
+    }
+    let n_out_f = (opts.duration * opts.fs * (1.0 + 1e-12)).floor() + 1.0;
+    if n_out_f > 2e9 {
+        return Err(IntegrationError::InvalidOption {
+            field: "fs".into(),
+            value: opts.fs.to_string(),
+            allowed: "duration x fs below 2e9 samples".into(),
+        }
+        .into());
+    }
+    let n_out = n_out_f as usize;
+    let mut rec = Recorder::new(sys, opts.channels.as_deref(), n_out)?;
+    let mut y = initial_state(sys)?;
+    let n = y.len();
+    let mut dy = Dynamics::new(sys);
+    dy.set_modes(0.0, &y);
+    let (abs, rel) = state_scales(sys);
+    let mut stepper: Box<dyn Stepper> = match opts.method {
+        Method::Dopri5 => {
+            let hmax = opts.dt.unwrap_or(f64::INFINITY);
+            Box::new(Dopri5::new(n, (1.0 / opts.fs).min(hmax).min(1e-5), hmax, opts.rtol, abs, rel))
+        }
+        Method::GAlpha { rho_inf } => {
+            let h = opts.dt.unwrap_or((1.0 / opts.fs).min(2e-5));
+            Box::new(GAlpha::new(n, rho_inf, h, opts.rtol, &abs))
+        }
+    };
+    let mut t = 0.0;
+    stepper.reset(&mut dy, t, &y);
+    let mut stats = Stats::default();
+    let mut t_out = Vec::with_capacity(n_out);
+    let mut k_out = 0usize;
+    let mut ys = vec![0.0; n];
+    let mut y0 = vec![0.0; n];
+    // record the t = 0 sample
+    rec.record(&mut dy, 0.0, &y);
+    t_out.push(0.0);
+    k_out += 1;
+    let breakpoints: Vec<f64> = {
+        let mut b: Vec<f64> = sys.profile.breakpoints().to_vec();
+        for m in &sys.machines {
+            if let MachineDrive::VectorControl { profile, .. } = &m.drive {
+                b.extend_from_slice(profile.breakpoints());
+            }
+        }
+        b.sort_by(|a, b| a.total_cmp(b));
+        b
+    };
+    let mut next_progress = 0.01;
+    let h_min = 1e-14;
+    let speed_limit: Vec<f64> = (0..sys.n_free)
+        .map(|i| 100.0 * (sys.kappa[i].abs() * sys.profile.initial_speed().abs() + 10.0))
+        .collect();
+    while t < opts.duration * (1.0 - 1e-15) {
+        let mut h = stepper.proposed().min(opts.duration - t);
+        for &b in &breakpoints {
+            if b > t + 1e-15 && b < t + h {
+                h = b - t;
+            }
+        }
+        let dt_ev = dy.predict_event(t, &y, stepper.derivative());
+        let mut limited = h < stepper.proposed();
+        if dt_ev < h {
+            h = dt_ev.max(h_min);
+            limited = true;
+        }
+        let mut tries = 0;
+        loop {
+            if h < h_min || !h.is_finite() {
+                return Err(IntegrationError::StepSizeTooSmall { t, h }.into());
+            }
+            if !stepper.try_step(&mut dy, t, &y, h, limited)? {
+                h = stepper.proposed().min(h);
+                limited = true;
+                continue;
+            }
+            let crossing = dy.check_step(t, &y, t + h, stepper.y_new());
+            if crossing != Crossing::Passed || tries >= 6 {
+                break;
+            }
+            // locate the earliest root on the dense output and redo the step to it
+            tries += 1;
+            stats.located += 1;
+            let evs = dy.passed_events(t, &y, t + h, stepper.y_new());
+            y0.copy_from_slice(&y);
+            let mut t_root = t + h;
+            for ev in &evs {
+                let f = |tau: f64, dy: &mut Dynamics, ys: &mut Vec<f64>| {
+                    stepper.interpolate(&y0, (tau - t) / h, ys);
+                    dy.event_value(ev, tau, ys)
+                };
+                if let Some(r) = illinois(t, t + h, &mut dy, &mut ys, f) {
+                    t_root = t_root.min(r);
+                }
+            }
+            h = (t_root - t).max(h_min);
+            limited = true;
+        }
+        // outputs inside (t, t + h], with the modes of this step
+        let t_new = t + h;
+        let y_cur = y.clone();
+        while k_out < n_out {
+            let tk = k_out as f64 / opts.fs;
+            if tk > t_new * (1.0 + 1e-14) + 1e-300 {
+                break;
+            }
+            stepper.interpolate(&y_cur, ((tk - t) / h).clamp(0.0, 1.0), &mut ys);
+            rec.record(&mut dy, tk, &ys);
+            t_out.push(tk);
+            k_out += 1;
+        }
+        y.copy_from_slice(stepper.y_new());
+        stepper.accept();
+        t = t_new;
+        stats.steps += 1;
+        // divergence: non-finite state, or a speed deviation 100x the nominal speed
+        for i in 0..n {
+            if !y[i].is_finite() {
+                return Err(IntegrationError::Diverged { t, dof: dy.state_name(i), cause: "non-finite state".into() }.into());
+            }
+        }
+        for i in 0..sys.n_free {
+            if y[sys.n_free + i].abs() > speed_limit[i] {
+                return Err(IntegrationError::Diverged {
+                    t,
+                    dof: sys.dofs[i].name.clone(),
+                    cause: format!("speed deviation {:.3e} rad/s exceeds 100x the nominal speed", y[sys.n_free + i]),
+                }
+                .into());
+            }
+        }
+        let at_breakpoint = breakpoints.iter().any(|&b| (b - t).abs() < 1e-13);
+        if dy.set_modes(t, &y) || at_breakpoint {
+            stats.events += 1;
+            stepper.reset(&mut dy, t, &y);
+        }
+        if t >= next_progress * opts.duration {
+            next_progress = (t / opts.duration + 0.01).min(1.0 + 1e-9);
+            if !progress(t / opts.duration) {
+                return Err(IntegrationError::Cancelled { t }.into());
+            }
+        }
+    }
+    // pad any last sample lost to rounding at the very end
+    while k_out < n_out {
+        let tk = k_out as f64 / opts.fs;
+        rec.record(&mut dy, tk, &y);
+        t_out.push(tk);
+        k_out += 1;
+    }
+    stats.rhs = dy.n_rhs;
+    stepper.stats(&mut stats);
+    progress(1.0);
+    Ok(SimOutput { t: t_out, fs: opts.fs, channels: rec.out, stats, method: opts.method.name() })
+}
+
+/// Illinois (modified regula falsi) root of `f` on [a, b] with f(a) < 0 < f(b) expected.
+fn illinois<F>(a: f64, b: f64, dy: &mut Dynamics, ys: &mut Vec<f64>, mut f: F) -> Option<f64>
+where
+    F: FnMut(f64, &mut Dynamics, &mut Vec<f64>) -> f64,
+{
+    let (mut a, mut b) = (a, b);
+    let mut fa = f(a, dy, ys);
+    let mut fb = f(b, dy, ys);
+    if fa > 0.0 {
+        return Some(a);
+    }
+    if fb < 0.0 {
+        return None;
+    }
+    let mut side = 0;
+    for _ in 0..100 {
+        let c = if fb != fa { (a * fb - b * fa) / (fb - fa) } else { 0.5 * (a + b) };
+        let c = c.clamp(a, b);
+        let fc = f(c, dy, ys);
+        if fc >= 0.0 {
+            b = c;
+            fb = fc;
+            if side == 1 {
+                fa *= 0.5;
+            }
+            side = 1;
+        } else {
+            a = c;
+            fa = fc;
+            if side == -1 {
+                fb *= 0.5;
+            }
+            side = -1;
+        }
+        if (b - a) <= 1e-15 * b.abs().max(1e-3) {
+            break;
+        }
+    }
+    // the far side of the bracket: the event is reached at the end of the redone step
+    Some(b)
+}

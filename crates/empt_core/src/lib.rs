@@ -11,6 +11,7 @@
 //! - [`freq`]: characteristic fault frequencies; [`rattle`]: gear-rattle analysis.
 
 pub mod drag;
+pub mod dynamics;
 pub mod error;
 pub mod freq;
 pub mod integrate;

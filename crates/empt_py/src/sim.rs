@@ -1,6 +1,247 @@
-//! Bindings for empt_core::sim.
+//! Bindings for model assembly, simulation and modal analysis.
+use crate::errors::to_py;
+use empt_core::error::{EmptError, IntegrationError};
+use empt_core::integrate::{available_channels, initial_state, simulate as core_simulate, Method, SimOptions};
+use empt_core::model::{MachineDrive, System};
+use empt_core::modal;
+use empt_core::spec::ModelSpec;
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyReadonlyArray1};
 use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
 
-pub fn register(_m: &Bound<'_, PyModule>) -> PyResult<()> {
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(validate, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(modes, m)?)?;
+    m.add_function(wrap_pyfunction!(frf, m)?)?;
+    m.add_function(wrap_pyfunction!(two_mass_tf, m)?)?;
     Ok(())
+}
+
+/// Parse and assemble a JSON model description.
+pub fn build(spec_json: &str) -> PyResult<System> {
+    let spec = ModelSpec::from_json(spec_json).map_err(|e| to_py(e.into()))?;
+    System::build(&spec).map_err(|e| to_py(e.into()))
+}
+
+/// Assemble a model and describe it: DOFs, ports, channels, components, operating point.
+#[pyfunction]
+fn validate<'py>(py: Python<'py>, spec_json: &str) -> PyResult<Bound<'py, PyDict>> {
+    let sys = build(spec_json)?;
+    let d = PyDict::new(py);
+    d.set_item("name", &sys.name)?;
+    d.set_item("dofs", sys.dofs.iter().map(|x| x.name.clone()).collect::<Vec<_>>())?;
+    let ports = PyDict::new(py);
+    for (p, &i) in &sys.ports {
+        ports.set_item(p, &sys.dofs[i].name)?;
+    }
+    d.set_item("ports", ports)?;
+    d.set_item("channels", available_channels(&sys))?;
+    let comps = PyList::empty(py);
+    for (n, t) in &sys.components {
+        let c = PyDict::new(py);
+        c.set_item("name", n)?;
+        c.set_item("type", t)?;
+        comps.append(c)?;
+    }
+    d.set_item("components", comps)?;
+    d.set_item("kappa", sys.kappa.clone())?;
+    d.set_item("n_states", sys.n_states)?;
+    let op = PyDict::new(py);
+    let y0 = initial_state(&sys).map_err(|e| to_py(e.into()))?;
+    let w0 = sys.profile.initial_speed();
+    for (i, dof) in sys.dofs.iter().enumerate() {
+        op.set_item(format!("{}.speed_rpm", dof.name), w0 * sys.kappa[i] * 30.0 / std::f64::consts::PI)?;
+    }
+    for m in &sys.machines {
+        let w = w0 * sys.kappa[m.dof];
+        match m.drive {
+            MachineDrive::Resistive { resistance } => {
+                let (i_d, i_q) = m.params.resistive_steady_currents(resistance, w);
+                op.set_item(format!("{}.resistance", m.name), resistance)?;
+                op.set_item(format!("{}.i_d", m.name), i_d)?;
+                op.set_item(format!("{}.i_q", m.name), i_q)?;
+                op.set_item(format!("{}.torque", m.name), m.params.torque(i_d, i_q))?;
+                op.set_item(format!("{}.power", m.name), m.params.torque(i_d, i_q) * w)?;
+            }
+            MachineDrive::VectorControl { .. } => {
+                let (i_d, i_q) = m.params.currents(y0[m.state], y0[m.state + 1]);
+                op.set_item(format!("{}.i_d", m.name), i_d)?;
+                op.set_item(format!("{}.i_q", m.name), i_q)?;
+                op.set_item(format!("{}.torque", m.name), m.params.torque(i_d, i_q))?;
+            }
+            MachineDrive::TorqueSource { torque } => {
+                op.set_item(format!("{}.torque", m.name), torque)?;
+            }
+        }
+        op.set_item(format!("{}.electrical_frequency_hz", m.name), w * m.params.pole_pairs / (2.0 * std::f64::consts::PI))?;
+    }
+    for (s, f) in sys.mesh_frequencies_hz() {
+        op.set_item(format!("{s}.mesh_frequency_hz"), f)?;
+    }
+    for (s, g, f) in sys.fault_frequencies_hz() {
+        op.set_item(format!("{s}.fault_frequency_hz"), f)?;
+        op.set_item(format!("{s}.{g}_fault_frequency_hz"), f)?;
+    }
+    d.set_item("operating_point", op)?;
+    Ok(d)
+}
+
+/// Simulate from the steady operating point; returns a dict of numpy arrays.
+#[pyfunction]
+#[pyo3(signature = (spec_json, duration, fs, dt=None, method=None, channels=None, rtol=None, progress=None))]
+#[allow(clippy::too_many_arguments)]
+fn simulate<'py>(
+    py: Python<'py>,
+    spec_json: &str,
+    duration: f64,
+    fs: f64,
+    dt: Option<f64>,
+    method: Option<&str>,
+    channels: Option<Vec<String>>,
+    rtol: Option<f64>,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let sys = build(spec_json)?;
+    let method = match method {
+        Some(m) => Method::parse(m).map_err(|e| to_py(e.into()))?,
+        None => Method::Dopri5,
+    };
+    let opts = SimOptions { duration, fs, dt, method, rtol: rtol.unwrap_or(1e-6), channels };
+    let mut py_err: Option<PyErr> = None;
+    let result = py.detach(|| {
+        let mut cb = |frac: f64| -> bool {
+            Python::attach(|py| {
+                if let Err(e) = py.check_signals() {
+                    py_err = Some(e);
+                    return false;
+                }
+                if let Some(p) = &progress {
+                    if let Err(e) = p.call1(py, (frac,)) {
+                        py_err = Some(e);
+                        return false;
+                    }
+                }
+                true
+            })
+        };
+        core_simulate(&sys, &opts, &mut cb)
+    });
+    if let Some(e) = py_err {
+        return Err(e);
+    }
+    let out = result.map_err(to_py)?;
+    let d = PyDict::new(py);
+    let n = out.t.len();
+    d.set_item("t", out.t.into_pyarray(py))?;
+    for ch in out.channels {
+        if ch.width == 1 {
+            d.set_item(&ch.name, ch.data.into_pyarray(py))?;
+        } else {
+            let arr = Array2::from_shape_vec((n, ch.width), ch.data).map_err(|e| {
+                to_py(EmptError::Integration(IntegrationError::InvalidOption {
+                    field: ch.name.clone(),
+                    value: e.to_string(),
+                    allowed: "internal shape".into(),
+                }))
+            })?;
+            d.set_item(&ch.name, arr.into_pyarray(py))?;
+        }
+    }
+    let st = PyDict::new(py);
+    st.set_item("steps", out.stats.steps)?;
+    st.set_item("rejected", out.stats.rejected)?;
+    st.set_item("events", out.stats.events)?;
+    st.set_item("located", out.stats.located)?;
+    st.set_item("rhs", out.stats.rhs)?;
+    st.set_item("factorizations", out.stats.factorizations)?;
+    st.set_item("jacobians", out.stats.jacobians)?;
+    st.set_item("method", out.method)?;
+    d.set_item("__stats__", st)?;
+    Ok(d)
+}
+
+/// Natural frequencies, mass-normalised shapes and labels at mean stiffness.
+#[pyfunction]
+#[pyo3(signature = (spec_json, coupling=None))]
+fn modes<'py>(py: Python<'py>, spec_json: &str, coupling: Option<&str>) -> PyResult<Bound<'py, PyDict>> {
+    let sys = build(spec_json)?;
+    let r = py.detach(|| modal::modes(&sys)).map_err(to_py)?;
+    let d = PyDict::new(py);
+    let (nr, nc) = r.shapes.shape();
+    let shapes = Array2::from_shape_fn((nr, nc), |(i, j)| r.shapes[(i, j)]);
+    let (er, ec) = r.strain_energy.shape();
+    let strain = Array2::from_shape_fn((er, ec), |(i, j)| r.strain_energy[(i, j)]);
+    d.set_item("frequencies_hz", r.frequencies_hz.into_pyarray(py))?;
+    d.set_item("shapes", shapes.into_pyarray(py))?;
+    d.set_item("labels", r.labels)?;
+    d.set_item("dofs", r.dofs)?;
+    d.set_item("strain_energy", strain.into_pyarray(py))?;
+    d.set_item("elements", r.element_names)?;
+    match modal::two_mass(&sys, coupling) {
+        Ok(tm) => {
+            let t = PyDict::new(py);
+            t.set_item("coupling", tm.coupling)?;
+            t.set_item("j_eq", tm.j_eq)?;
+            t.set_item("j_l", tm.j_l)?;
+            t.set_item("k", tm.k)?;
+            t.set_item("f_n_hz", tm.f_n_hz)?;
+            d.set_item("two_mass", t)?;
+        }
+        Err(e) => {
+            if coupling.is_some() {
+                return Err(to_py(e.into()));
+            }
+            d.set_item("two_mass", py.None())?;
+        }
+    }
+    Ok(d)
+}
+
+/// Full linearised FRF for a unit torque at `input_port`.
+#[pyfunction]
+fn frf<'py>(py: Python<'py>, spec_json: &str, input_port: &str, freqs_hz: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyDict>> {
+    let sys = build(spec_json)?;
+    let f = freqs_hz.as_slice().map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?.to_vec();
+    let r = py.detach(|| modal::frf(&sys, input_port, &f)).map_err(to_py)?;
+    let d = PyDict::new(py);
+    d.set_item("freqs_hz", r.freqs_hz.into_pyarray(py))?;
+    d.set_item("input", r.input)?;
+    let outs = PyDict::new(py);
+    for (name, v) in r.outputs.into_iter().zip(r.values) {
+        let c: Vec<num_complex::Complex64> = v.into_iter().map(|z| num_complex::Complex64::new(z.re, z.im)).collect();
+        outs.set_item(name, c.into_pyarray(py))?;
+    }
+    d.set_item("outputs", outs)?;
+    Ok(d)
+}
+
+/// G1 (5.8) and G2 (5.17) of the two-mass reduction.
+#[pyfunction]
+#[pyo3(signature = (spec_json, freqs_hz, coupling=None, machine="generator", xi=2.0*std::f64::consts::PI/3.0))]
+fn two_mass_tf<'py>(
+    py: Python<'py>,
+    spec_json: &str,
+    freqs_hz: PyReadonlyArray1<'py, f64>,
+    coupling: Option<&str>,
+    machine: &str,
+    xi: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let sys = build(spec_json)?;
+    let f = freqs_hz.as_slice().map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?.to_vec();
+    let tm = modal::two_mass(&sys, coupling).map_err(|e| to_py(e.into()))?;
+    let g1 = modal::g1(&tm, &f);
+    let g2 = modal::g2(&sys, machine, xi, &f).map_err(|e| to_py(e.into()))?;
+    let conv = |v: Vec<nalgebra::Complex<f64>>| -> Vec<num_complex::Complex64> { v.into_iter().map(|z| num_complex::Complex64::new(z.re, z.im)).collect() };
+    let d = PyDict::new(py);
+    d.set_item("freqs_hz", f.into_pyarray(py))?;
+    d.set_item("g1", conv(g1).into_pyarray(py))?;
+    d.set_item("g2", conv(g2).into_pyarray(py))?;
+    d.set_item("j_eq", tm.j_eq)?;
+    d.set_item("j_l", tm.j_l)?;
+    d.set_item("k", tm.k)?;
+    d.set_item("f_n_hz", tm.f_n_hz)?;
+    d.set_item("coupling", tm.coupling)?;
+    Ok(d)
 }

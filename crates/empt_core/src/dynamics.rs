@@ -1,0 +1,562 @@
+//! The equations of motion in deviation coordinates, the piecewise-constant element states
+//! (mesh stiffness segments, fault windows, backlash contact) and their event functions.
+//!
+//! Coordinates: every absolute angle is `theta_i = kappa_i Phi(t) + q_i` with `Phi` the nominal
+//! angle of the reference (closed form from the speed profile) and `kappa` the rigid-body mode.
+//! The state is `y = [q (free DOFs), u = q' (free DOFs), machine states]`. Since `a^T kappa = 0`
+//! for every element, deflections are `a^T q`: microns stay microns however long the run.
+
+use crate::model::{ElementKind, MachineDrive, StiffnessLaw, System};
+use crate::pmsm::dq_to_abc;
+use std::f64::consts::PI;
+
+const TWO_PI: f64 = 2.0 * PI;
+/// Angle tolerance (rad of the switch angle) within which a boundary counts as reached.
+pub const ANGLE_TOL: f64 = 1e-9;
+/// Deflection tolerance (m) for backlash boundaries.
+pub const GAP_TOL: f64 = 1e-13;
+/// Events closer in time than this are treated as simultaneous.
+pub const EVENT_GROUP_TIME: f64 = 1e-10;
+
+/// The discrete state of every switching element.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct Modes {
+    pub seg: Vec<u16>,
+    /// backlash elements: -1, 0, +1; elements without backlash: 1
+    pub contact: Vec<i8>,
+}
+
+/// Outputs of a machine at one instant.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct MachineEval {
+    pub i_d: f64,
+    pub i_q: f64,
+    pub v_d: f64,
+    pub v_q: f64,
+    pub torque: f64,
+    pub rates: [f64; 5],
+}
+
+/// Evaluates the right-hand side for given modes; holds the scratch buffers (no allocation in
+/// the step loop).
+#[derive(Debug, Clone)]
+pub struct Dynamics<'a> {
+    pub sys: &'a System,
+    pub modes: Modes,
+    /// current stiffness of every element (from `modes`)
+    pub kel: Vec<f64>,
+    q: Vec<f64>,
+    u: Vec<f64>,
+    force: Vec<f64>,
+    pub n_rhs: u64,
+}
+
+/// Where an event function stands at the end of a trial step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Crossing {
+    /// no boundary reached
+    None,
+    /// a boundary reached within tolerance: accept the step and switch
+    Landed,
+    /// a boundary passed by more than the tolerance at fraction-unknown time: locate the root
+    Passed,
+}
+
+impl<'a> Dynamics<'a> {
+    pub fn new(sys: &'a System) -> Self {
+        let n = sys.dofs.len();
+        let modes = Modes {
+            seg: vec![0; sys.switches.len()],
+            contact: sys.elements.iter().map(|e| if e.half_backlash > 0.0 { 0 } else { 1 }).collect(),
+        };
+        let mut d = Dynamics {
+            sys,
+            modes,
+            kel: vec![0.0; sys.elements.len()],
+            q: vec![0.0; n],
+            u: vec![0.0; n],
+            force: vec![0.0; n],
+            n_rhs: 0,
+        };
+        d.refresh_stiffness();
+        d
+    }
+
+    /// Recompute element stiffnesses from the modes.
+    pub fn refresh_stiffness(&mut self) {
+        for (i, e) in self.sys.elements.iter().enumerate() {
+            self.kel[i] = match &e.law {
+                StiffnessLaw::Constant(k) => *k,
+                StiffnessLaw::Switched { switch, levels, faults } => {
+                    let seg = self.modes.seg[*switch] as usize;
+                    let base = levels[seg.min(levels.len() - 1)];
+                    let mut k = base;
+                    for f in faults {
+                        if self.modes.seg[f.switch] == 0 {
+                            // the drop depends on the contact zone: double contact at above-mean levels
+                            k -= if base > e.mean_k { f.drop_double } else { f.drop_single };
+                        }
+                    }
+                    k.max(0.0)
+                }
+            };
+        }
+    }
+
+    /// Prescribed deviation (q, u, u') of a kinematically driven DOF at time t.
+    #[inline]
+    pub fn prescribed(&self, dof: usize, t: f64) -> (f64, f64, f64) {
+        match &self.sys.dofs[dof].prescribed {
+            Some(p) => {
+                let w = self.sys.profile.speed(t) * self.sys.kappa[dof];
+                let phi = self.sys.profile.angle(t) * self.sys.kappa[dof];
+                if w.abs() < 1e-12 || p.amplitude == 0.0 {
+                    return (0.0, 0.0, 0.0);
+                }
+                let om = p.order * w;
+                let (s, c) = (p.order * phi).sin_cos();
+                (p.amplitude / om * s, p.amplitude * c, -p.amplitude * om * s)
+            }
+            None => (0.0, 0.0, 0.0),
+        }
+    }
+
+    fn load_coordinates(&mut self, t: f64, y: &[f64]) {
+        let nf = self.sys.n_free;
+        self.q[..nf].copy_from_slice(&y[..nf]);
+        self.u[..nf].copy_from_slice(&y[nf..2 * nf]);
+        for d in nf..self.sys.dofs.len() {
+            let (q, u, _) = self.prescribed(d, t);
+            self.q[d] = q;
+            self.u[d] = u;
+        }
+    }
+
+    /// Deflection and its rate of element `e` (transmission error subtracted).
+    #[inline]
+    pub fn deflection(&self, e: usize, phi: f64, w: f64) -> (f64, f64) {
+        let el = &self.sys.elements[e];
+        let mut d = 0.0;
+        let mut v = 0.0;
+        for &(j, c) in &el.row {
+            d += c * self.q[j];
+            v += c * self.u[j];
+        }
+        for te in &el.te {
+            let (s, c) = (te.rate * phi + te.phase).sin_cos();
+            d -= te.amplitude * s;
+            v -= te.amplitude * te.rate * w * c;
+        }
+        (d, v)
+    }
+
+    /// Elastic + dissipative force of an element along its deflection, (4.5) with backlash.
+    #[inline]
+    pub fn element_force(&self, e: usize, d: f64, v: f64) -> f64 {
+        let el = &self.sys.elements[e];
+        let k = self.kel[e];
+        let g = if el.half_backlash > 0.0 {
+            match self.modes.contact[e] {
+                1 => d - el.half_backlash,
+                -1 => d + el.half_backlash,
+                _ => 0.0,
+            }
+        } else {
+            d
+        };
+        k * g + el.damping * v
+    }
+
+    /// Machine equations at absolute mechanical speed `w_m`.
+    pub fn machine(&self, mi: usize, t: f64, y: &[f64], w_m: f64) -> MachineEval {
+        let m = &self.sys.machines[mi];
+        let p = &m.params;
+        let w_r = p.pole_pairs * w_m;
+        match &m.drive {
+            MachineDrive::TorqueSource { torque } => MachineEval { torque: *torque, ..Default::default() },
+            MachineDrive::Resistive { resistance } => {
+                let (ld, lq) = (y[m.state], y[m.state + 1]);
+                let (i_d, i_q) = p.currents(ld, lq);
+                let (v_d, v_q) = (-resistance * i_d, -resistance * i_q);
+                let (dld, dlq) = p.flux_rates(ld, lq, v_d, v_q, w_r);
+                MachineEval { i_d, i_q, v_d, v_q, torque: p.torque(i_d, i_q), rates: [dld, dlq, 0.0, 0.0, 0.0] }
+            }
+            MachineDrive::VectorControl { profile, speed_kp, speed_ki, kp_d, ki_d, kp_q, ki_q, v_max } => {
+                let s = m.state;
+                let (ld, lq, xw, xd, xq) = (y[s], y[s + 1], y[s + 2], y[s + 3], y[s + 4]);
+                let (i_d, i_q) = p.currents(ld, lq);
+                // the machine's own speed command
+                let e_w = profile.speed(t) - w_m;
+                let iq_ref = speed_kp * e_w + xw;
+                let (e_d, e_q) = (-i_d, iq_ref - i_q);
+                // PI + back-EMF decoupling (2.14)
+                let mut v_d = kp_d * e_d + xd - w_r * p.lq * i_q;
+                let mut v_q = kp_q * e_q + xq + w_r * (p.ld * i_d + p.flux);
+                let mag = (v_d * v_d + v_q * v_q).sqrt();
+                if mag > *v_max {
+                    v_d *= v_max / mag;
+                    v_q *= v_max / mag;
+                }
+                let (dld, dlq) = p.flux_rates(ld, lq, v_d, v_q, w_r);
+                MachineEval {
+                    i_d,
+                    i_q,
+                    v_d,
+                    v_q,
+                    torque: p.torque(i_d, i_q),
+                    rates: [dld, dlq, speed_ki * e_w, ki_d * e_d, ki_q * e_q],
+                }
+            }
+        }
+    }
+
+    /// `ydot = f(t, y)` with the current modes.
+    pub fn rhs(&mut self, t: f64, y: &[f64], ydot: &mut [f64]) {
+        self.n_rhs += 1;
+        let sys = self.sys;
+        let nf = sys.n_free;
+        self.load_coordinates(t, y);
+        let phi = sys.profile.angle(t);
+        let w = sys.profile.speed(t);
+        let alpha = sys.profile.accel(t);
+        self.force.iter_mut().for_each(|f| *f = 0.0);
+        for e in 0..sys.elements.len() {
+            let (d, v) = self.deflection(e, phi, w);
+            let f = self.element_force(e, d, v);
+            for &(j, c) in &sys.elements[e].row {
+                self.force[j] -= c * f;
+            }
+        }
+        for dr in &sys.drags {
+            let wa = sys.kappa[dr.dof] * w + self.u[dr.dof];
+            self.force[dr.dof] -= dr.model.torque(wa);
+        }
+        for tq in &sys.torques {
+            let mut tt = tq.mean;
+            for h in &tq.harmonics {
+                tt += h[1] * (h[0] * sys.kappa[tq.dof] * phi + h[2]).cos();
+            }
+            self.force[tq.dof] += tt;
+        }
+        for mi in 0..sys.machines.len() {
+            let m = &sys.machines[mi];
+            let wm = sys.kappa[m.dof] * w + self.u[m.dof];
+            let ev = self.machine(mi, t, y, wm);
+            self.force[m.dof] += ev.torque;
+            for k in 0..m.n_states() {
+                ydot[m.state + k] = ev.rates[k];
+            }
+        }
+        for i in 0..nf {
+            ydot[i] = y[nf + i];
+            ydot[nf + i] = self.force[i] / sys.dofs[i].inertia - sys.kappa[i] * alpha;
+        }
+    }
+
+    /// Unreduced switch angle and its rate.
+    #[inline]
+    pub fn switch_angle(&self, s: usize, t: f64, y: &[f64]) -> (f64, f64) {
+        let sw = &self.sys.switches[s];
+        let nf = self.sys.n_free;
+        let mut a = sw.kappa_coef * self.sys.profile.angle(t) + sw.offset;
+        let mut r = sw.kappa_coef * self.sys.profile.speed(t);
+        for &(j, c) in &sw.coef {
+            if j < nf {
+                a += c * y[j];
+                r += c * y[nf + j];
+            } else {
+                let (q, u, _) = self.prescribed(j, t);
+                a += c * q;
+                r += c * u;
+            }
+        }
+        (a, r)
+    }
+
+    /// Backlash deflection and rate of element e.
+    pub fn gap(&mut self, e: usize, t: f64, y: &[f64]) -> (f64, f64) {
+        self.load_coordinates(t, y);
+        self.deflection(e, self.sys.profile.angle(t), self.sys.profile.speed(t))
+    }
+
+    /// Set every mode from the state, taking at a boundary the mode the motion enters.
+    pub fn set_modes(&mut self, t: f64, y: &[f64]) -> bool {
+        let old = self.modes.clone();
+        for s in 0..self.sys.switches.len() {
+            let (a, r) = self.switch_angle(s, t, y);
+            let nudge = r.signum() * ANGLE_TOL.max(r.abs() * EVENT_GROUP_TIME);
+            let x = (a + nudge).rem_euclid(TWO_PI);
+            self.modes.seg[s] = self.sys.switches[s].segment_of(x) as u16;
+        }
+        for e in 0..self.sys.elements.len() {
+            let b = self.sys.elements[e].half_backlash;
+            if b > 0.0 {
+                let (d, v) = self.gap(e, t, y);
+                let dn = d + v.signum() * GAP_TOL.max(v.abs() * EVENT_GROUP_TIME);
+                self.modes.contact[e] = if dn > b {
+                    1
+                } else if dn < -b {
+                    -1
+                } else {
+                    0
+                };
+            }
+        }
+        let changed = old != self.modes;
+        if changed {
+            self.refresh_stiffness();
+        }
+        changed
+    }
+
+    /// Distance (along the motion) from a switch angle to its next boundary, and that boundary's
+    /// unreduced angle.
+    fn next_boundary(&self, s: usize, a: f64, r: f64) -> (f64, f64) {
+        let sw = &self.sys.switches[s];
+        let x = a.rem_euclid(TWO_PI);
+        let nudge = ANGLE_TOL.max(r.abs() * EVENT_GROUP_TIME);
+        let bps = &sw.breakpoints;
+        if r >= 0.0 {
+            let mut best = f64::INFINITY;
+            for &b in bps.iter().chain(std::iter::once(&TWO_PI)) {
+                let mut dist = b - x;
+                if dist <= nudge {
+                    dist += TWO_PI;
+                }
+                best = best.min(dist);
+            }
+            (best, a + best)
+        } else {
+            let mut best = f64::INFINITY;
+            for &b in bps {
+                let mut dist = x - b;
+                if dist <= nudge {
+                    dist += TWO_PI;
+                }
+                best = best.min(dist);
+            }
+            (best, a - best)
+        }
+    }
+
+    /// Predicted time to the earliest event from (t, y, ydot), quadratic in time.
+    pub fn predict_event(&mut self, t: f64, y: &[f64], ydot: &[f64]) -> f64 {
+        let mut best = f64::INFINITY;
+        let nf = self.sys.n_free;
+        for s in 0..self.sys.switches.len() {
+            let (a, r) = self.switch_angle(s, t, y);
+            if r == 0.0 {
+                continue;
+            }
+            let sw = &self.sys.switches[s];
+            let mut acc = sw.kappa_coef * self.sys.profile.accel(t);
+            for &(j, c) in &sw.coef {
+                if j < nf {
+                    acc += c * ydot[nf + j];
+                }
+            }
+            let (dist, _) = self.next_boundary(s, a, r);
+            best = best.min(time_to(dist, r.abs(), acc * r.signum()));
+        }
+        for e in 0..self.sys.elements.len() {
+            let b = self.sys.elements[e].half_backlash;
+            if b <= 0.0 {
+                continue;
+            }
+            let (d, v) = self.gap(e, t, y);
+            let mut acc = 0.0;
+            for &(j, c) in &self.sys.elements[e].row {
+                if j < nf {
+                    acc += c * ydot[nf + j];
+                } else {
+                    acc += c * self.prescribed(j, t).2;
+                }
+            }
+            let dt = match self.modes.contact[e] {
+                1 => time_to(d - b, -v, -acc),
+                -1 => time_to(-(d + b), v, acc),
+                _ => time_to(b - d, v, acc).min(time_to(d + b, -v, -acc)),
+            };
+            best = best.min(dt);
+        }
+        best
+    }
+
+    /// Classify where the event functions stand at the end of a trial step from (t0, y0) to
+    /// (t1, y1) with the modes held; returns the worst case.
+    pub fn check_step(&mut self, t0: f64, y0: &[f64], t1: f64, y1: &[f64]) -> Crossing {
+        let mut worst = Crossing::None;
+        for s in 0..self.sys.switches.len() {
+            let (a0, r0) = self.switch_angle(s, t0, y0);
+            let (a1, _) = self.switch_angle(s, t1, y1);
+            let (dist, _) = self.next_boundary(s, a0, if r0 == 0.0 { 1.0 } else { r0 });
+            let travel = (a1 - a0) * r0.signum();
+            let tol = ANGLE_TOL.max(r0.abs() * EVENT_GROUP_TIME);
+            let c = if travel > dist + tol {
+                Crossing::Passed
+            } else if travel >= dist - tol {
+                Crossing::Landed
+            } else {
+                // backwards past the previous boundary (the angle rate reversed)
+                let (back, _) = self.next_boundary(s, a0, -r0.signum());
+                if -travel > back + tol {
+                    Crossing::Passed
+                } else {
+                    Crossing::None
+                }
+            };
+            worst = worse(worst, c);
+            if worst == Crossing::Passed {
+                return worst;
+            }
+        }
+        for e in 0..self.sys.elements.len() {
+            let b = self.sys.elements[e].half_backlash;
+            if b <= 0.0 {
+                continue;
+            }
+            let (d1, v1) = self.gap(e, t1, y1);
+            let tol = GAP_TOL.max(v1.abs() * EVENT_GROUP_TIME);
+            let c = match self.modes.contact[e] {
+                1 => classify(b - d1, tol),
+                -1 => classify(d1 + b, tol),
+                _ => worse(classify(d1 - b, tol), classify(-b - d1, tol)),
+            };
+            worst = worse(worst, c);
+            if worst == Crossing::Passed {
+                return worst;
+            }
+        }
+        worst
+    }
+
+    /// Signed event function (negative before the event, zero at it) of the earliest-crossing
+    /// element, evaluated along a dense-output path; used by the root finder.
+    /// Returns a closure-friendly description: for each passed event, (kind, index, target).
+    pub fn passed_events(&mut self, t0: f64, y0: &[f64], t1: f64, y1: &[f64]) -> Vec<EventFn> {
+        let mut out = vec![];
+        for s in 0..self.sys.switches.len() {
+            let (a0, r0) = self.switch_angle(s, t0, y0);
+            let (a1, _) = self.switch_angle(s, t1, y1);
+            let sign = if r0 == 0.0 { 1.0 } else { r0.signum() };
+            let (dist, target) = self.next_boundary(s, a0, sign);
+            let tol = ANGLE_TOL.max(r0.abs() * EVENT_GROUP_TIME);
+            if (a1 - a0) * sign > dist + tol {
+                out.push(EventFn::Angle { s, target, sign });
+            } else {
+                let (back, target_b) = self.next_boundary(s, a0, -sign);
+                if -(a1 - a0) * sign > back + tol {
+                    out.push(EventFn::Angle { s, target: target_b, sign: -sign });
+                }
+            }
+        }
+        for e in 0..self.sys.elements.len() {
+            let b = self.sys.elements[e].half_backlash;
+            if b <= 0.0 {
+                continue;
+            }
+            let (d1, v1) = self.gap(e, t1, y1);
+            let tol = GAP_TOL.max(v1.abs() * EVENT_GROUP_TIME);
+            match self.modes.contact[e] {
+                1 if b - d1 > tol => out.push(EventFn::Gap { e, target: b, sign: -1.0 }),
+                -1 if d1 + b > tol => out.push(EventFn::Gap { e, target: -b, sign: 1.0 }),
+                0 if d1 - b > tol => out.push(EventFn::Gap { e, target: b, sign: 1.0 }),
+                0 if -b - d1 > tol => out.push(EventFn::Gap { e, target: -b, sign: -1.0 }),
+                _ => {}
+            }
+        }
+        out
+    }
+
+    /// Value of an event function (< 0 before the event) at (t, y).
+    pub fn event_value(&mut self, ev: &EventFn, t: f64, y: &[f64]) -> f64 {
+        match *ev {
+            EventFn::Angle { s, target, sign } => (self.switch_angle(s, t, y).0 - target) * sign,
+            EventFn::Gap { e, target, sign } => (self.gap(e, t, y).0 - target) * sign,
+        }
+    }
+
+    /// Name of the state with index i (for divergence messages).
+    #[must_use]
+    pub fn state_name(&self, i: usize) -> String {
+        let nf = self.sys.n_free;
+        if i < nf {
+            format!("{} (angle)", self.sys.dofs[i].name)
+        } else if i < 2 * nf {
+            format!("{} (speed)", self.sys.dofs[i - nf].name)
+        } else {
+            for m in &self.sys.machines {
+                if i >= m.state && i < m.state + m.n_states() {
+                    let k = ["flux_d", "flux_q", "speed_integrator", "current_d_integrator", "current_q_integrator"];
+                    return format!("{} ({})", m.name, k[i - m.state]);
+                }
+            }
+            format!("state {i}")
+        }
+    }
+}
+
+/// An event function located by the root finder.
+#[derive(Debug, Clone, Copy)]
+pub enum EventFn {
+    Angle { s: usize, target: f64, sign: f64 },
+    Gap { e: usize, target: f64, sign: f64 },
+}
+
+fn worse(a: Crossing, b: Crossing) -> Crossing {
+    match (a, b) {
+        (Crossing::Passed, _) | (_, Crossing::Passed) => Crossing::Passed,
+        (Crossing::Landed, _) | (_, Crossing::Landed) => Crossing::Landed,
+        _ => Crossing::None,
+    }
+}
+
+/// `over` > 0 means past the boundary by that much.
+fn classify(over: f64, tol: f64) -> Crossing {
+    if over > tol {
+        Crossing::Passed
+    } else if over >= -tol {
+        Crossing::Landed
+    } else {
+        Crossing::None
+    }
+}
+
+/// Smallest positive time to travel `dist` at speed `v` and acceleration `a` (quadratic).
+#[inline]
+fn time_to(dist: f64, v: f64, a: f64) -> f64 {
+    if dist <= 0.0 {
+        return 0.0;
+    }
+    // dist = v t + a t^2 / 2
+    if a.abs() < 1e-300 {
+        return if v > 0.0 { dist / v } else { f64::INFINITY };
+    }
+    let disc = v * v + 2.0 * a * dist;
+    if disc < 0.0 {
+        return f64::INFINITY;
+    }
+    let sq = disc.sqrt();
+    // numerically stable root of a t^2/2 + v t - dist = 0
+    let t = if v >= 0.0 { 2.0 * dist / (v + sq) } else { (sq - v) / a };
+    if t > 0.0 {
+        t
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// Everything a channel needs at one output instant.
+pub fn electrical_angle(sys: &System, mi: usize, theta: f64) -> f64 {
+    sys.machines[mi].params.pole_pairs * theta
+}
+
+/// Phase currents of machine `mi` from its dq currents at absolute rotor angle `theta`.
+pub fn phase_currents(sys: &System, mi: usize, ev: &MachineEval, theta: f64) -> [f64; 3] {
+    dq_to_abc(ev.i_d, ev.i_q, electrical_angle(sys, mi, theta))
+}
+
+/// Kind of an element, for channel names.
+pub fn is_coupling(sys: &System, e: usize) -> bool {
+    sys.elements[e].kind == ElementKind::Coupling
+}
