@@ -283,6 +283,9 @@ impl<'a> Dynamics<'a> {
     pub fn set_modes(&mut self, t: f64, y: &[f64]) -> bool {
         let old = self.modes.clone();
         for s in 0..self.sys.switches.len() {
+            if !self.sys.switches[s].active {
+                continue;
+            }
             let (a, r) = self.switch_angle(s, t, y);
             let nudge = r.signum() * ANGLE_TOL.max(r.abs() * EVENT_GROUP_TIME);
             let x = (a + nudge).rem_euclid(TWO_PI);
@@ -344,6 +347,9 @@ impl<'a> Dynamics<'a> {
         let mut best = f64::INFINITY;
         let nf = self.sys.n_free;
         for s in 0..self.sys.switches.len() {
+            if !self.sys.switches[s].active {
+                continue;
+            }
             let (a, r) = self.switch_angle(s, t, y);
             if r == 0.0 {
                 continue;
@@ -387,6 +393,9 @@ impl<'a> Dynamics<'a> {
     pub fn check_step(&mut self, t0: f64, y0: &[f64], t1: f64, y1: &[f64]) -> Crossing {
         let mut worst = Crossing::None;
         for s in 0..self.sys.switches.len() {
+            if !self.sys.switches[s].active {
+                continue;
+            }
             let (a0, r0) = self.switch_angle(s, t0, y0);
             let (a1, _) = self.switch_angle(s, t1, y1);
             let (dist, _) = self.next_boundary(s, a0, if r0 == 0.0 { 1.0 } else { r0 });
@@ -436,6 +445,9 @@ impl<'a> Dynamics<'a> {
     pub fn passed_events(&mut self, t0: f64, y0: &[f64], t1: f64, y1: &[f64]) -> Vec<EventFn> {
         let mut out = vec![];
         for s in 0..self.sys.switches.len() {
+            if !self.sys.switches[s].active {
+                continue;
+            }
             let (a0, r0) = self.switch_angle(s, t0, y0);
             let (a1, _) = self.switch_angle(s, t1, y1);
             let sign = if r0 == 0.0 { 1.0 } else { r0.signum() };

@@ -79,11 +79,13 @@ pub struct SimOptions {
     pub rtol: f64,
     /// channel names; None = the default set
     pub channels: Option<Vec<String>>,
+    /// (port, angle offset rad, speed offset rad/s) added to the steady operating point
+    pub initial_deviation: Vec<(String, f64, f64)>,
 }
 
 impl Default for SimOptions {
     fn default() -> Self {
-        SimOptions { duration: 1.0, fs: 50_000.0, dt: None, method: Method::Dopri5, rtol: 1e-6, channels: None }
+        SimOptions { duration: 1.0, fs: 50_000.0, dt: None, method: Method::Dopri5, rtol: 1e-6, channels: None, initial_deviation: vec![] }
     }
 }
 
@@ -830,6 +832,19 @@ pub fn simulate(sys: &System, opts: &SimOptions, progress: &mut dyn FnMut(f64) -
     let n_out = n_out_f as usize;
     let mut rec = Recorder::new(sys, opts.channels.as_deref(), n_out)?;
     let mut y = initial_state(sys)?;
+    for (i, (port, dq, du)) in opts.initial_deviation.iter().enumerate() {
+        let d = sys.port(port, &format!("initial[{i}]"))?;
+        if d >= sys.n_free || !dq.is_finite() || !du.is_finite() {
+            return Err(IntegrationError::InvalidOption {
+                field: format!("initial[{port}]"),
+                value: format!("({dq}, {du})"),
+                allowed: "finite offsets on a free (not speed-driven) DOF".into(),
+            }
+            .into());
+        }
+        y[d] += dq;
+        y[sys.n_free + d] += du;
+    }
     let n = y.len();
     let mut dy = Dynamics::new(sys);
     dy.set_modes(0.0, &y);
@@ -870,8 +885,12 @@ pub fn simulate(sys: &System, opts: &SimOptions, progress: &mut dyn FnMut(f64) -
     let speed_limit: Vec<f64> = (0..sys.n_free)
         .map(|i| 100.0 * (sys.kappa[i].abs() * sys.profile.initial_speed().abs() + 10.0))
         .collect();
-    while t < opts.duration * (1.0 - 1e-15) {
-        let mut h = stepper.proposed().min(opts.duration - t);
+    loop {
+        let remaining = opts.duration - t;
+        if remaining <= 1e-12 * opts.duration.max(1.0) {
+            break;
+        }
+        let mut h = stepper.proposed().min(remaining);
         for &b in &breakpoints {
             if b > t + 1e-15 && b < t + h {
                 h = b - t;
@@ -883,6 +902,7 @@ pub fn simulate(sys: &System, opts: &SimOptions, progress: &mut dyn FnMut(f64) -
             h = dt_ev.max(h_min);
             limited = true;
         }
+        if std::env::var("EMPT_DEBUG_STEPS").is_ok() && (h - stepper.proposed()).abs() > 1e-3 * h { eprintln!("t={t:e} h={h:e} prop={:e} dt_ev={dt_ev:e}", stepper.proposed()); }
         let mut tries = 0;
         loop {
             if h < h_min || !h.is_finite() {

@@ -93,6 +93,8 @@ pub struct Switch {
     pub offset: f64,
     /// sorted, in [0, 2 pi), first is 0
     pub breakpoints: Vec<f64>,
+    /// whether any element's stiffness depends on it (inactive switches raise no events)
+    pub active: bool,
 }
 
 impl Switch {
@@ -465,6 +467,7 @@ impl System {
                                 kappa_coef: 0.0,
                                 offset: -ns * psi[i],
                                 breakpoints: sb.clone(),
+                                active: false,
                             },
                             coef: vec![(sun, ns), (carrier, -ns)],
                         });
@@ -476,6 +479,7 @@ impl System {
                                 kappa_coef: 0.0,
                                 offset: na * psi[i] + gamma,
                                 breakpoints: rb.clone(),
+                                active: false,
                             },
                             coef: vec![(carrier, na)],
                         });
@@ -534,6 +538,7 @@ impl System {
                                         kappa_coef: 0.0,
                                         offset,
                                         breakpoints: vec![0.0, (TWO_PI * eps / teeth).min(TWO_PI * 0.999)],
+                                        active: false,
                                     },
                                     coef,
                                 });
@@ -602,6 +607,7 @@ impl System {
                             kappa_coef: 0.0,
                             offset: TWO_PI * s.phase,
                             breakpoints: br.clone(),
+                            active: false,
                         },
                         coef: vec![(pin, np)],
                     });
@@ -637,6 +643,7 @@ impl System {
                                 kappa_coef: 0.0,
                                 offset: TWO_PI * s.phase / teeth - TWO_PI * fault.tooth as f64 / teeth,
                                 breakpoints: vec![0.0, (TWO_PI * eps / teeth).min(TWO_PI * 0.999)],
+                                active: false,
                             },
                             coef: vec![(pin, np / teeth)],
                         });
@@ -848,25 +855,20 @@ impl System {
 
         // rigid-body mode: null space of the stacked deflection rows (free + prescribed DOFs)
         let n = dofs.len();
-        let mut a = DMatrix::<f64>::zeros(elements.len().max(1), n);
+        // (padded to square so the full V^T holds the whole null space)
+        let mut a = DMatrix::<f64>::zeros(elements.len().max(n), n);
         for (i, e) in elements.iter().enumerate() {
             for &(d, c) in &e.row {
                 a[(i, d)] = c;
             }
         }
-        let svd = a.clone().svd(false, true);
+        let svd = a.svd(false, true);
         let vt = svd.v_t.as_ref().ok_or_else(|| ModelError::Connectivity { field: "components".into(), modes: 0 })?;
         let smax = svd.singular_values.iter().cloned().fold(0.0, f64::max);
-        let mut null = vec![];
-        for j in 0..n {
-            let s = if j < svd.singular_values.len() { svd.singular_values[j] } else { 0.0 };
-            if s <= 1e-9 * smax.max(1e-300) {
-                null.push(j);
-            }
-        }
-        let n_null = null.len() + n.saturating_sub(svd.singular_values.len());
-        if n_null != 1 {
-            return Err(ModelError::Connectivity { field: "components".into(), modes: n_null });
+        let null: Vec<usize> =
+            (0..n).filter(|&j| svd.singular_values[j] <= 1e-9 * smax.max(1e-300)).collect();
+        if null.len() != 1 {
+            return Err(ModelError::Connectivity { field: "components".into(), modes: null.len() });
         }
         let (ref_dof, profile) = match reference {
             Some((node, p)) => (dof_of_node[node], p),
@@ -877,14 +879,7 @@ impl System {
                 })
             }
         };
-        let kv: DVector<f64> = if null.len() == 1 {
-            vt.row(null[0]).transpose()
-        } else {
-            // all singular values listed are non-zero; the null vector is the last row of a full V^T
-            let full = a.svd(false, true);
-            let vt = full.v_t.ok_or_else(|| ModelError::Connectivity { field: "components".into(), modes: 0 })?;
-            vt.row(vt.nrows() - 1).transpose()
-        };
+        let kv: DVector<f64> = vt.row(null[0]).transpose();
         if kv[ref_dof].abs() < 1e-12 {
             return Err(ModelError::Connectivity { field: "reference".into(), modes: 1 });
         }
@@ -894,6 +889,16 @@ impl System {
             let r = (*k * 1e12).round() / 1e12;
             if (r - *k).abs() < 1e-13 {
                 *k = r;
+            }
+        }
+        for el in &elements {
+            if let StiffnessLaw::Switched { switch, levels, faults } = &el.law {
+                if levels.len() > 1 {
+                    switches[*switch].active = true;
+                }
+                for f in faults {
+                    switches[f.switch].active = true;
+                }
             }
         }
         for s in switches.iter_mut() {

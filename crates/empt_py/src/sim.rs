@@ -90,7 +90,7 @@ fn validate<'py>(py: Python<'py>, spec_json: &str) -> PyResult<Bound<'py, PyDict
 
 /// Simulate from the steady operating point; returns a dict of numpy arrays.
 #[pyfunction]
-#[pyo3(signature = (spec_json, duration, fs, dt=None, method=None, channels=None, rtol=None, progress=None))]
+#[pyo3(signature = (spec_json, duration, fs, dt=None, method=None, channels=None, rtol=None, progress=None, initial=None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
@@ -102,13 +102,14 @@ fn simulate<'py>(
     channels: Option<Vec<String>>,
     rtol: Option<f64>,
     progress: Option<Py<PyAny>>,
+    initial: Option<Vec<(String, f64, f64)>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let sys = build(spec_json)?;
     let method = match method {
         Some(m) => Method::parse(m).map_err(|e| to_py(e.into()))?,
         None => Method::Dopri5,
     };
-    let opts = SimOptions { duration, fs, dt, method, rtol: rtol.unwrap_or(1e-6), channels };
+    let opts = SimOptions { duration, fs, dt, method, rtol: rtol.unwrap_or(1e-6), channels, initial_deviation: initial.unwrap_or_default() };
     let mut py_err: Option<PyErr> = None;
     let result = py.detach(|| {
         let mut cb = |frac: f64| -> bool {
