@@ -1,0 +1,348 @@
+"""The ``empt`` command line.
+
+Commands: ``demo``, ``simulate``, ``modes``, ``info``; other modules add theirs. A module that
+wants a command defines ``add_<name>_command(subparsers)``, which adds a parser with
+``subparsers.add_parser(...)`` and sets ``func=`` (a function of the parsed ``args`` returning an
+exit code) with ``set_defaults``; :func:`build_parser` registers ``empt.detect``, ``empt.rattle`` and
+``empt.sweep`` this way when they provide it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Sequence
+
+from .errors import CancelledError, EmptError
+
+__all__ = ["main", "build_parser", "parse_assignment", "model_from_arg"]
+
+#: Optional command providers: (module, function).
+EXTENSIONS = (("detect", "add_detect_command"), ("rattle", "add_rattle_command"),
+              ("sweep", "add_sweep_command"))
+
+# Channels the demo keeps (of those the model has): what the figures and the indicator need.
+DEMO_CHANNELS = ("t", "motor.speed", "generator.speed", "generator.theta", "generator.encoder",
+                 "generator.i_abc", "generator.i_d", "generator.i_q", "generator.torque",
+                 "coupling2.torque")
+
+
+def _err(msg: str) -> None:
+    print(f"empt: {msg}", file=sys.stderr)
+
+
+def parse_assignment(text: str):
+    """``KEY=VALUE`` with VALUE read as a TOML value (number, string, array, inline table);
+    a bare word that is not TOML is taken as a string."""
+    from .scenario import _toml
+
+    if "=" not in text:
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    key, value = text.split("=", 1)
+    key, value = key.strip(), value.strip()
+    try:
+        parsed = _toml.loads(f"v = {value}")["v"]
+    except _toml.TOMLDecodeError:
+        parsed = value
+    return key, parsed
+
+
+def model_from_arg(scenario: str, assignments: Sequence = ()):
+    """A scenario path, or the name of a preset (``testbed``, ``testbed:II``), plus ``--set``s."""
+    from .presets import PRESETS
+    from .scenario import load_scenario
+
+    name, _, condition = scenario.partition(":")
+    if not os.path.exists(scenario) and name in PRESETS:
+        model = PRESETS[name](condition) if condition else PRESETS[name]()
+    else:
+        model = load_scenario(scenario)
+    if assignments:
+        model = model.with_overrides(dict(assignments))
+    return model
+
+
+def _channels_arg(text: Optional[str]) -> Optional[List[str]]:
+    if text is None:
+        return None
+    return [c.strip() for c in text.split(",") if c.strip()]
+
+
+def _add_run_options(p: argparse.ArgumentParser, *, defaults_note: str) -> None:
+    p.add_argument("--duration", type=float, help=f"simulated time, s ({defaults_note})")
+    p.add_argument("--fs", type=float, help=f"output sample rate, Hz ({defaults_note})")
+    p.add_argument("--dt", type=float, help="integration step, s (default: the core's choice)")
+    p.add_argument("--method", choices=("galpha", "dopri5"),
+                   help="integrator (default: the core's)")
+    p.add_argument("--rtol", type=float, help="relative tolerance of the adaptive method")
+    p.add_argument("--no-progress", dest="progress", action="store_false",
+                   help="no progress bar")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser, with every available command registered."""
+    parser = argparse.ArgumentParser(
+        prog="empt",
+        description="Electro-mechanical power-train dynamics and gearbox fault detection "
+                    "from stator current.")
+    try:
+        from ._empt import __version__ as core_version
+    except ImportError:  # pragma: no cover - unbuilt source tree
+        core_version = "not built"
+    parser.add_argument("--version", action="version", version=f"empt core {core_version}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser(
+        "demo", help="simulate the thesis testbed healthy and with a cracked annulus tooth",
+        description="Testbed condition I (600 rpm, 12.1 N.m), healthy and with an annulus tooth "
+                    "fault on stage 2 (stiffness drop 2e7 N/m): natural frequencies, the two-mass "
+                    "resonance, fault indicators (if empt.resonance_residual is available) and "
+                    "figures.")
+    p.add_argument("--duration", type=float, default=4.0, help="simulated time, s (default 4)")
+    p.add_argument("--fs", type=float, default=50_000.0,
+                   help="output sample rate, Hz (default 50000)")
+    p.add_argument("--out", default="empt-demo", help="output directory (default empt-demo/)")
+    p.add_argument("--condition", default="I", choices=("I", "II", "III"),
+                   help="operating condition of Table 5.4 (default I)")
+    p.add_argument("--stiffness-drop", type=float, default=2e7,
+                   help="fault stiffness drop, N/m (default 2e7)")
+    p.add_argument("--settle", type=float, default=1.0,
+                   help="start-up time left out of spectra and indicators, s (default 1)")
+    p.add_argument("--method", choices=("galpha", "dopri5"), help="integrator")
+    p.add_argument("--dt", type=float, help="integration step, s")
+    p.add_argument("--save", action="store_true", help="also write healthy.npz and faulty.npz")
+    p.add_argument("--no-progress", dest="progress", action="store_false",
+                   help="no progress bar")
+    p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("simulate", help="run a scenario and save the result (.npz)",
+                       description="Run a scenario TOML (or a preset: 'testbed', 'testbed:II') "
+                                   "and save every channel to an .npz, with a waveform PNG.")
+    p.add_argument("scenario", help="scenario .toml/.json, or a preset name")
+    p.add_argument("-o", "--output", default="run.npz", help="result file (default run.npz)")
+    _add_run_options(p, defaults_note="default: the scenario's [simulation]")
+    p.add_argument("--channels", help="comma-separated output channels (default: the core's)")
+    p.add_argument("--set", dest="assignments", action="append", type=parse_assignment,
+                   default=[], metavar="PATH=VALUE",
+                   help="override a parameter, e.g. --set coupling2.stiffness=6e4 (repeatable)")
+    p.add_argument("--plot", nargs="?", const="", default="",
+                   help="waveform PNG (default: next to the output, .png)")
+    p.add_argument("--no-plot", dest="plot", action="store_const", const=None,
+                   help="no figure")
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("modes", help="natural frequencies and mode shapes of a scenario",
+                       description="Print the natural frequencies (mean mesh stiffness), the "
+                                   "two-mass reduction, and write a mode-shape PNG.")
+    p.add_argument("scenario", help="scenario .toml/.json, or a preset name")
+    p.add_argument("--set", dest="assignments", action="append", type=parse_assignment,
+                   default=[], metavar="PATH=VALUE", help="override a parameter (repeatable)")
+    p.add_argument("--png", help="mode-shape figure (default: <scenario>-modes.png)")
+    p.add_argument("--no-plot", dest="png", action="store_const", const="",
+                   help="no figure")
+    p.set_defaults(func=cmd_modes)
+
+    p = sub.add_parser("info", help="validate a scenario and print what the core derives",
+                       description="Components, DOFs, operating point (load resistance, mesh "
+                                   "and fault frequencies) and channels of a scenario.")
+    p.add_argument("scenario", help="scenario .toml/.json, or a preset name")
+    p.add_argument("--set", dest="assignments", action="append", type=parse_assignment,
+                   default=[], metavar="PATH=VALUE", help="override a parameter (repeatable)")
+    p.add_argument("--toml", action="store_true", help="print the resolved scenario TOML")
+    p.set_defaults(func=cmd_info)
+
+    for module, function in EXTENSIONS:
+        try:
+            mod = importlib.import_module(f"{__package__}.{module}")
+        except ImportError:
+            continue
+        add = getattr(mod, function, None)
+        if callable(add):
+            add(sub)
+    return parser
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Entry point of the ``empt`` command; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "func", None) is None:
+        parser.print_help()
+        return 0
+    from .plotting import use_agg
+
+    use_agg()
+    try:
+        return int(args.func(args) or 0)
+    except (KeyboardInterrupt, CancelledError):
+        _err("interrupted")
+        return 130
+    except EmptError as exc:
+        _err(f"{type(exc).__name__}: {exc}")
+        return 2
+    except (ImportError, NotImplementedError, OSError) as exc:
+        _err(str(exc))
+        return 1
+
+
+# --- commands
+def cmd_info(args) -> int:
+    model = model_from_arg(args.scenario, args.assignments)
+    if args.toml:
+        print(model.to_toml(), end="")
+        return 0
+    print(model.summary())
+    return 0
+
+
+def cmd_modes(args) -> int:
+    from .result import modes
+
+    model = model_from_arg(args.scenario, args.assignments)
+    modal = modes(model)
+    print(f"modes of {model.name or args.scenario!r} (mean mesh stiffness)")
+    print(modal.table())
+    png = args.png
+    if png is None:
+        png = f"{Path(args.scenario).stem.split(':')[0]}-modes.png"
+    if png:
+        fig = modal.plot()
+        fig.savefig(png, dpi=120)
+        _close(fig)
+        print(f"wrote {png}")
+    return 0
+
+
+def cmd_simulate(args) -> int:
+    from .result import simulate
+
+    model = model_from_arg(args.scenario, args.assignments)
+    res = simulate(model, args.duration, args.fs, dt=args.dt, method=args.method,
+                   channels=_channels_arg(args.channels), rtol=args.rtol,
+                   progress=args.progress or None)
+    res.save(args.output)
+    print(f"wrote {args.output}: {res}")
+    if args.plot is not None:
+        png = args.plot or str(Path(args.output).with_suffix(".png"))
+        fig = res.plot()
+        fig.savefig(png, dpi=120)
+        _close(fig)
+        print(f"wrote {png}")
+    return 0
+
+
+def _close(fig) -> None:
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+
+
+def _demo_channels(model) -> Optional[List[str]]:
+    try:
+        available = set(model.summary().get("channels") or [])
+    except NotImplementedError:
+        return None
+    chosen = [c for c in DEMO_CHANNELS if c != "t" and c in available]
+    return chosen or None
+
+
+def _indicator(res, op: Dict[str, Any], settle: float, stage: str = "stage2"):
+    """Resonance-residual indicators of a run, or None if that pipeline is not available."""
+    import empt
+
+    rr = getattr(empt, "resonance_residual", None)
+    if rr is None:
+        return None
+    part = res.window(settle)
+    current = part["generator.i_abc"]
+    angle = part["generator.encoder"] if "generator.encoder" in part else part["generator.theta"]
+    kwargs: Dict[str, Any] = {}
+    if f"{stage}.mesh_frequency_hz" in op:
+        kwargs["mesh_frequency_hz"] = op[f"{stage}.mesh_frequency_hz"]
+    if f"{stage}.fault_frequency_hz" in op:
+        kwargs["fault_frequency_hz"] = op[f"{stage}.fault_frequency_hz"]
+    return rr(current, angle, res.fs, **kwargs)
+
+
+def cmd_demo(args) -> int:
+    from . import plotting
+    from .model import ToothFault
+    from .presets import testbed
+    from .result import modes, simulate
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    fault = ToothFault(stage=2, gear="annulus", stiffness_drop=args.stiffness_drop)
+    healthy = testbed(args.condition)
+    faulty = testbed(args.condition, fault=fault)
+
+    summary = healthy.summary()
+    op = dict(summary.get("operating_point") or {})
+    print(summary)
+    print()
+
+    modal = modes(healthy)
+    print("natural frequencies (mean mesh stiffness):")
+    print(modal.table())
+    f_n = modal.two_mass.get("f_n_hz")
+    if f_n is not None:
+        print(f"\ntwo-mass gearbox-generator resonance f_N (5.9): {f_n:.1f} Hz "
+              f"(thesis: 449 Hz simulated, 446 Hz measured)")
+    fig = modal.plot()
+    fig.savefig(out / "mode_shapes.png", dpi=120)
+    _close(fig)
+
+    channels = _demo_channels(healthy)
+    runs = {}
+    for label, model in (("healthy", healthy), ("faulty", faulty)):
+        print(f"\nsimulating {label}: {args.duration:g} s at {args.fs:g} Hz ...", flush=True)
+        res = simulate(model, args.duration, args.fs, dt=args.dt, method=args.method,
+                       channels=channels, progress=args.progress or None)
+        print(f"  {res}  ({res.options.get('wall_time', float('nan')):.1f} s wall)")
+        runs[label] = res
+        if args.save:
+            res.save(out / f"{label}.npz")
+
+    ind = {label: _indicator(res, op, args.settle) for label, res in runs.items()}
+    if ind["healthy"] is not None:
+        h, f = ind["healthy"], ind["faulty"]
+        print("\nfault indicators (resonance residual, 400-500 Hz band):")
+        print(f"  {'':10} {'proposed FI':>12} {'existing':>12}")
+        for label in ("healthy", "faulty"):
+            r = ind[label]
+            print(f"  {label:10} {r.fi:12.4g} {r.fi_existing:12.4g}")
+        ratio = f.fi / h.fi if h.fi else float("inf")
+        ratio_e = f.fi_existing / h.fi_existing if h.fi_existing else float("inf")
+        print(f"  {'ratio':10} {ratio:12.3g} {ratio_e:12.3g}")
+        print("  (thesis, simulation condition I: FI 2.8e-3 healthy, 8.9e-3 faulty)")
+    else:
+        print("\n(fault indicators skipped: empt.resonance_residual is not available)")
+
+    marks = {}
+    for key, lab in (("stage2.mesh_frequency_hz", "f_GM"),):
+        if key in op:
+            marks[lab] = float(op[key])
+    if f_n is not None:
+        marks["f_N"] = float(f_n)
+    written = []
+    for channel, name in (("generator.i_q", "current_spectrum_iq.png"),
+                          ("generator.i_abc", "current_spectrum_phase_a.png")):
+        if channel not in runs["healthy"]:
+            continue
+        fig = plotting.plot_spectra_compare(
+            runs, channel, fmin=0.0, fmax=1000.0, start=args.settle, band=(400.0, 500.0),
+            marks=marks, title=f"{channel}{' (phase a)' if channel.endswith('abc') else ''}: "
+                               f"healthy vs cracked annulus tooth, condition {args.condition}")
+        fig.savefig(out / name, dpi=120)
+        _close(fig)
+        written.append(name)
+    for label, res in runs.items():
+        fig = res.plot(start=args.settle, title=f"{label}, condition {args.condition}")
+        fig.savefig(out / f"waveforms_{label}.png", dpi=120)
+        _close(fig)
+        written.append(f"waveforms_{label}.png")
+    print(f"\nwrote to {out}/: mode_shapes.png, " + ", ".join(written))
+    return 0

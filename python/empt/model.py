@@ -1,0 +1,571 @@
+"""The model description: a power-train as a list of named components.
+
+A :class:`Model` wraps the serialisable description that the Rust core reads (the schema of
+``crates/empt_core/src/spec.rs``): a dict ``{"name": ..., "components": [...]}`` that goes to the
+core as JSON. Python only edits and stores it; the core validates it, assembles it and derives
+every number from it (operating point, mesh and fault frequencies, modes).
+
+Overrides address parameters by component name and path::
+
+    model.with_overrides(coupling2={"stiffness": 6e4})
+    model.with_overrides(**{"coupling2.stiffness": 6e4, "stage2.ring_mesh.stiffness.k_min": 1.3e8})
+    model.with_overrides(coupling2__stiffness=6e4)
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import json
+import os
+from dataclasses import dataclass
+from typing import Any, Iterable, Mapping, Sequence, Tuple, Union
+
+from .errors import ScenarioError, UnknownComponentError
+
+__all__ = ["Model", "ToothFault", "SIMULATION_KEYS"]
+
+#: Keys of a model's default run options (``Model.simulation``, a scenario's ``[simulation]``).
+SIMULATION_KEYS = ("duration", "fs", "dt", "method", "channels", "rtol")
+
+# Field names of the core's schema (spec.rs), used only to reject a misspelt override early and
+# to name it; the core remains the judge (``Model.summary()`` validates). A struct or kind not
+# listed here (a component type added later) accepts any key and is checked by the core.
+_PROFILE = {
+    "constant": {"rpm"},
+    "ramp": {"from_rpm", "to_rpm", "start", "duration"},
+    "table": {"t", "rpm"},
+}
+_STIFFNESS = {
+    "constant": {"k"},
+    "rectangular": {"k_min", "k_max", "contact_ratio"},
+    "table": {"phase", "k"},
+}
+_DRIVE = {
+    "vector_control": {"speed", "speed_kp", "speed_ki", "current_kp", "current_ki", "v_max"},
+    "torque_source": {"torque"},
+    "resistive_load": {"resistance", "torque", "power"},
+}
+_MESH = {"stiffness", "damping_ratio", "damping", "half_backlash", "transmission_error"}
+_SHAFT = {"shear_modulus", "outer_diameter", "inner_diameter", "length"}
+_COMPONENT = {
+    "inertia": {"inertia"},
+    "pmsm": {"pole_pairs", "rs", "ld", "lq", "flux_linkage", "inertia", "drive",
+             "leakage_inductance", "encoder_ppr"},
+    "coupling": {"between", "stiffness", "shaft", "damping", "damping_ratio", "inertia"},
+    "rigid": {"between"},
+    "planetary": {"planets", "teeth_sun", "teeth_planet", "teeth_ring", "base_radius_sun",
+                  "base_radius_planet", "base_radius_carrier", "inertia_sun", "inertia_planet",
+                  "inertia_carrier", "planet_mass", "sun_mesh", "ring_mesh", "planet_angles",
+                  "sun_ring_phase", "faults"},
+    "spur": {"teeth_pinion", "teeth_wheel", "base_radius_pinion", "base_radius_wheel",
+             "inertia_pinion", "inertia_wheel", "mesh", "phase", "faults"},
+    "speed_source": {"speed", "fluctuation", "fluctuation_order"},
+    "torque_source": {"port", "mean", "harmonics"},
+    "drag": {"port", "model"},
+}
+# Which schema a nested dict follows: (parent schema tag, key) -> child schema tag.
+_CHILD = {
+    ("pmsm", "drive"): "drive",
+    ("speed_source", "speed"): "profile",
+    ("vector_control", "speed"): "profile",
+    ("coupling", "shaft"): "shaft",
+    ("planetary", "sun_mesh"): "mesh",
+    ("planetary", "ring_mesh"): "mesh",
+    ("spur", "mesh"): "mesh",
+    ("mesh", "stiffness"): "stiffness",
+}
+_TAGGED = {"drive": _DRIVE, "profile": _PROFILE, "stiffness": _STIFFNESS}
+# Alternatives of which the core wants exactly one: setting one removes the others.
+_EXCLUSIVE = {
+    "resistive_load": ({"resistance", "torque", "power"},),
+    "coupling": ({"stiffness", "shaft"},),
+}
+
+
+def _core(function: str):
+    """The named function of the compiled core, or a clear error if this build lacks it."""
+    try:
+        from . import _empt
+    except ImportError as exc:  # pragma: no cover - depends on the build
+        raise ImportError(
+            "empt's compiled core (empt._empt) is not built: run `maturin develop` in the "
+            "source tree or install a wheel"
+        ) from exc
+    fn = getattr(_empt, function, None)
+    if fn is None:
+        raise NotImplementedError(f"this build of empt._empt has no {function}()")
+    return fn
+
+
+def _suggest(word: str, choices: Iterable[str]) -> str:
+    close = difflib.get_close_matches(word, list(choices), n=3)
+    return f" (did you mean {', '.join(repr(c) for c in close)}?)" if close else ""
+
+
+class _Node:
+    """Where a path has got to: the container, its schema tag (None = unknown) and its path."""
+
+    __slots__ = ("obj", "tag", "path")
+
+    def __init__(self, obj, tag, path):
+        self.obj, self.tag, self.path = obj, tag, path
+
+    def allowed(self):
+        """Allowed keys of this dict, or None if not known."""
+        if self.tag is None or not isinstance(self.obj, dict):
+            return None
+        if self.tag in _COMPONENT:
+            return _COMPONENT[self.tag] | {"name", "type"}
+        if self.tag == "mesh":
+            return _MESH
+        if self.tag == "shaft":
+            return _SHAFT
+        kinds = _TAGGED.get(self.tag)
+        if kinds is not None:
+            fields = kinds.get(self.obj.get("kind"))
+            return None if fields is None else fields | {"kind"}
+        return None
+
+    def kind_tag(self):
+        """The tag used to look up children and exclusivity (the kind for tagged unions)."""
+        if self.tag in _TAGGED and isinstance(self.obj, dict):
+            return self.obj.get("kind")
+        return self.tag
+
+    def child(self, key):
+        return _CHILD.get((self.kind_tag(), key)) or _CHILD.get((self.tag, key))
+
+
+class Model:
+    """A power-train description (the core's model spec) with editing and I/O helpers.
+
+    Parameters
+    ----------
+    spec : dict
+        ``{"name": str, "components": [ {"type": ..., "name": ..., ...}, ... ]}``, optionally
+        ``"reference"``. Copied.
+    simulation : dict, optional
+        Default run options (``duration``, ``fs``, ``dt``, ``method``, ``channels``, ``rtol``),
+        used by :func:`empt.simulate` and the CLI when an option is not given.
+
+    Notes
+    -----
+    ``model["coupling2"]`` returns the component's dict itself (edits change the model);
+    :meth:`with_overrides` returns an edited copy.
+    """
+
+    __hash__ = None  # mutable
+
+    def __init__(self, spec: Mapping[str, Any], *, simulation: Mapping[str, Any] | None = None):
+        if isinstance(spec, Model):
+            simulation = spec.simulation if simulation is None else simulation
+            spec = spec.spec
+        if not isinstance(spec, Mapping):
+            raise ScenarioError(f"a model spec must be a dict, not {type(spec).__name__}", field="")
+        spec = copy.deepcopy(dict(spec))
+        comps = spec.get("components")
+        if not isinstance(comps, list) or not comps:
+            raise ScenarioError("a model needs a non-empty 'components' list", field="components")
+        seen = set()
+        for i, comp in enumerate(comps):
+            if not isinstance(comp, dict):
+                raise ScenarioError(f"components[{i}] is not a table", field=f"components[{i}]")
+            for key in ("type", "name"):
+                if not isinstance(comp.get(key), str):
+                    raise ScenarioError(f"components[{i}] needs a string '{key}'",
+                                        field=f"components[{i}].{key}")
+            if comp["name"] in seen:
+                raise ScenarioError(f"two components are named {comp['name']!r}",
+                                    field=f"components[{i}].name")
+            seen.add(comp["name"])
+        spec.setdefault("name", "")
+        self.spec: dict = spec
+        self.simulation: dict = _check_simulation(simulation or {})
+
+    # --- construction
+    @classmethod
+    def from_json(cls, text: str, *, simulation: Mapping[str, Any] | None = None) -> "Model":
+        """Model from the core's JSON description."""
+        return cls(json.loads(text), simulation=simulation)
+
+    @classmethod
+    def load(cls, path: Union[str, os.PathLike]) -> "Model":
+        """Same as :func:`empt.load_scenario`."""
+        from .scenario import load_scenario
+
+        return load_scenario(path)
+
+    # --- access
+    @property
+    def name(self) -> str:
+        return self.spec.get("name", "")
+
+    @property
+    def components(self) -> list:
+        """Component names, in order."""
+        return [c["name"] for c in self.spec["components"]]
+
+    def component(self, name: str) -> dict:
+        """The component dict named ``name`` (live)."""
+        for comp in self.spec["components"]:
+            if comp["name"] == name:
+                return comp
+        raise UnknownComponentError(
+            f"no component named {name!r}{_suggest(name, self.components)}; "
+            f"components are {self.components}",
+            field=name, name=name, known=self.components,
+        )
+
+    __getitem__ = component
+
+    def __contains__(self, name: object) -> bool:
+        return any(c["name"] == name for c in self.spec["components"])
+
+    def __iter__(self):
+        return iter(self.components)
+
+    def __len__(self) -> int:
+        return len(self.spec["components"])
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Model):
+            return NotImplemented
+        return self.spec == other.spec and self.simulation == other.simulation
+
+    def __repr__(self) -> str:
+        parts = ", ".join(f"{c['name']}:{c['type']}" for c in self.spec["components"])
+        return f"Model({self.name!r}, [{parts}])"
+
+    def copy(self) -> "Model":
+        return Model(self.spec, simulation=self.simulation)
+
+    # --- editing
+    def with_overrides(self, overrides: Mapping[str, Any] | None = None, /, **kw: Any) -> "Model":
+        """A copy with parameters changed.
+
+        Parameters
+        ----------
+        overrides, **kw
+            ``component={"field": value, ...}`` (merged into the component), a dotted path
+            ``"component.field.subfield": value`` or ``component__field__subfield=value``.
+            A dict value merges into an existing dict unless its ``kind`` differs (then it
+            replaces it). Setting one of the core's alternatives (``resistance`` / ``torque`` /
+            ``power`` of a resistive load, ``stiffness`` / ``shaft`` of a coupling) removes the
+            others. ``name=`` renames the model; ``simulation={...}`` updates the run options.
+
+        Raises
+        ------
+        UnknownComponentError
+            The first segment names no component.
+        ScenarioError
+            A later segment names no field of the schema, or a list index is out of range.
+        """
+        new = self.copy()
+        items = dict(overrides or {})
+        items.update(kw)
+        for key, value in items.items():
+            path = key.replace("__", ".")
+            if path == "simulation":
+                if not isinstance(value, Mapping):
+                    raise ScenarioError("simulation overrides must be a dict", field="simulation")
+                new.simulation = _check_simulation({**new.simulation, **value})
+            elif path in ("name", "reference"):
+                if value is None:
+                    new.spec.pop(path, None)
+                else:
+                    new.spec[path] = copy.deepcopy(value)
+            else:
+                new._set_path(path, value)
+        return new
+
+    def with_faults(self, *faults: Union["ToothFault", Iterable["ToothFault"]]) -> "Model":
+        """A copy with tooth faults appended to their stages' ``faults`` lists."""
+        new = self.copy()
+        for f in _flatten_faults(faults):
+            f.apply(new)
+        return new
+
+    def _set_path(self, path: str, value: Any) -> None:
+        segments = path.split(".")
+        comp = self.component(segments[0])
+        node = _Node(comp, comp["type"] if comp["type"] in _COMPONENT else None, segments[0])
+        if len(segments) == 1:
+            if not isinstance(value, Mapping):
+                raise ScenarioError(
+                    f"override of component {segments[0]!r} must be a dict of its fields, "
+                    f"not {type(value).__name__}", field=path)
+            _merge(node, value)
+            return
+        for seg in segments[1:-1]:
+            node = _descend(node, seg, create=True)
+        _assign(node, segments[-1], value)
+
+    # --- I/O
+    def to_dict(self) -> dict:
+        """A deep copy of the spec."""
+        return copy.deepcopy(self.spec)
+
+    def to_json(self, indent: int | None = None) -> str:
+        """The JSON that the core reads."""
+        return json.dumps(self.spec, indent=indent)
+
+    def to_toml(self) -> str:
+        """A scenario file holding the full component list and the run options."""
+        from .scenario import dumps_toml
+
+        doc = {k: v for k, v in self.spec.items() if k != "components"}
+        doc["components"] = self.spec["components"]
+        if self.simulation:
+            doc["simulation"] = self.simulation
+        return dumps_toml(doc)
+
+    def save(self, path: Union[str, os.PathLike]) -> None:
+        """Write the model as a scenario TOML (``.json`` suffix: the core's JSON)."""
+        text = self.to_json(indent=2) if str(path).endswith(".json") else self.to_toml()
+        with open(path, "w", encoding="utf-8") as fh:
+            fh.write(text)
+
+    # --- core queries
+    def summary(self) -> "ModelSummary":
+        """Validate with the core and return what it derived.
+
+        Returns
+        -------
+        ModelSummary
+            dict with ``dofs``, ``ports``, ``channels``, ``components`` and ``operating_point``
+            (speeds, load resistance and currents, mesh and fault frequencies, as the core
+            computes them); ``str()`` of it is a readable report.
+
+        Raises
+        ------
+        empt.errors.ModelError
+            (a subclass of it) if the core rejects the description.
+        """
+        return ModelSummary(_core("validate")(self.to_json()), name=self.name)
+
+    def validate(self) -> "ModelSummary":
+        """Alias of :meth:`summary`."""
+        return self.summary()
+
+    @property
+    def operating_point(self) -> dict:
+        """The core's steady operating point (``summary()["operating_point"]``)."""
+        return dict(self.summary().get("operating_point", {}))
+
+    def simulate(self, duration: float | None = None, fs: float | None = None, **kw):
+        """Same as ``empt.simulate(self, duration, fs, ...)``."""
+        from .result import simulate
+
+        return simulate(self, duration, fs, **kw)
+
+    def modes(self):
+        """Same as ``empt.modes(self)``."""
+        from .result import modes
+
+        return modes(self)
+
+
+class ModelSummary(dict):
+    """What the core derived from a model (a dict; ``str()`` formats it)."""
+
+    def __init__(self, data: Mapping[str, Any], *, name: str = ""):
+        super().__init__(data)
+        self.model_name = name
+
+    def __str__(self) -> str:
+        lines = [f"model {self.model_name!r}" if self.model_name else "model"]
+        comps = self.get("components") or []
+        if comps:
+            lines.append("components: " + ", ".join(
+                f"{c.get('name')} ({c.get('type')})" for c in comps))
+        dofs = self.get("dofs") or []
+        lines.append(f"{len(dofs)} DOFs: " + ", ".join(map(str, dofs)))
+        op = self.get("operating_point") or {}
+        if op:
+            lines.append("operating point:")
+            width = max(len(k) for k in op)
+            for k, v in op.items():
+                lines.append(f"  {k:<{width}}  {_fmt(v)}")
+        chans = self.get("channels") or []
+        if chans:
+            lines.append(f"{len(chans)} channels: " + ", ".join(chans))
+        return "\n".join(lines)
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return str(v)
+
+
+def _check_simulation(sim: Mapping[str, Any]) -> dict:
+    sim = dict(sim)
+    for key in sim:
+        if key not in SIMULATION_KEYS:
+            raise ScenarioError(
+                f"unknown simulation option {key!r}{_suggest(key, SIMULATION_KEYS)}; "
+                f"allowed: {', '.join(SIMULATION_KEYS)}",
+                field=f"simulation.{key}", known=list(SIMULATION_KEYS))
+    return {k: v for k, v in sim.items() if v is not None}
+
+
+def _descend(node: _Node, seg: str, *, create: bool) -> _Node:
+    path = f"{node.path}.{seg}"
+    obj = node.obj
+    if isinstance(obj, list):
+        try:
+            index = int(seg)
+            return _Node(obj[index], None, path)
+        except (ValueError, IndexError):
+            raise ScenarioError(f"{path}: no element {seg!r} in a list of {len(obj)}",
+                                field=path) from None
+    if not isinstance(obj, dict):
+        raise ScenarioError(f"{path}: {node.path} is a {type(obj).__name__}, not a table",
+                            field=path)
+    allowed = node.allowed()
+    if seg not in obj:
+        if allowed is not None and seg not in allowed:
+            raise ScenarioError(
+                f"{path}: {node.path} has no field {seg!r}{_suggest(seg, allowed)}",
+                field=path, name=seg, known=sorted(allowed))
+        if not create or allowed is None:
+            raise ScenarioError(f"{path}: {node.path} has no field {seg!r}", field=path, name=seg)
+        obj[seg] = {}
+    return _Node(obj[seg], node.child(seg), path)
+
+
+def _assign(node: _Node, key: str, value: Any) -> None:
+    path = f"{node.path}.{key}"
+    obj = node.obj
+    if isinstance(obj, list):
+        try:
+            index = int(key)
+            obj[index] = copy.deepcopy(value)
+        except (ValueError, IndexError):
+            raise ScenarioError(f"{path}: no element {key!r} in a list of {len(obj)}",
+                                field=path) from None
+        return
+    if not isinstance(obj, dict):
+        raise ScenarioError(f"{path}: {node.path} is not a table", field=path)
+    allowed = node.allowed()
+    if key in ("name", "type") and node.tag in _COMPONENT:
+        raise ScenarioError(f"{path}: a component's {key} cannot be overridden", field=path)
+    if allowed is not None and key not in allowed and key not in obj:
+        raise ScenarioError(
+            f"{path}: {node.path} has no field {key!r}{_suggest(key, allowed)}",
+            field=path, name=key, known=sorted(allowed))
+    if isinstance(value, Mapping) and isinstance(obj.get(key), dict) and (
+            value.get("kind", obj[key].get("kind")) == obj[key].get("kind")):
+        _merge(_Node(obj[key], node.child(key), path), value)
+        return
+    _clear_alternatives(node, key)
+    if value is None:
+        obj.pop(key, None)
+    else:
+        obj[key] = copy.deepcopy(dict(value) if isinstance(value, Mapping) else value)
+
+
+def _merge(node: _Node, values: Mapping[str, Any]) -> None:
+    for key, value in values.items():
+        _assign(node, key, value)
+
+
+def _clear_alternatives(node: _Node, key: str) -> None:
+    for group in _EXCLUSIVE.get(node.kind_tag(), ()):
+        if key in group:
+            for other in group - {key}:
+                node.obj.pop(other, None)
+
+
+# --- tooth faults
+StiffnessDrop = Union[float, Tuple[float, float]]
+
+
+@dataclass
+class ToothFault:
+    """A damaged tooth: the mesh stiffness drops while it is in contact (thesis 3.5, 5.2.2.2).
+
+    Parameters
+    ----------
+    stage : int or str
+        The gear stage: ``2`` means the component ``"stage2"``; or a component name.
+    gear : str
+        ``"annulus"`` (or ``"ring"``), ``"sun"``, ``"planet"``; ``"pinion"``/``"wheel"`` on a
+        spur pair.
+    stiffness_drop : float or (float, float)
+        N/m; one value, or (single-contact, double-contact) drops. The thesis FE result for a
+        third of the tooth removed is ``(3e7, 2e7)``; §5.2.4.1 uses ``2e7``.
+    tooth : int
+        Index of the damaged tooth on its gear (0-based).
+    planet : int
+        Planet number (1-based) for a planet tooth.
+    """
+
+    stage: Union[int, str] = 2
+    gear: str = "annulus"
+    stiffness_drop: StiffnessDrop = 2e7
+    tooth: int = 0
+    planet: int = 1
+
+    @property
+    def component(self) -> str:
+        """Name of the stage component the fault belongs to."""
+        return f"stage{self.stage}" if isinstance(self.stage, int) else str(self.stage)
+
+    def to_spec(self) -> dict:
+        """The entry of the stage's ``faults`` list in the core's schema."""
+        drop = self.stiffness_drop
+        if isinstance(drop, (int, float)) and not isinstance(drop, bool):
+            drop_spec: Any = float(drop)
+        elif isinstance(drop, Sequence) and not isinstance(drop, str) and len(drop) == 2:
+            drop_spec = [float(drop[0]), float(drop[1])]
+        else:
+            raise ScenarioError(
+                f"stiffness_drop must be a number or a (single, double) pair, not {drop!r}",
+                field="stiffness_drop", value=repr(drop))
+        return {"gear": str(self.gear), "tooth": int(self.tooth), "planet": int(self.planet),
+                "stiffness_drop": drop_spec}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], *, field: str = "fault") -> "ToothFault":
+        """From a scenario's ``[[model.faults]]`` table (keys as the constructor's)."""
+        known = ("stage", "gear", "stiffness_drop", "tooth", "planet")
+        for key in d:
+            if key not in known:
+                raise ScenarioError(
+                    f"{field}: unknown fault key {key!r}{_suggest(key, known)}; "
+                    f"allowed: {', '.join(known)}", field=f"{field}.{key}")
+        d = dict(d)
+        if isinstance(d.get("stiffness_drop"), list):
+            d["stiffness_drop"] = tuple(d["stiffness_drop"])
+        return cls(**d)
+
+    def apply(self, model: Model) -> None:
+        """Append this fault to ``model`` in place."""
+        comp = model.component(self.component)
+        if "faults" not in _COMPONENT.get(comp["type"], {"faults"}):
+            raise UnknownComponentError(
+                f"component {self.component!r} is a {comp['type']}, which takes no tooth faults",
+                field=self.component, name=self.component, known=_geared(model))
+        comp.setdefault("faults", []).append(self.to_spec())
+
+
+def _geared(model: Model) -> list:
+    return [c["name"] for c in model.spec["components"] if c["type"] in ("planetary", "spur")]
+
+
+def _flatten_faults(faults) -> list:
+    out = []
+    for f in faults:
+        if f is None:
+            continue
+        if isinstance(f, ToothFault):
+            out.append(f)
+        elif isinstance(f, Mapping):
+            out.append(ToothFault.from_dict(f))
+        elif isinstance(f, Iterable) and not isinstance(f, str):
+            out.extend(_flatten_faults(f))
+        else:
+            raise ScenarioError(f"not a ToothFault: {f!r}", field="fault")
+    return out
