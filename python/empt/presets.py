@@ -86,6 +86,10 @@ def testbed(
     return model
 
 
+# Named test*, but not tests: keep pytest from collecting them where users import them.
+testbed.__test__ = False  # type: ignore[attr-defined]
+testbed_document.__test__ = False  # type: ignore[attr-defined]
+
 #: Preset name -> builder, as used by scenario files (``[model] preset = "testbed"``).
 PRESETS: Dict[str, Callable[..., Model]] = {"testbed": testbed}
 
