@@ -257,8 +257,11 @@ def _indicator(res, op: Dict[str, Any], settle: float, stage: str = "stage2"):
     if rr is None:
         return None
     part = res.window(settle)
+    angle_channel = next((c for c in ("generator.encoder", "generator.theta") if c in part), None)
+    if "generator.i_abc" not in part or angle_channel is None:
+        return None
     current = part["generator.i_abc"]
-    angle = part["generator.encoder"] if "generator.encoder" in part else part["generator.theta"]
+    angle = part[angle_channel]  # the measured (quantised) rotor angle, as on the testbed
     kwargs: Dict[str, Any] = {}
     if f"{stage}.mesh_frequency_hz" in op:
         kwargs["mesh_frequency_hz"] = op[f"{stage}.mesh_frequency_hz"]
@@ -307,7 +310,7 @@ def cmd_demo(args) -> int:
             res.save(out / f"{label}.npz")
 
     ind = {label: _indicator(res, op, args.settle) for label, res in runs.items()}
-    if ind["healthy"] is not None:
+    if ind["healthy"] is not None and ind["faulty"] is not None:
         h, f = ind["healthy"], ind["faulty"]
         print("\nfault indicators (resonance residual, 400-500 Hz band):")
         print(f"  {'':10} {'proposed FI':>12} {'existing':>12}")
@@ -319,7 +322,8 @@ def cmd_demo(args) -> int:
         print(f"  {'ratio':10} {ratio:12.3g} {ratio_e:12.3g}")
         print("  (thesis, simulation condition I: FI 2.8e-3 healthy, 8.9e-3 faulty)")
     else:
-        print("\n(fault indicators skipped: empt.resonance_residual is not available)")
+        print("\n(fault indicators skipped: needs empt.resonance_residual and the generator's "
+              "i_abc and encoder channels)")
 
     marks = {}
     for key, lab in (("stage2.mesh_frequency_hz", "f_GM"),):

@@ -292,7 +292,7 @@ class SimulationResult:
         start, stop : float, optional
             Time window (s), e.g. ``start=1.0`` to skip the start-up transient.
         window : {None, "hann"}
-            Taper; amplitudes are corrected for its coherent gain.
+            Taper (periodic Hann); amplitudes are corrected for its coherent gain.
         detrend : bool
             Remove the mean (the DC bin is then ~0).
 
@@ -313,7 +313,7 @@ class SimulationResult:
         if window is None:
             w = np.ones(n)
         elif window == "hann":
-            w = np.hanning(n)
+            w = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(n) / n)  # periodic Hann
         else:
             raise ValueError(f"window must be None or 'hann', not {window!r}")
         shape = (n,) + (1,) * (x.ndim - 1)
