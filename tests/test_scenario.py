@@ -159,3 +159,19 @@ def test_model_load_alias(tmp_path):
     path = tmp_path / "m.toml"
     make_testbed("II").save(path)
     assert Model.load(path) == make_testbed("II")
+
+
+def test_shipped_scenarios_load():
+    from importlib import resources
+
+    files = [p for p in resources.files("empt").joinpath("data").iterdir()
+             if p.name.endswith(".toml")]
+    assert {"testbed.toml", "testbed-cracked.toml", "testbed-runup.toml"} <= {p.name for p in files}
+    for p in files:
+        with resources.as_file(p) as path:
+            m = load_scenario(path)
+        assert m.components[0] == "motor" and m.simulation["fs"] > 0
+    with resources.as_file(resources.files("empt").joinpath("data", "testbed-cracked.toml")) as p:
+        cracked = load_scenario(p)
+    assert cracked["stage2"]["faults"] == [
+        {"gear": "annulus", "tooth": 0, "planet": 1, "stiffness_drop": [3e7, 2e7]}]
