@@ -169,3 +169,8 @@ def test_demo_real_core(capsys, tmp_path):
                         str(tmp_path), "--no-progress"], capsys)
     assert code == 0
     assert (tmp_path / "current_spectrum_iq.png").exists()
+
+
+def test_shipped_scenario_by_name(capsys):
+    code, out, _ = run(["info", "testbed-cracked", "--toml"], capsys)
+    assert code == 0 and "stiffness_drop = [30000000.0, 20000000.0]" in out

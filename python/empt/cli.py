@@ -51,18 +51,38 @@ def parse_assignment(text: str):
 
 
 def model_from_arg(scenario: str, assignments: Sequence = ()):
-    """A scenario path, or the name of a preset (``testbed``, ``testbed:II``), plus ``--set``s."""
+    """A scenario path, a preset name (``testbed``, ``testbed:II``) or a scenario shipped in
+    ``empt/data`` (``testbed-cracked``), plus ``--set`` overrides."""
     from .presets import PRESETS
     from .scenario import load_scenario
 
     name, _, condition = scenario.partition(":")
     if not os.path.exists(scenario) and name in PRESETS:
         model = PRESETS[name](condition) if condition else PRESETS[name]()
+    elif not os.path.exists(scenario) and _shipped(scenario) is not None:
+        from importlib import resources
+
+        with resources.as_file(_shipped(scenario)) as path:
+            model = load_scenario(path)
     else:
         model = load_scenario(scenario)
     if assignments:
         model = model.with_overrides(dict(assignments))
     return model
+
+
+def _shipped(name: str):
+    """A scenario shipped in empt/data (``testbed-cracked`` or ``testbed-cracked.toml``)."""
+    from importlib import resources
+
+    if os.sep in name or "/" in name:
+        return None
+    data = resources.files("empt").joinpath("data")
+    for candidate in (name, f"{name}.toml"):
+        entry = data.joinpath(candidate)
+        if candidate.endswith(".toml") and entry.is_file():
+            return entry
+    return None
 
 
 def _channels_arg(text: Optional[str]) -> Optional[List[str]]:
@@ -121,7 +141,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="run a scenario and save the result (.npz)",
                        description="Run a scenario TOML (or a preset: 'testbed', 'testbed:II') "
                                    "and save every channel to an .npz, with a waveform PNG.")
-    p.add_argument("scenario", help="scenario .toml/.json, or a preset name")
+    p.add_argument("scenario", help="scenario .toml/.json, a preset name (testbed, testbed:II) "
+                                    "or a shipped scenario (testbed-cracked, testbed-runup)")
     p.add_argument("-o", "--output", default="run.npz", help="result file (default run.npz)")
     _add_run_options(p, defaults_note="default: the scenario's [simulation]")
     p.add_argument("--channels", help="comma-separated output channels (default: the core's)")
@@ -137,7 +158,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("modes", help="natural frequencies and mode shapes of a scenario",
                        description="Print the natural frequencies (mean mesh stiffness), the "
                                    "two-mass reduction, and write a mode-shape PNG.")
-    p.add_argument("scenario", help="scenario .toml/.json, or a preset name")
+    p.add_argument("scenario", help="scenario .toml/.json, a preset name (testbed, testbed:II) "
+                                    "or a shipped scenario (testbed-cracked, testbed-runup)")
     p.add_argument("--set", dest="assignments", action="append", type=parse_assignment,
                    default=[], metavar="PATH=VALUE", help="override a parameter (repeatable)")
     p.add_argument("--png", help="mode-shape figure (default: <scenario>-modes.png)")
@@ -148,7 +170,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("info", help="validate a scenario and print what the core derives",
                        description="Components, DOFs, operating point (load resistance, mesh "
                                    "and fault frequencies) and channels of a scenario.")
-    p.add_argument("scenario", help="scenario .toml/.json, or a preset name")
+    p.add_argument("scenario", help="scenario .toml/.json, a preset name (testbed, testbed:II) "
+                                    "or a shipped scenario (testbed-cracked, testbed-runup)")
     p.add_argument("--set", dest="assignments", action="append", type=parse_assignment,
                    default=[], metavar="PATH=VALUE", help="override a parameter (repeatable)")
     p.add_argument("--toml", action="store_true", help="print the resolved scenario TOML")
