@@ -177,23 +177,25 @@ def test_shipped_scenarios_load():
         {"gear": "annulus", "tooth": 0, "planet": 1, "stiffness_drop": [3e7, 2e7]}]
 
 
-hypothesis = pytest.importorskip("hypothesis")
-from hypothesis import given, settings, strategies as st  # noqa: E402
+try:
+    from hypothesis import given, settings, strategies as st
+except ImportError:  # hypothesis is in the "test" extra; the rest of this file does not need it
+    st = None
 
-_scalars = st.one_of(st.integers(-2**62, 2**62), st.floats(allow_nan=False),
-                     st.text(max_size=8), st.booleans())
-_keys = st.text(min_size=1, max_size=6)
-_docs = st.recursive(
-    st.dictionaries(_keys, _scalars, max_size=4),
-    lambda inner: st.dictionaries(
-        _keys, st.one_of(_scalars, inner, st.lists(inner, min_size=1, max_size=3),
-                         st.lists(st.floats(allow_nan=False), max_size=3)), max_size=4),
-    max_leaves=12)
+if st is not None:
+    _scalars = st.one_of(st.integers(-2**62, 2**62), st.floats(allow_nan=False),
+                         st.text(max_size=8), st.booleans())
+    _keys = st.text(min_size=1, max_size=6)
+    _docs = st.recursive(
+        st.dictionaries(_keys, _scalars, max_size=4),
+        lambda inner: st.dictionaries(
+            _keys, st.one_of(_scalars, inner, st.lists(inner, min_size=1, max_size=3),
+                             st.lists(st.floats(allow_nan=False), max_size=3)), max_size=4),
+        max_leaves=12)
 
+    @settings(max_examples=150, deadline=None)
+    @given(_docs)
+    def test_dumps_toml_round_trips(doc):
+        import tomllib
 
-@settings(max_examples=150, deadline=None)
-@given(_docs)
-def test_dumps_toml_round_trips(doc):
-    import tomllib
-
-    assert tomllib.loads(dumps_toml(doc)) == doc
+        assert tomllib.loads(dumps_toml(doc)) == doc
