@@ -119,7 +119,7 @@ def test_save_then_load_round_trip(tmp_path, model):
 
 
 def test_dumps_toml_values():
-    import tomllib
+    from empt.scenario import _toml as tomllib
 
     doc = {"a": 1, "b": 2.5e-9, "c": "x \"q\" \\ y", "d": [1.0, 2.0], "e": True,
            "f": {"g": {"h": 1}}, "i": [{"j": 1}, {"j": 2}], "k": [], "n": None,
@@ -196,6 +196,6 @@ if st is not None:
     @settings(max_examples=150, deadline=None)
     @given(_docs)
     def test_dumps_toml_round_trips(doc):
-        import tomllib
+        from empt.scenario import _toml as tomllib
 
         assert tomllib.loads(dumps_toml(doc)) == doc
