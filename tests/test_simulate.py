@@ -27,7 +27,7 @@ class FakeCore:
         self.calls = []
 
     def simulate(self, spec_json, duration, fs, dt=None, method=None, channels=None, rtol=None,
-                 progress=None):
+                 progress=None, initial=None):
         self.calls.append(dict(spec=spec_json, duration=duration, fs=fs, dt=dt, method=method,
                                channels=channels, rtol=rtol))
         n = int(round(duration * fs))
@@ -203,7 +203,7 @@ def test_result_constructor_needs_t():
 def test_testbed_validates_with_core():
     s = make_testbed().summary()
     # motor, sun1, 4 planets, joined carriers, 4 planets, sun2, generator
-    assert len(s["dofs"]) == 12
+    assert len(s["dofs"]) == 13  # 1+1+4+1+4+1+1
     assert s["ports"]["stage1.carrier"] == s["ports"]["stage2.carrier"]  # rigid spline
     assert {"generator.i_abc", "generator.speed", "generator.encoder"} <= set(s["channels"])
     op = s["operating_point"]
@@ -228,7 +228,7 @@ def test_testbed_modes_rigid_mode_and_two_mass():
     mr = modes(make_testbed())
     assert abs(mr.frequencies_hz[0]) < 1e-3  # free-free train: one rigid-body mode
     assert np.all(np.diff(mr.frequencies_hz) >= 0)
-    assert mr.shapes.shape == (len(mr.dofs), len(mr.frequencies_hz)) == (12, 12)
+    assert mr.shapes.shape == (len(mr.dofs), len(mr.frequencies_hz)) == (13, 13)
     tm = mr.two_mass
     # (5.6), (5.9) with Tables 5.1-5.3 and the base radii of MODEL.md
     js, jp, jc, mp, P = 2.25e-4, 2.25e-4, 1.32e-2, 0.576, 4

@@ -117,6 +117,7 @@ def simulate(
     *,
     rtol: Optional[float] = None,
     progress: Union[None, bool, Callable[[float], None]] = None,
+    initial: Optional[Mapping[str, Any]] = None,
 ) -> "SimulationResult":
     """Integrate a model in time.
 
@@ -139,6 +140,9 @@ def simulate(
     progress : bool or callable, optional
         ``True`` draws a text progress bar on stderr; a callable gets the completed fraction
         (raise ``KeyboardInterrupt`` in it to cancel).
+    initial : dict, optional
+        ``{port: (angle_offset, speed_offset)}`` added to the steady operating point, e.g. to
+        start a free vibration.
 
     Returns
     -------
@@ -180,7 +184,8 @@ def simulate(
     try:
         data = sim(spec_json, float(opts["duration"]), float(opts["fs"]),
                    dt=opts.get("dt"), method=opts.get("method"),
-                   channels=opts.get("channels"), rtol=opts.get("rtol"), progress=callback)
+                   channels=opts.get("channels"), rtol=opts.get("rtol"), progress=callback,
+                   initial=[(str(p), float(v[0]), float(v[1])) for p, v in (initial or {}).items()] or None)
     finally:
         if bar is not None:
             bar.close()
@@ -209,6 +214,9 @@ class SimulationResult:
                  options: Optional[Mapping[str, Any]] = None):
         if "t" not in data:
             raise ValueError("a simulation result needs a 't' array")
+        data = dict(data)
+        #: integrator counters (steps, rejected, events, located, rhs, factorizations, method)
+        self.stats: Dict[str, Any] = dict(data.pop("__stats__", None) or {})
         self._data: Dict[str, np.ndarray] = {k: np.asarray(v) for k, v in data.items()}
         self.fs = float(fs)
         self.spec_json = spec

@@ -1180,17 +1180,50 @@ impl System {
         self.stages.iter().map(|s| (s.name.clone(), s.mesh_rate * w / TWO_PI)).collect()
     }
 
-    /// Fault frequencies (Hz) of the modelled tooth faults at the initial nominal speed.
+    /// Tooth-fault frequencies (Hz) of every gear of every stage at the initial nominal speed:
+    /// `(stage, gear, Hz)`. Planetary (fixed annulus): annulus `P f_c`, sun `P (f_s - f_c)`,
+    /// planet `f_p` (once per planet revolution relative to the carrier, for each of its two
+    /// meshes); spur: once per revolution of the pinion or wheel.
     #[must_use]
     pub fn fault_frequencies_hz(&self) -> Vec<(String, String, f64)> {
         let w = self.profile.initial_speed().abs();
         let mut v = vec![];
         for s in &self.stages {
-            for (g, r) in &s.fault_rates {
-                v.push((s.name.clone(), g.clone(), r * w / TWO_PI));
+            let f_mesh = s.mesh_rate * w / TWO_PI;
+            let p = s.planets.len() as f64;
+            let (a, b, c) = s.teeth;
+            if s.kind == "planetary" {
+                v.push((s.name.clone(), "annulus".to_string(), p * f_mesh / c as f64));
+                v.push((s.name.clone(), "sun".to_string(), p * f_mesh / a as f64));
+                v.push((s.name.clone(), "planet".to_string(), f_mesh / b as f64));
+            } else {
+                v.push((s.name.clone(), "pinion".to_string(), f_mesh / a as f64));
+                v.push((s.name.clone(), "wheel".to_string(), f_mesh / b as f64));
             }
         }
         v
+    }
+
+    /// The fault frequency (Hz) of each stage: its modelled fault's, else the annulus (planetary)
+    /// or wheel (spur) tooth frequency.
+    #[must_use]
+    pub fn stage_fault_frequency_hz(&self) -> Vec<(String, f64)> {
+        let w = self.profile.initial_speed().abs();
+        let all = self.fault_frequencies_hz();
+        self.stages
+            .iter()
+            .map(|s| {
+                let f = match s.fault_rates.first() {
+                    Some((_, r)) => r * w / TWO_PI,
+                    None => all
+                        .iter()
+                        .find(|x| x.0 == s.name && (x.1 == "annulus" || x.1 == "wheel"))
+                        .map(|x| x.2)
+                        .unwrap_or(f64::NAN),
+                };
+                (s.name.clone(), f)
+            })
+            .collect()
     }
 }
 

@@ -81,8 +81,10 @@ fn validate<'py>(py: Python<'py>, spec_json: &str) -> PyResult<Bound<'py, PyDict
         op.set_item(format!("{s}.mesh_frequency_hz"), f)?;
     }
     for (s, g, f) in sys.fault_frequencies_hz() {
-        op.set_item(format!("{s}.fault_frequency_hz"), f)?;
         op.set_item(format!("{s}.{g}_fault_frequency_hz"), f)?;
+    }
+    for (s, f) in sys.stage_fault_frequency_hz() {
+        op.set_item(format!("{s}.fault_frequency_hz"), f)?;
     }
     d.set_item("operating_point", op)?;
     Ok(d)
