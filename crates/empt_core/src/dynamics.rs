@@ -48,6 +48,8 @@ pub struct Dynamics<'a> {
     q: Vec<f64>,
     u: Vec<f64>,
     force: Vec<f64>,
+    /// predicted time to each switch's next boundary (from the last `predict_event`)
+    pred: Vec<f64>,
     pub n_rhs: u64,
 }
 
@@ -76,6 +78,7 @@ impl<'a> Dynamics<'a> {
             q: vec![0.0; n],
             u: vec![0.0; n],
             force: vec![0.0; n],
+            pred: vec![0.0; sys.switches.len()],
             n_rhs: 0,
         };
         d.refresh_stiffness();
@@ -256,10 +259,16 @@ impl<'a> Dynamics<'a> {
     /// Unreduced switch angle and its rate.
     #[inline]
     pub fn switch_angle(&self, s: usize, t: f64, y: &[f64]) -> (f64, f64) {
+        self.switch_angle_at(s, t, self.sys.profile.angle(t), self.sys.profile.speed(t), y)
+    }
+
+    /// [`Self::switch_angle`] with the nominal angle and speed at `t` given.
+    #[inline]
+    pub fn switch_angle_at(&self, s: usize, t: f64, phi: f64, w: f64, y: &[f64]) -> (f64, f64) {
         let sw = &self.sys.switches[s];
         let nf = self.sys.n_free;
-        let mut a = sw.kappa_coef * self.sys.profile.angle(t) + sw.offset;
-        let mut r = sw.kappa_coef * self.sys.profile.speed(t);
+        let mut a = sw.kappa_coef * phi + sw.offset;
+        let mut r = sw.kappa_coef * w;
         for &(j, c) in &sw.coef {
             if j < nf {
                 a += c * y[j];
@@ -346,23 +355,27 @@ impl<'a> Dynamics<'a> {
     pub fn predict_event(&mut self, t: f64, y: &[f64], ydot: &[f64]) -> f64 {
         let mut best = f64::INFINITY;
         let nf = self.sys.n_free;
+        let (phi, w, alpha) = (self.sys.profile.angle(t), self.sys.profile.speed(t), self.sys.profile.accel(t));
         for s in 0..self.sys.switches.len() {
+            self.pred[s] = f64::INFINITY;
             if !self.sys.switches[s].active {
                 continue;
             }
-            let (a, r) = self.switch_angle(s, t, y);
+            let (a, r) = self.switch_angle_at(s, t, phi, w, y);
             if r == 0.0 {
+                self.pred[s] = 0.0;
                 continue;
             }
             let sw = &self.sys.switches[s];
-            let mut acc = sw.kappa_coef * self.sys.profile.accel(t);
+            let mut acc = sw.kappa_coef * alpha;
             for &(j, c) in &sw.coef {
                 if j < nf {
                     acc += c * ydot[nf + j];
                 }
             }
             let (dist, _) = self.next_boundary(s, a, r);
-            best = best.min(time_to(dist, r.abs(), acc * r.signum()));
+            self.pred[s] = time_to(dist, r.abs(), acc * r.signum());
+            best = best.min(self.pred[s]);
         }
         for e in 0..self.sys.elements.len() {
             let b = self.sys.elements[e].half_backlash;
@@ -392,12 +405,18 @@ impl<'a> Dynamics<'a> {
     /// (t1, y1) with the modes held; returns the worst case.
     pub fn check_step(&mut self, t0: f64, y0: &[f64], t1: f64, y1: &[f64]) -> Crossing {
         let mut worst = Crossing::None;
+        let (p0, w0) = (self.sys.profile.angle(t0), self.sys.profile.speed(t0));
+        let (p1, w1) = (self.sys.profile.angle(t1), self.sys.profile.speed(t1));
         for s in 0..self.sys.switches.len() {
             if !self.sys.switches[s].active {
                 continue;
             }
-            let (a0, r0) = self.switch_angle(s, t0, y0);
-            let (a1, _) = self.switch_angle(s, t1, y1);
+            // the quadratic prediction is far more accurate than a factor 2
+            if self.pred[s] > 2.0 * (t1 - t0) {
+                continue;
+            }
+            let (a0, r0) = self.switch_angle_at(s, t0, p0, w0, y0);
+            let (a1, _) = self.switch_angle_at(s, t1, p1, w1, y1);
             let (dist, _) = self.next_boundary(s, a0, if r0 == 0.0 { 1.0 } else { r0 });
             let travel = (a1 - a0) * r0.signum();
             let tol = ANGLE_TOL.max(r0.abs() * EVENT_GROUP_TIME);
@@ -444,12 +463,18 @@ impl<'a> Dynamics<'a> {
     /// Returns a closure-friendly description: for each passed event, (kind, index, target).
     pub fn passed_events(&mut self, t0: f64, y0: &[f64], t1: f64, y1: &[f64]) -> Vec<EventFn> {
         let mut out = vec![];
+        let (p0, w0) = (self.sys.profile.angle(t0), self.sys.profile.speed(t0));
+        let (p1, w1) = (self.sys.profile.angle(t1), self.sys.profile.speed(t1));
         for s in 0..self.sys.switches.len() {
             if !self.sys.switches[s].active {
                 continue;
             }
-            let (a0, r0) = self.switch_angle(s, t0, y0);
-            let (a1, _) = self.switch_angle(s, t1, y1);
+            // the quadratic prediction is far more accurate than a factor 2
+            if self.pred[s] > 2.0 * (t1 - t0) {
+                continue;
+            }
+            let (a0, r0) = self.switch_angle_at(s, t0, p0, w0, y0);
+            let (a1, _) = self.switch_angle_at(s, t1, p1, w1, y1);
             let sign = if r0 == 0.0 { 1.0 } else { r0.signum() };
             let (dist, target) = self.next_boundary(s, a0, sign);
             let tol = ANGLE_TOL.max(r0.abs() * EVENT_GROUP_TIME);

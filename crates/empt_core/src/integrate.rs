@@ -406,6 +406,9 @@ struct Dopri5 {
     abs: Vec<f64>,
     rel: Vec<f64>,
     rejected: u64,
+    /// previous accepted error (PI step control) and whether the last attempt was rejected
+    err_old: f64,
+    last_rejected: bool,
 }
 
 impl Dopri5 {
@@ -421,6 +424,8 @@ impl Dopri5 {
             abs,
             rel,
             rejected: 0,
+            err_old: 1e-4,
+            last_rejected: false,
         }
     }
 }
@@ -472,17 +477,24 @@ impl Stepper for Dopri5 {
             self.rejected += 1;
             return Ok(false);
         }
-        let fac = if err == 0.0 { 5.0 } else { (0.9 * err.powf(-0.2)).clamp(0.2, 5.0) };
+        // PI step-size control (Hairer & Wanner's DOPRI5: beta = 0.04)
+        let beta = 0.04;
+        let e = err.max(1e-10);
+        let fac = (0.9 * e.powf(-0.2 + 0.75 * beta) * self.err_old.powf(beta)).clamp(0.2, 5.0);
         if err <= 1.0 {
             self.h_used = h;
             // an event-cut step says little about the step the error allows
             if !limited || fac < 1.0 {
+                let fac = if self.last_rejected { fac.min(1.0) } else { fac };
                 self.h = (h * fac).min(self.hmax);
             }
+            self.err_old = e.max(1e-4);
+            self.last_rejected = false;
             Ok(true)
         } else {
             self.rejected += 1;
-            self.h = h * fac.min(1.0);
+            self.last_rejected = true;
+            self.h = h * (0.9 * e.powf(-0.2)).clamp(0.2, 1.0);
             Ok(false)
         }
     }
