@@ -1,1 +1,52 @@
-//! Resonance-residual fault detection (Fig 5.13, 5.18). Owned by the fault-detection work.
+//! Resonance-residual fault detection (Fig 5.13, 5.18) and the signal tools it is built from.
+//!
+//! - [`park`]: abc <-> dq (amplitude-invariant, q leading d, phase order of (5.11));
+//! - [`order`]: computed order tracking (time -> uniform shaft-angle grid), tachometer and
+//!   encoder angle reconstruction;
+//! - [`spectrum`]: planned real FFT with a 0-peak amplitude convention;
+//! - [`residual`]: the pipeline object [`ResonanceResidual`], planned once and run many times;
+//! - [`measure`]: realism helpers (noise at an SNR, ADC and encoder quantisation, PMSM harmonics).
+//!
+//! Conventions used throughout: angles in rad, frequencies in Hz, shaft orders in cycles per
+//! mechanical revolution, amplitudes 0-peak.
+
+pub mod measure;
+pub mod order;
+pub mod park;
+pub mod residual;
+pub mod spectrum;
+
+pub use order::{angle_from_encoder_counts, angle_from_tacho, OrderGrid, OrderResampler};
+pub use park::{abc_to_dq, dq_to_abc};
+pub use residual::{Band, Component, Current, Line, ResidualConfig, ResidualParams, ResidualResult, ResonanceResidual};
+pub use spectrum::AmplitudeSpectrum;
+
+use crate::error::SignalError;
+
+pub(crate) fn invalid(field: &str, value: f64, allowed: impl Into<String>) -> SignalError {
+    SignalError::InvalidParameter { field: field.to_string(), value, allowed: allowed.into() }
+}
+
+/// Every value finite, else `NonFinite` with the first bad index.
+pub(crate) fn check_finite(field: &str, x: &[f64]) -> Result<(), SignalError> {
+    match x.iter().position(|v| !v.is_finite()) {
+        Some(index) => Err(SignalError::NonFinite { field: field.to_string(), index }),
+        None => Ok(()),
+    }
+}
+
+pub(crate) fn check_len(field: &str, x: &[f64], expected: usize) -> Result<(), SignalError> {
+    if x.len() == expected {
+        Ok(())
+    } else {
+        Err(SignalError::WrongLength { field: field.to_string(), expected, found: x.len() })
+    }
+}
+
+pub(crate) fn check_positive(field: &str, v: f64) -> Result<f64, SignalError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(invalid(field, v, "finite and > 0"))
+    }
+}

@@ -1,0 +1,403 @@
+//! Computed order tracking: resampling from time to a uniform grid in shaft angle.
+//!
+//! The grid starts at the first angle sample and spans an *integer* number of revolutions `R`,
+//! with `p` samples per revolution (`M = R p` samples). Every shaft order that is a multiple of
+//! `1/R` (in particular every integer order: mesh lines of a gear on that shaft, the harmonics of
+//! the electrical frequency `f_e = pole_pairs x f_shaft`) then falls exactly on an FFT bin, free
+//! of leakage, whatever the speed profile.
+//!
+//! The default `p = ceil(fs / f_min)` (rounded up to a multiple of 16, `f_min` the slowest
+//! quarter-revolution speed in the record) makes the angle grid at least as dense as the time
+//! grid everywhere, so resampling cannot alias. A coarser user-chosen `p` switches on an
+//! anti-alias low-pass (zero-phase, applied in time before resampling) at
+//! `0.45 p f_min` Hz, 90 % of the grid's Nyquist at the slowest speed.
+//! Values between samples come from 4-point (cubic) Lagrange interpolation in time, at the
+//! instants where the angle, linearly interpolated between its samples, crosses the grid.
+
+use crate::error::SignalError;
+use crate::signal::{check_finite, check_positive, invalid};
+use realfft::num_complex::Complex64;
+use realfft::RealFftPlanner;
+use std::f64::consts::PI;
+
+const TWO_PI: f64 = 2.0 * PI;
+
+/// Check that `angle` is finite and never decreases.
+///
+/// # Errors
+/// `NonFinite`, `NonMonotonic` (index of the first sample below its predecessor).
+pub fn check_nondecreasing(field: &str, angle: &[f64]) -> Result<(), SignalError> {
+    check_finite(field, angle)?;
+    match angle.windows(2).position(|w| w[1] < w[0]) {
+        Some(i) => Err(SignalError::NonMonotonic { field: field.to_string(), index: i + 1 }),
+        None => Ok(()),
+    }
+}
+
+/// Piecewise-linear interpolation through increasing knots `(tk, yk)` at sample instants
+/// `i` (in samples), extrapolated linearly at both ends with the first and last slopes.
+fn interp_knots(tk: &[f64], yk: &[f64], n: usize) -> Vec<f64> {
+    let mut out = Vec::with_capacity(n);
+    let last = tk.len() - 1;
+    let mut j = 0;
+    for i in 0..n {
+        let t = i as f64;
+        while j + 1 < last && tk[j + 1] <= t {
+            j += 1;
+        }
+        let slope = (yk[j + 1] - yk[j]) / (tk[j + 1] - tk[j]);
+        out.push(yk[j] + slope * (t - tk[j]));
+    }
+    out
+}
+
+/// A smooth angle from a sampled encoder *count* angle (non-decreasing, with flat runs where
+/// the count did not change between samples).
+///
+/// A count that first shows at sample `j` crossed its boundary somewhere in `(j-1, j]`; we place
+/// the crossing at `j - 1/2` and interpolate linearly between crossings (piecewise-constant
+/// speed). A strictly increasing input is returned unchanged.
+///
+/// # Errors
+/// `NonFinite`, `NonMonotonic`, `InvalidParameter` if the angle changes fewer than twice.
+pub fn angle_from_encoder_counts(angle: &[f64]) -> Result<Vec<f64>, SignalError> {
+    check_nondecreasing("angle", angle)?;
+    if angle.windows(2).all(|w| w[1] > w[0]) {
+        return Ok(angle.to_vec());
+    }
+    let mut tk = Vec::new();
+    let mut yk = Vec::new();
+    for j in 1..angle.len() {
+        if angle[j] > angle[j - 1] {
+            tk.push(j as f64 - 0.5);
+            yk.push(angle[j]);
+        }
+    }
+    if tk.len() < 2 {
+        return Err(invalid("angle", tk.len() as f64, "an angle that changes at least twice"));
+    }
+    Ok(interp_knots(&tk, &yk, angle.len()))
+}
+
+/// Mechanical angle (rad, starting at 0 on the first pulse) from a tachometer pulse train.
+///
+/// Rising crossings of `threshold` (default: half-way between the signal's extremes) are located
+/// to a fraction of a sample by linear interpolation; each advances the angle by
+/// `2 pi / pulses_per_rev`; the angle is linear between pulses and extrapolated at the ends.
+///
+/// # Errors
+/// `NonFinite`, `InvalidParameter` for `pulses_per_rev == 0` or fewer than two pulses.
+pub fn angle_from_tacho(
+    signal: &[f64],
+    pulses_per_rev: usize,
+    threshold: Option<f64>,
+) -> Result<Vec<f64>, SignalError> {
+    check_finite("tacho", signal)?;
+    if pulses_per_rev == 0 {
+        return Err(invalid("pulses_per_rev", 0.0, ">= 1"));
+    }
+    let (lo, hi) = signal.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+    let thr = threshold.unwrap_or(0.5 * (lo + hi));
+    if !thr.is_finite() {
+        return Err(invalid("threshold", thr, "finite"));
+    }
+    let step = TWO_PI / pulses_per_rev as f64;
+    let mut tk = Vec::new();
+    let mut yk = Vec::new();
+    for i in 1..signal.len() {
+        let (x0, x1) = (signal[i - 1], signal[i]);
+        if x0 < thr && x1 >= thr {
+            tk.push((i - 1) as f64 + (thr - x0) / (x1 - x0));
+            yk.push(yk.len() as f64 * step);
+        }
+    }
+    if tk.len() < 2 {
+        return Err(invalid("tacho", tk.len() as f64, "at least 2 pulses (rising edges through the threshold)"));
+    }
+    Ok(interp_knots(&tk, &yk, signal.len()))
+}
+
+/// The uniform angle grid chosen for one record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OrderGrid {
+    /// First grid angle (rad) = first angle sample.
+    pub theta0: f64,
+    /// Grid samples per revolution `p`.
+    pub samples_per_rev: usize,
+    /// Whole revolutions spanned `R`.
+    pub n_revs: usize,
+    /// Mean shaft speed over the grid's span, rev/s.
+    pub mean_speed_hz: f64,
+    /// Slowest and fastest quarter-revolution speeds, rev/s.
+    pub min_speed_hz: f64,
+    pub max_speed_hz: f64,
+    /// Time of the first and of the last grid angle (s, from the first sample).
+    pub t_start: f64,
+    pub t_end: f64,
+    /// Anti-alias low-pass cutoff in Hz, when one is applied.
+    pub anti_alias_hz: Option<f64>,
+}
+
+impl OrderGrid {
+    /// Number of grid samples `R p`.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.n_revs * self.samples_per_rev
+    }
+    /// Never true for a planned grid.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Grid spacing, rad.
+    #[must_use]
+    pub fn dtheta(&self) -> f64 {
+        TWO_PI / self.samples_per_rev as f64
+    }
+    /// Highest frequency (Hz) present in the time signal at every instant and representable on
+    /// the grid at every speed, for content at a fixed order: band edges must stay below this
+    /// value times `mean / max` speed.
+    #[must_use]
+    pub fn usable_hz(&self, fs: f64) -> f64 {
+        let mut lim = 0.5 * fs;
+        lim = lim.min(0.5 * self.samples_per_rev as f64 * self.min_speed_hz);
+        if let Some(fc) = self.anti_alias_hz {
+            lim = lim.min(0.8 * fc);
+        }
+        lim
+    }
+}
+
+/// Fractional sample index at which the (linearly interpolated) angle reaches `phi`,
+/// searching forward from `*j`.
+#[inline]
+fn time_of_angle(angle: &[f64], phi: f64, j: &mut usize) -> f64 {
+    let n = angle.len();
+    while *j + 2 < n && angle[*j + 1] <= phi {
+        *j += 1;
+    }
+    let (a0, a1) = (angle[*j], angle[*j + 1]);
+    *j as f64 + (phi - a0) / (a1 - a0)
+}
+
+/// 4-point Lagrange weights at `t` in `[0, 1)` between nodes 0 and 1 of nodes `-1, 0, 1, 2`.
+#[inline]
+fn lagrange4(t: f64) -> [f64; 4] {
+    let (tp1, tm1, tm2) = (t + 1.0, t - 1.0, t - 2.0);
+    [
+        -t * tm1 * tm2 / 6.0,
+        tp1 * tm1 * tm2 / 2.0,
+        -tp1 * t * tm2 / 2.0,
+        tp1 * t * tm1 / 6.0,
+    ]
+}
+
+/// Cubic interpolation of `x` at fractional index `s` (stencil clamped inside the record).
+#[inline]
+pub(crate) fn cubic_at(x: &[f64], s: f64) -> f64 {
+    let n = x.len();
+    let base = ((s.floor() as isize) - 1).clamp(0, n as isize - 4) as usize;
+    let w = lagrange4(s - (base + 1) as f64);
+    w[0] * x[base] + w[1] * x[base + 1] + w[2] * x[base + 2] + w[3] * x[base + 3]
+}
+
+/// Cubic interpolation of the periodic sequence `x` at fractional index `s`.
+#[inline]
+pub(crate) fn cubic_periodic(x: &[f64], s: f64) -> f64 {
+    let m = x.len() as isize;
+    let f = s.floor();
+    let w = lagrange4(s - f);
+    let i = f as isize;
+    let at = |k: isize| x[(k.rem_euclid(m)) as usize];
+    w[0] * at(i - 1) + w[1] * at(i) + w[2] * at(i + 1) + w[3] * at(i + 2)
+}
+
+/// Resampler from time to shaft angle; holds FFT plans (anti-alias filter) between runs.
+pub struct OrderResampler {
+    planner: RealFftPlanner<f64>,
+    work: Vec<f64>,
+    spec: Vec<Complex64>,
+}
+
+impl Default for OrderResampler {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl OrderResampler {
+    #[must_use]
+    pub fn new() -> Self {
+        Self { planner: RealFftPlanner::new(), work: Vec::new(), spec: Vec::new() }
+    }
+
+    /// Choose the grid for a record whose mechanical angle is `angle` (rad, strictly increasing)
+    /// sampled at `fs`.
+    ///
+    /// # Arguments
+    /// * `samples_per_rev` - grid density `p`; default `ceil(fs / f_min)` rounded up to a
+    ///   multiple of 16 (never coarser than the time grid), capped at `8 fs / f_mean`;
+    /// * `n_revs` - revolutions to keep from the start; default all whole revolutions.
+    ///
+    /// # Errors
+    /// `InvalidParameter` for fewer than 4 samples, less than one revolution, bad `fs`, or an
+    /// `n_revs` above what the record holds.
+    pub fn plan_grid(
+        &self,
+        angle: &[f64],
+        fs: f64,
+        samples_per_rev: Option<usize>,
+        n_revs: Option<usize>,
+    ) -> Result<OrderGrid, SignalError> {
+        check_positive("fs", fs)?;
+        let n = angle.len();
+        if n < 4 {
+            return Err(invalid("angle", n as f64, "at least 4 samples"));
+        }
+        let theta0 = angle[0];
+        let revs = (angle[n - 1] - theta0) / TWO_PI;
+        let max_revs = revs.floor() as usize;
+        if max_revs < 1 {
+            return Err(invalid("angle", revs, "a record spanning at least one revolution"));
+        }
+        let n_revs = match n_revs {
+            None => max_revs,
+            Some(r) if r >= 1 && r <= max_revs => r,
+            Some(r) => return Err(invalid("n_revs", r as f64, format!("in [1, {max_revs}] (whole revolutions in the record)"))),
+        };
+        let theta_end = theta0 + n_revs as f64 * TWO_PI;
+        let mut j = 0;
+        let i_end = time_of_angle(angle, theta_end, &mut j);
+        let t_end = i_end / fs;
+        let mean_speed_hz = n_revs as f64 / t_end;
+        // Quarter-revolution windows over the span: slowest and fastest speeds.
+        let w = ((0.25 * fs / mean_speed_hz).round() as usize).clamp(1, n - 1);
+        let last = (i_end.ceil() as usize).min(n - 1);
+        let (mut f_min, mut f_max) = (f64::INFINITY, 0.0_f64);
+        let mut i = 0;
+        while i < last {
+            let k = (i + w).min(last);
+            let f = (angle[k] - angle[i]) / TWO_PI * fs / (k - i) as f64;
+            f_min = f_min.min(f);
+            f_max = f_max.max(f);
+            i = k;
+        }
+        if !(f_min > 0.0) {
+            return Err(invalid("angle", f_min, "a shaft that keeps turning (speed > 0 in every quarter revolution)"));
+        }
+        let p = match samples_per_rev {
+            Some(p) if p >= 4 => p,
+            Some(p) => return Err(invalid("samples_per_rev", p as f64, ">= 4")),
+            None => {
+                let want = (fs / f_min).min(8.0 * fs / mean_speed_hz).ceil() as usize;
+                want.div_ceil(16).max(1) * 16
+            }
+        };
+        let anti_alias_hz = if (p as f64) * f_min < fs * (1.0 - 1e-9) { Some(0.45 * p as f64 * f_min) } else { None };
+        let dtheta = TWO_PI / p as f64;
+        let mut j = 0;
+        let i_last = time_of_angle(angle, theta0 + (n_revs * p - 1) as f64 * dtheta, &mut j);
+        Ok(OrderGrid {
+            theta0,
+            samples_per_rev: p,
+            n_revs,
+            mean_speed_hz,
+            min_speed_hz: f_min,
+            max_speed_hz: f_max,
+            t_start: 0.0,
+            t_end: i_last / fs,
+            anti_alias_hz,
+        })
+    }
+
+    /// Zero-phase low-pass of `x` (length n) at `fc` Hz by FFT, cosine taper over
+    /// `[0.8 fc, fc]`, result in `self.work`.
+    fn lowpass(&mut self, x: &[f64], fs: f64, fc: f64) -> Result<(), SignalError> {
+        let n = x.len();
+        let r2c = self.planner.plan_fft_forward(n);
+        let c2r = self.planner.plan_fft_inverse(n);
+        self.work.clear();
+        self.work.extend_from_slice(x);
+        self.spec.resize(n / 2 + 1, Complex64::new(0.0, 0.0));
+        r2c.process(&mut self.work, &mut self.spec).map_err(|e| invalid("fft", n as f64, format!("realfft: {e}")))?;
+        let df = fs / n as f64;
+        let f1 = 0.8 * fc;
+        for (k, s) in self.spec.iter_mut().enumerate() {
+            let f = k as f64 * df;
+            let g = if f <= f1 {
+                1.0
+            } else if f >= fc {
+                0.0
+            } else {
+                0.5 * (1.0 + (PI * (f - f1) / (fc - f1)).cos())
+            };
+            *s *= g / n as f64;
+        }
+        self.spec[0].im = 0.0;
+        if n % 2 == 0 {
+            if let Some(l) = self.spec.last_mut() {
+                l.im = 0.0;
+            }
+        }
+        c2r.process(&mut self.spec, &mut self.work).map_err(|e| invalid("fft", n as f64, format!("realfft: {e}")))?;
+        Ok(())
+    }
+
+    /// Resample `x` (time samples at `fs`, same length as `angle`) onto `grid`, into `out`
+    /// (length `grid.len()`).
+    ///
+    /// # Errors
+    /// `WrongLength`, `NonFinite`.
+    pub fn resample_into(
+        &mut self,
+        x: &[f64],
+        angle: &[f64],
+        fs: f64,
+        grid: &OrderGrid,
+        out: &mut [f64],
+    ) -> Result<(), SignalError> {
+        crate::signal::check_len("x", x, angle.len())?;
+        crate::signal::check_len("out", out, grid.len())?;
+        check_finite("x", x)?;
+        let src: &[f64] = match grid.anti_alias_hz {
+            Some(fc) => {
+                self.lowpass(x, fs, fc)?;
+                &self.work
+            }
+            None => x,
+        };
+        let dtheta = grid.dtheta();
+        let mut j = 0;
+        for (k, o) in out.iter_mut().enumerate() {
+            let s = time_of_angle(angle, grid.theta0 + k as f64 * dtheta, &mut j);
+            *o = cubic_at(src, s);
+        }
+        Ok(())
+    }
+
+    /// Resample onto a new grid vector.
+    ///
+    /// # Errors
+    /// As [`Self::resample_into`].
+    pub fn resample(&mut self, x: &[f64], angle: &[f64], fs: f64, grid: &OrderGrid) -> Result<Vec<f64>, SignalError> {
+        let mut out = vec![0.0; grid.len()];
+        self.resample_into(x, angle, fs, grid, &mut out)?;
+        Ok(out)
+    }
+}
+
+/// Map an angle-domain sequence `r` on `grid` (periodic over the grid's `R` revolutions, as an
+/// IFFT output is) back to the time samples whose angle lies on the grid's span.
+/// Returns `(first_sample_index, values)`.
+#[must_use]
+pub fn angle_to_time(r: &[f64], angle: &[f64], grid: &OrderGrid) -> (usize, Vec<f64>) {
+    let span = grid.n_revs as f64 * TWO_PI;
+    let dtheta = grid.dtheta();
+    let i0 = angle.iter().position(|&a| a >= grid.theta0).unwrap_or(angle.len());
+    let vals = angle[i0..]
+        .iter()
+        .take_while(|&&a| a - grid.theta0 < span)
+        .map(|&a| cubic_periodic(r, (a - grid.theta0) / dtheta))
+        .collect();
+    (i0, vals)
+}

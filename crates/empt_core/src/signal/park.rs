@@ -1,0 +1,94 @@
+//! Park transform, amplitude-invariant, q axis leading d by 90 deg.
+//!
+//! Inverse (the phase order of (5.11)):
+//! `i_a = i_d cos th - i_q sin th`, `i_b` and `i_c` the same at `th - 2pi/3` and `th + 2pi/3`,
+//! with `th` the *electrical* angle (`pole_pairs x` mechanical). A balanced set of amplitude `I`
+//! gives `|i_dq| = I` (amplitude invariant). The zero-sequence component is discarded.
+
+use crate::error::SignalError;
+use crate::signal::{check_finite, check_len};
+use std::f64::consts::PI;
+
+const SHIFT: f64 = 2.0 * PI / 3.0;
+
+/// abc -> dq at the electrical angles `theta_e`, written into `d` and `q`.
+///
+/// # Errors
+/// `WrongLength` if the slices differ in length, `NonFinite` on NaN/inf input.
+pub fn abc_to_dq_into(
+    a: &[f64],
+    b: &[f64],
+    c: &[f64],
+    theta_e: &[f64],
+    d: &mut [f64],
+    q: &mut [f64],
+) -> Result<(), SignalError> {
+    let n = theta_e.len();
+    for (name, x) in [("current[:, 0]", a), ("current[:, 1]", b), ("current[:, 2]", c)] {
+        check_len(name, x, n)?;
+        check_finite(name, x)?;
+    }
+    check_finite("angle", theta_e)?;
+    check_len("d", d, n)?;
+    check_len("q", q, n)?;
+    for i in 0..n {
+        let th = theta_e[i];
+        let (sa, ca) = th.sin_cos();
+        // cos/sin of th -+ 2pi/3 from the angle-sum identities: one sin_cos per sample.
+        let (s3, c3) = SHIFT.sin_cos();
+        let (cb, sb) = (ca * c3 + sa * s3, sa * c3 - ca * s3);
+        let (cc, sc) = (ca * c3 - sa * s3, sa * c3 + ca * s3);
+        d[i] = (2.0 / 3.0) * (a[i] * ca + b[i] * cb + c[i] * cc);
+        q[i] = -(2.0 / 3.0) * (a[i] * sa + b[i] * sb + c[i] * sc);
+    }
+    Ok(())
+}
+
+/// abc -> dq; returns `(d, q)`.
+///
+/// ```
+/// use empt_core::signal::{abc_to_dq, dq_to_abc};
+/// let th: Vec<f64> = (0..50).map(|k| 0.1 * k as f64).collect();
+/// let (a, b, c) = dq_to_abc(&vec![-4.0; 50], &vec![-3.5; 50], &th).unwrap();
+/// let (d, q) = abc_to_dq(&a, &b, &c, &th).unwrap();
+/// assert!((d[7] + 4.0).abs() < 1e-12 && (q[7] + 3.5).abs() < 1e-12);
+/// ```
+///
+/// # Errors
+/// As [`abc_to_dq_into`].
+pub fn abc_to_dq(
+    a: &[f64],
+    b: &[f64],
+    c: &[f64],
+    theta_e: &[f64],
+) -> Result<(Vec<f64>, Vec<f64>), SignalError> {
+    let n = theta_e.len();
+    let (mut d, mut q) = (vec![0.0; n], vec![0.0; n]);
+    abc_to_dq_into(a, b, c, theta_e, &mut d, &mut q)?;
+    Ok((d, q))
+}
+
+/// dq -> abc at the electrical angles `theta_e`; returns `(a, b, c)`.
+///
+/// # Errors
+/// `WrongLength`, `NonFinite`.
+pub fn dq_to_abc(
+    d: &[f64],
+    q: &[f64],
+    theta_e: &[f64],
+) -> Result<(Vec<f64>, Vec<f64>, Vec<f64>), SignalError> {
+    let n = theta_e.len();
+    check_len("d", d, n)?;
+    check_len("q", q, n)?;
+    check_finite("d", d)?;
+    check_finite("q", q)?;
+    check_finite("angle", theta_e)?;
+    let mut out = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    for i in 0..n {
+        let th = theta_e[i];
+        out.0[i] = d[i] * th.cos() - q[i] * th.sin();
+        out.1[i] = d[i] * (th - SHIFT).cos() - q[i] * (th - SHIFT).sin();
+        out.2[i] = d[i] * (th + SHIFT).cos() - q[i] * (th + SHIFT).sin();
+    }
+    Ok(out)
+}
