@@ -1,2 +1,456 @@
-"""empt.detect (placeholder)."""
-__all__: list = []
+"""Resonance-residual gearbox fault detection from stator current (thesis Fig 5.13, eq 5.18).
+
+The numerics run in Rust (``empt_core::signal``); this module converts arrays, wraps results
+and draws figures. See ``docs/detection.md`` for the conventions:
+
+- dq: amplitude-invariant Park transform, q leading d, ``i_a = i_d cos th - i_q sin th`` with
+  ``th = pole_pairs x`` the mechanical angle;
+- the analysed component is ``i_q`` by default (``component="q" | "d" | "magnitude"``);
+- spectra are 0-peak amplitudes over an integer number of shaft revolutions; the axis is in shaft
+  orders and in Hz at the nominal (by default the record's mean) shaft speed.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+from typing import NamedTuple, Optional, Sequence
+
+import numpy as np
+
+from . import _empt
+from .errors import WrongLengthError
+
+__all__ = [
+    "resonance_residual",
+    "ResonanceResidual",
+    "ResidualResult",
+    "Spectrum",
+    "amplitude_spectrum",
+    "abc_to_dq",
+    "dq_to_abc",
+    "order_resample",
+    "angle_from_tacho",
+    "angle_from_encoder_counts",
+    "add_white_noise",
+    "quantize_adc",
+    "quantize_encoder",
+    "inject_machine_harmonics",
+    "TESTBED_MACHINE_HARMONICS",
+    "add_detect_command",
+]
+
+#: PMSM structural harmonics of the testbed, orders of f_e (thesis §5.2.4, MODEL.md §5).
+TESTBED_MACHINE_HARMONICS = (1, 2, 3, 4, 6, 12, 14, 16, 18, 21, 24)
+
+
+class Spectrum(NamedTuple):
+    """A one-sided 0-peak amplitude spectrum with its axis (unpacks as ``freq, amp``)."""
+
+    freq: np.ndarray
+    amp: np.ndarray
+
+
+def _f64(x, name: str, ndim: int) -> np.ndarray:
+    a = np.ascontiguousarray(np.asarray(x, dtype=np.float64))
+    if a.ndim != ndim:
+        raise WrongLengthError(
+            f"`{name}` must be a {ndim}-D array, got {a.ndim}-D", field=f"{name}.ndim", expected=ndim, found=a.ndim
+        )
+    return a
+
+
+class ResidualResult:
+    """Result of :func:`resonance_residual`.
+
+    Attributes
+    ----------
+    fi : float
+        ``PP(r) / sum A_GM,i`` (5.18).
+    fi_existing : float or None
+        Existing-method indicator: amplitude of the ``f_GF`` line in the dq spectrum over the same
+        sum; ``None`` without a fault frequency.
+    residual : ndarray
+        ``r`` on the angle grid ``angle`` (rad); ``residual_time`` on the time samples ``time``.
+    spectrum : Spectrum
+        ``(freq_hz, amplitude)`` of the analysed component before zeroing; ``orders`` its axis in
+        shaft orders; ``filtered_spectrum`` after zeroing and band-pass.
+    mesh_amplitudes : ndarray
+        ``A_GM,i`` for i = 1..n_mesh_harmonics.
+    sidebands : ndarray, (n_mesh_harmonics, 2 n_sidebands + 1)
+        Amplitude at ``i f_GM + j f_GF``, ``j = -n..n`` (centre column: the mesh line).
+    band_sidebands : ndarray, (2 n_sidebands + 1,)
+        Amplitude at ``f_centre + j f_GF`` (band centre).
+    params : dict
+        Every value used (band, harmonics, zeroing width, grid, speeds, component ...).
+
+    Iterating yields ``time, residual_time`` (so ``t, r = result``).
+    """
+
+    def __init__(self, raw: dict):
+        p = dict(raw["params"])
+        p["band_hz"] = tuple(p["band_hz"])
+        p["machine_harmonics"] = tuple(p["machine_harmonics"])
+        self.params = p
+        self.fi = float(raw["fi"])
+        self.fi_existing = None if raw["fi_existing"] is None else float(raw["fi_existing"])
+        self.peak_to_peak = float(raw["peak_to_peak"])
+        self.fault_amplitude = raw["fault_amplitude"]
+        self.orders = raw["orders"]
+        self.spectrum = Spectrum(raw["freq_hz"], raw["amplitude"])
+        self.filtered_spectrum = Spectrum(raw["freq_hz"], raw["filtered_amplitude"])
+        self.angle = raw["angle"]
+        self.residual = raw["residual"]
+        self.time = raw["time"]
+        self.residual_time = raw["residual_time"]
+        self.mesh_amplitudes = raw["mesh_amplitudes"]
+        ns = 2 * p["n_sidebands"] + 1
+        sb = raw["sidebands"]
+        self.sidebands = sb.reshape(-1, ns) if sb.size else sb.reshape(0, ns)
+        self.band_sidebands = raw["band_sidebands"]
+
+    def __iter__(self):
+        return iter((self.time, self.residual_time))
+
+    def __repr__(self) -> str:
+        ex = "None" if self.fi_existing is None else f"{self.fi_existing:.4g}"
+        return (
+            f"ResidualResult(fi={self.fi:.4g}, fi_existing={ex}, band_hz={self.params['band_hz']}, "
+            f"component={self.params['component']!r}, n_revs={self.params['n_revs']})"
+        )
+
+    def plot(self, fig=None, *, max_freq_hz: Optional[float] = None):
+        """Spectrum, filtered spectrum and residual (Fig 5.16/5.20 style); returns the figure.
+
+        ``fig``: a matplotlib Figure to draw into (default: a new ``pyplot`` figure).
+        """
+        from .plotting_detect import plot_result
+
+        return plot_result(self, fig=fig, max_freq_hz=max_freq_hz)
+
+
+class ResonanceResidual:
+    """The pipeline planned once (FFT plans and buffers kept) and run on many records.
+
+    Parameters are those of :func:`resonance_residual` except the data.
+
+    Examples
+    --------
+    >>> pipe = ResonanceResidual(50_000.0, mesh_order=21, fault_order=1)  # doctest: +SKIP
+    >>> results = [pipe(i_abc, theta) for i_abc, theta in records]       # doctest: +SKIP
+    """
+
+    def __init__(
+        self,
+        fs: float,
+        *,
+        mesh_frequency_hz: Optional[float] = None,
+        mesh_order: Optional[float] = None,
+        fault_frequency_hz: Optional[float] = None,
+        fault_order: Optional[float] = None,
+        band_hz: Sequence[float] = (400.0, 500.0),
+        band_center_hz: Optional[float] = None,
+        band_half_width_hz: Optional[float] = None,
+        machine_harmonics: Sequence[float] = (),
+        n_mesh_harmonics: Optional[int] = None,
+        zero_width: int = 1,
+        samples_per_rev: Optional[int] = None,
+        n_revs: Optional[int] = None,
+        nominal_speed_hz: Optional[float] = None,
+        n_sidebands: int = 3,
+        pole_pairs: int = 2,
+        component: str = "q",
+    ):
+        lo, hi = band_hz
+        self._inner = _empt.ResonanceResidual(
+            float(fs),
+            mesh_frequency_hz=None if mesh_frequency_hz is None else float(mesh_frequency_hz),
+            mesh_order=None if mesh_order is None else float(mesh_order),
+            fault_frequency_hz=None if fault_frequency_hz is None else float(fault_frequency_hz),
+            fault_order=None if fault_order is None else float(fault_order),
+            band_hz=(float(lo), float(hi)),
+            band_center_hz=None if band_center_hz is None else float(band_center_hz),
+            band_half_width_hz=None if band_half_width_hz is None else float(band_half_width_hz),
+            machine_harmonics=[float(h) for h in machine_harmonics],
+            n_mesh_harmonics=3 if n_mesh_harmonics is None else int(n_mesh_harmonics),
+            zero_width=int(zero_width),
+            samples_per_rev=None if samples_per_rev is None else int(samples_per_rev),
+            n_revs=None if n_revs is None else int(n_revs),
+            nominal_speed_hz=None if nominal_speed_hz is None else float(nominal_speed_hz),
+            n_sidebands=int(n_sidebands),
+            pole_pairs=int(pole_pairs),
+            component=str(component),
+        )
+
+    def __call__(self, current, angle) -> ResidualResult:
+        """Run on ``current`` ((n, 3) phases or (n, 2) dq) and the mechanical ``angle`` (rad)."""
+        cur = _f64(current, "current", 2)
+        ang = _f64(angle, "angle", 1)
+        return ResidualResult(self._inner.run(cur, ang))
+
+    run = __call__
+
+
+def resonance_residual(
+    current,
+    angle,
+    fs: float,
+    *,
+    mesh_frequency_hz: Optional[float] = None,
+    mesh_order: Optional[float] = None,
+    fault_frequency_hz: Optional[float] = None,
+    band_hz: Sequence[float] = (400, 500),
+    machine_harmonics: Sequence[float] = (),
+    n_mesh_harmonics: Optional[int] = None,
+    pole_pairs: int = 2,
+    component: str = "q",
+    fault_order: Optional[float] = None,
+    band_center_hz: Optional[float] = None,
+    band_half_width_hz: Optional[float] = None,
+    zero_width: int = 1,
+    samples_per_rev: Optional[int] = None,
+    n_revs: Optional[int] = None,
+    nominal_speed_hz: Optional[float] = None,
+    n_sidebands: int = 3,
+) -> ResidualResult:
+    """Resonance-residual fault indicator of a stator-current record (Fig 5.13, eq 5.18).
+
+    Parameters
+    ----------
+    current : array_like, (n, 3) or (n, 2)
+        Phase currents ``i_a, i_b, i_c`` (A), or ``i_d, i_q``.
+    angle : array_like, (n,)
+        Mechanical rotor angle (rad), unwrapped and non-decreasing (an encoder count angle with
+        flat runs is accepted; see :func:`angle_from_tacho` for a pulse train).
+    fs : float
+        Sample rate, Hz.
+    mesh_frequency_hz, mesh_order : float
+        Mesh frequency in Hz at the nominal speed, or as a shaft order (exactly one).
+    fault_frequency_hz, fault_order : float, optional
+        ``f_GF`` for the existing-method indicator and the sidebands.
+    band_hz : (lo, hi)
+        Pass band in Hz at the nominal speed (default 400-500, thesis §5.2.3). Or give
+        ``band_center_hz`` (e.g. ``f_N`` of (5.9)) and ``band_half_width_hz``.
+    machine_harmonics : sequence of float
+        Orders of ``f_e`` (as seen in the dq spectrum) to zero; the testbed's list is
+        :data:`TESTBED_MACHINE_HARMONICS`.
+    n_mesh_harmonics : int, optional
+        Mesh harmonics summed in the denominator of (5.18); default 3. All mesh harmonics below
+        Nyquist are zeroed regardless.
+    pole_pairs : int
+        Electrical angle = ``pole_pairs x angle``.
+    component : {"q", "d", "magnitude"}
+        Current component analysed (default ``"q"``: torque oscillation modulates i_q).
+    zero_width : int
+        Half-width in bins of each zeroed line and of line-amplitude windows (default 1).
+    samples_per_rev, n_revs : int, optional
+        Angle grid density and revolutions analysed (defaults: never coarser than the time grid;
+        all whole revolutions).
+    nominal_speed_hz : float, optional
+        Shaft speed (rev/s) used for Hz <-> order conversion; default the record's mean.
+    n_sidebands : int
+        Sidebands ``+-1..n`` of ``f_GF`` reported.
+
+    Returns
+    -------
+    ResidualResult
+
+    Raises
+    ------
+    SignalParameterError
+        No (or two) mesh specifications, a band outside the usable range, bad settings.
+    WrongLengthError, NonFiniteError, NonMonotonicError
+        Bad input arrays.
+    """
+    pipe = ResonanceResidual(
+        fs,
+        mesh_frequency_hz=mesh_frequency_hz,
+        mesh_order=mesh_order,
+        fault_frequency_hz=fault_frequency_hz,
+        fault_order=fault_order,
+        band_hz=band_hz,
+        band_center_hz=band_center_hz,
+        band_half_width_hz=band_half_width_hz,
+        machine_harmonics=machine_harmonics,
+        n_mesh_harmonics=n_mesh_harmonics,
+        zero_width=zero_width,
+        samples_per_rev=samples_per_rev,
+        n_revs=n_revs,
+        nominal_speed_hz=nominal_speed_hz,
+        n_sidebands=n_sidebands,
+        pole_pairs=pole_pairs,
+        component=component,
+    )
+    return pipe(current, angle)
+
+
+# ----------------------------------------------------------------- building blocks
+
+
+def amplitude_spectrum(x, fs: float) -> Spectrum:
+    """One-sided 0-peak amplitude spectrum ``(freq, amp)`` of a real record (Rust realfft)."""
+    f, a = _empt.amplitude_spectrum(_f64(x, "x", 1), float(fs))
+    return Spectrum(f, a)
+
+
+def abc_to_dq(current, theta_e):
+    """(n, 3) phase currents -> (n, 2) ``[i_d, i_q]`` at the electrical angle ``theta_e``."""
+    cur = _f64(current, "current", 2)
+    if cur.shape[1] != 3:
+        raise WrongLengthError("current must be (n, 3)", field="current.shape[1]", expected=3, found=cur.shape[1])
+    th = _f64(theta_e, "theta_e", 1)
+    d, q = _empt.abc_to_dq(*(np.ascontiguousarray(cur[:, k]) for k in range(3)), th)
+    return np.column_stack((d, q))
+
+
+def dq_to_abc(dq, theta_e):
+    """(n, 2) ``[i_d, i_q]`` -> (n, 3) phase currents (``i_a = i_d cos th - i_q sin th``)."""
+    cur = _f64(dq, "dq", 2)
+    if cur.shape[1] != 2:
+        raise WrongLengthError("dq must be (n, 2)", field="dq.shape[1]", expected=2, found=cur.shape[1])
+    th = _f64(theta_e, "theta_e", 1)
+    a, b, c = _empt.dq_to_abc(np.ascontiguousarray(cur[:, 0]), np.ascontiguousarray(cur[:, 1]), th)
+    return np.column_stack((a, b, c))
+
+
+def order_resample(x, angle, fs: float, *, samples_per_rev: Optional[int] = None, n_revs: Optional[int] = None):
+    """Resample ``x`` onto a uniform grid of the mechanical ``angle``.
+
+    Returns ``(angle_grid, y, grid)`` with ``grid`` a dict (samples_per_rev, n_revs, speeds,
+    anti_alias_hz).
+    """
+    return _empt.order_resample(
+        _f64(x, "x", 1), _f64(angle, "angle", 1), float(fs), samples_per_rev=samples_per_rev, n_revs=n_revs
+    )
+
+
+def angle_from_tacho(signal, pulses_per_rev: int = 1, *, threshold: Optional[float] = None) -> np.ndarray:
+    """Mechanical angle (rad, 0 at the first pulse) from a tachometer pulse train."""
+    return _empt.angle_from_tacho(_f64(signal, "tacho", 1), int(pulses_per_rev), threshold=threshold)
+
+
+def angle_from_encoder_counts(angle) -> np.ndarray:
+    """Smooth angle from a sampled encoder-count angle (flat runs between counts)."""
+    return _empt.angle_from_encoder_counts(_f64(angle, "angle", 1))
+
+
+# ----------------------------------------------------------------- realism helpers
+
+
+def add_white_noise(x, snr_db: float, *, seed: int) -> np.ndarray:
+    """Add white Gaussian noise at ``snr_db`` relative to each column's mean-square power.
+
+    ``x`` 1-D or 2-D (columns = channels, each with its own seeded stream).
+    """
+    a = np.asarray(x, dtype=np.float64)
+    if a.ndim == 1:
+        return _empt.add_white_noise(np.ascontiguousarray(a), float(snr_db), seed=int(seed), stream=0)
+    cols = [
+        _empt.add_white_noise(np.ascontiguousarray(a[:, k]), float(snr_db), seed=int(seed), stream=k)
+        for k in range(a.shape[1])
+    ]
+    return np.column_stack(cols)
+
+
+def quantize_adc(x, *, bits: int, full_scale: float) -> np.ndarray:
+    """Mid-tread ADC of ``bits`` over ``[-full_scale, full_scale]`` (clipping), any shape."""
+    a = np.asarray(x, dtype=np.float64)
+    out = _empt.quantize_adc(np.ascontiguousarray(a.ravel()), bits=int(bits), full_scale=float(full_scale))
+    return out.reshape(a.shape)
+
+
+def quantize_encoder(angle, *, ppr: int) -> np.ndarray:
+    """The angle an encoder of ``ppr`` counts per revolution reports (floor to a count)."""
+    return _empt.quantize_encoder(_f64(angle, "angle", 1), ppr=int(ppr))
+
+
+def inject_machine_harmonics(current, theta_e, orders, amplitudes, phases=None, *, frame: str = "dq") -> np.ndarray:
+    """Add PMSM structural harmonics (orders of ``f_e``, 0-pk amplitudes) to (n, 3) currents.
+
+    ``frame="dq"``: a q-axis ripple that reads at ``h f_e`` in the dq spectrum (where
+    :func:`resonance_residual` zeroes ``machine_harmonics``); ``frame="abc"``: a positive-sequence
+    phase harmonic at ``h f_e`` in each phase.
+    """
+    cur = _f64(current, "current", 2)
+    orders = [float(h) for h in orders]
+    amplitudes = [float(a) for a in amplitudes]
+    phases = [0.0] * len(orders) if phases is None else [float(p) for p in phases]
+    a, b, c = _empt.inject_harmonics(cur, _f64(theta_e, "theta_e", 1), orders, amplitudes, phases, frame=frame)
+    return np.column_stack((a, b, c))
+
+
+# ----------------------------------------------------------------- CLI
+
+
+def _parse_columns(items: Optional[Sequence[str]]) -> Optional[dict]:
+    if not items:
+        return None
+    out = {}
+    for it in items:
+        key, sep, val = it.partition("=")
+        if not sep:
+            raise argparse.ArgumentTypeError(f"--column expects ROLE=NAME, got {it!r}")
+        out[key.strip()] = val.strip()
+    return out
+
+
+def add_detect_command(subparsers) -> argparse.ArgumentParser:
+    """Add ``empt detect FILE --fs ... --band LO HI [--mesh-frequency ...] [--out DIR]``."""
+    p = subparsers.add_parser(
+        "detect",
+        help="resonance-residual fault indicator of a measured current record",
+        description="Read a current + angle record (CSV, NPZ, MAT, TDMS), print the resonance-residual "
+        "and existing-method indicators and write PNG figures.",
+    )
+    p.add_argument("file", metavar="FILE")
+    p.add_argument("--fs", type=float, default=None, help="sample rate, Hz (default: from a time column)")
+    p.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), default=(400.0, 500.0))
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--mesh-frequency", type=float, help="mesh frequency, Hz at the nominal speed")
+    g.add_argument("--mesh-order", type=float, help="mesh frequency as a shaft order")
+    p.add_argument("--fault-frequency", type=float, default=None, help="f_GF, Hz at the nominal speed")
+    p.add_argument("--pole-pairs", type=int, default=2)
+    p.add_argument("--component", choices=("q", "d", "magnitude"), default="q")
+    p.add_argument("--machine-harmonics", type=float, nargs="*", default=(), help="orders of f_e to zero")
+    p.add_argument("--testbed-harmonics", action="store_true", help="zero the testbed's PMSM harmonics")
+    p.add_argument("--n-mesh-harmonics", type=int, default=None)
+    p.add_argument("--zero-width", type=int, default=1)
+    p.add_argument("--column", action="append", metavar="ROLE=NAME",
+                   help="column mapping, roles ia ib ic (or id iq), angle, time, tacho; repeatable")
+    p.add_argument("--pulses-per-rev", type=int, default=1, help="tachometer pulses per revolution")
+    p.add_argument("--out", default=None, metavar="DIR", help="directory for PNG figures")
+    p.set_defaults(func=_run_detect)
+    return p
+
+
+def _run_detect(args) -> int:
+    from .io import read_measurement
+
+    m = read_measurement(args.file, columns=_parse_columns(args.column), fs=args.fs,
+                         pulses_per_rev=args.pulses_per_rev)
+    harm = list(args.machine_harmonics) + (list(TESTBED_MACHINE_HARMONICS) if args.testbed_harmonics else [])
+    res = resonance_residual(
+        m.current, m.angle, m.fs,
+        mesh_frequency_hz=args.mesh_frequency, mesh_order=args.mesh_order,
+        fault_frequency_hz=args.fault_frequency, band_hz=tuple(args.band),
+        machine_harmonics=sorted(set(harm)), n_mesh_harmonics=args.n_mesh_harmonics,
+        pole_pairs=args.pole_pairs, component=args.component, zero_width=args.zero_width,
+    )
+    p = res.params
+    print(f"file               {args.file}")
+    print(f"nominal speed      {p['nominal_speed_hz'] * 60:.2f} rpm ({p['n_revs']} revolutions)")
+    print(f"mesh               {p['mesh_frequency_hz']:.3f} Hz (order {p['mesh_order']:.4f})")
+    print(f"band               {p['band_hz'][0]:g}-{p['band_hz'][1]:g} Hz, component i_{p['component']}")
+    print(f"sum A_GM           {float(np.sum(res.mesh_amplitudes)):.6g}")
+    print(f"FI (5.18)          {res.fi:.6g}")
+    if res.fi_existing is not None:
+        print(f"FI existing        {res.fi_existing:.6g}")
+    if args.out:
+        from matplotlib.figure import Figure
+
+        os.makedirs(args.out, exist_ok=True)
+        stem = os.path.splitext(os.path.basename(args.file))[0]
+        fig = res.plot(fig=Figure(figsize=(9, 8)))
+        path = os.path.join(args.out, f"{stem}_residual.png")
+        fig.savefig(path, dpi=120)
+        print(f"figure             {path}")
+    return 0

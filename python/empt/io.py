@@ -1,0 +1,218 @@
+"""Reading measured current records: CSV, NPZ, MAT (scipy.io.loadmat), TDMS (npTDMS, optional).
+
+A column mapping names, for each *role*, the column (or variable / TDMS channel) holding it:
+
+- currents: ``ia``, ``ib``, ``ic`` (phase currents) or ``id``, ``iq`` (already dq);
+- shaft: ``angle`` (mechanical angle; rad unless ``angle_unit`` says otherwise, wrapped or
+  unwrapped) or ``tacho`` (pulse train, with ``pulses_per_rev``);
+- ``time`` (s, optional when ``fs`` is given).
+
+The default mapping is the identity on those role names. Errors are typed:
+:class:`~empt.errors.DataError` (missing column, unreadable file, no sample rate),
+:class:`~empt.errors.WrongLengthError`, :class:`~empt.errors.NonFiniteError`,
+:class:`~empt.errors.NonMonotonicError` (angle or time going backwards).
+"""
+from __future__ import annotations
+
+import csv
+import os
+from dataclasses import dataclass, field
+from typing import Mapping, Optional
+
+import numpy as np
+
+from .errors import DataError, NonFiniteError, NonMonotonicError, WrongLengthError
+
+__all__ = ["Measurement", "read_measurement"]
+
+_ROLES = ("ia", "ib", "ic", "id", "iq", "angle", "tacho", "time")
+
+
+@dataclass
+class Measurement:
+    """A current record: ``current`` (n, 3) phases or (n, 2) dq, mechanical ``angle`` (rad),
+    sample rate ``fs`` (Hz), ``time`` (s) and the ``columns`` mapping used."""
+
+    current: np.ndarray
+    angle: np.ndarray
+    fs: float
+    time: np.ndarray
+    columns: dict = field(default_factory=dict)
+    frame: str = "abc"
+
+
+def _read_csv(path: str, delimiter: Optional[str]) -> dict:
+    with open(path, newline="") as fh:
+        head = fh.readline()
+        if delimiter is None:
+            try:
+                delimiter = csv.Sniffer().sniff(head, delimiters=",;\t ").delimiter
+            except csv.Error:
+                delimiter = ","
+        names = [h.strip().strip('"') for h in next(csv.reader([head], delimiter=delimiter))]
+    try:
+        data = np.loadtxt(path, delimiter=delimiter, skiprows=1, ndmin=2)
+    except ValueError as e:
+        raise DataError(f"{path}: cannot parse numeric CSV data: {e}", field="file") from None
+    if data.shape[1] != len(names):
+        raise WrongLengthError(
+            f"{path}: {len(names)} header names but {data.shape[1]} data columns",
+            field="header", expected=len(names), found=data.shape[1],
+        )
+    return {n: data[:, k] for k, n in enumerate(names)}
+
+
+def _read_npz(path: str) -> dict:
+    with np.load(path, allow_pickle=False) as z:
+        return {k: np.asarray(z[k]) for k in z.files}
+
+
+def _read_mat(path: str) -> dict:
+    from scipy.io import loadmat
+
+    raw = loadmat(path, squeeze_me=True)
+    return {k: np.asarray(v) for k, v in raw.items() if not k.startswith("__")}
+
+
+def _read_tdms(path: str) -> tuple[dict, Optional[float]]:
+    try:
+        from nptdms import TdmsFile
+    except ImportError:
+        raise DataError(
+            "reading TDMS needs the optional package npTDMS: pip install 'empt[tdms]' (or npTDMS)",
+            field="file",
+        ) from None
+    out, fs = {}, None
+    for group in TdmsFile.read(path).groups():
+        for ch in group.channels():
+            arr = np.asarray(ch[:], dtype=np.float64)
+            out[f"{group.name}/{ch.name}"] = arr
+            out.setdefault(ch.name, arr)
+            inc = ch.properties.get("wf_increment")
+            if fs is None and inc:
+                fs = 1.0 / float(inc)
+    return out, fs
+
+
+def _column(data: dict, role: str, name: str, path: str) -> np.ndarray:
+    if name not in data:
+        raise DataError(
+            f"{path}: no column {name!r} for {role!r}; available: {sorted(data)}",
+            field=role, name=name, known=sorted(data),
+        )
+    a = np.asarray(data[name], dtype=np.float64).ravel()
+    bad = np.flatnonzero(~np.isfinite(a))
+    if bad.size:
+        raise NonFiniteError(f"{path}: column {name!r} ({role}) is not finite at index {bad[0]}",
+                             field=role, index=int(bad[0]))
+    return a
+
+
+def read_measurement(
+    path,
+    *,
+    columns: Optional[Mapping[str, str]] = None,
+    fs: Optional[float] = None,
+    angle_unit: str = "rad",
+    pulses_per_rev: int = 1,
+    delimiter: Optional[str] = None,
+) -> Measurement:
+    """Read a current + angle record.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        ``.csv`` / ``.txt`` (header row of names), ``.npz``, ``.mat``, ``.tdms``.
+    columns : mapping role -> name, optional
+        Roles ``ia ib ic`` (or ``id iq``), ``angle`` (or ``tacho``), ``time``. Unmapped roles
+        default to their own name when such a column exists.
+    fs : float, optional
+        Sample rate (Hz); default from the ``time`` column (or the TDMS ``wf_increment``).
+    angle_unit : {"rad", "deg", "rev"}
+        Unit of the angle column. A wrapped angle (sawtooth) is unwrapped.
+    pulses_per_rev : int
+        Tachometer pulses per revolution when the shaft is given as ``tacho``.
+
+    Returns
+    -------
+    Measurement
+    """
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise DataError(f"no such file: {path}", field="file")
+    ext = os.path.splitext(path)[1].lower()
+    file_fs = None
+    if ext in (".csv", ".txt"):
+        data = _read_csv(path, delimiter)
+    elif ext == ".npz":
+        data = _read_npz(path)
+    elif ext == ".mat":
+        data = _read_mat(path)
+    elif ext == ".tdms":
+        data, file_fs = _read_tdms(path)
+    else:
+        raise DataError(f"{path}: unknown format {ext!r}; expected .csv, .npz, .mat or .tdms", field="file")
+
+    mapping = {r: r for r in _ROLES if r in data}
+    unknown = set(columns or {}) - set(_ROLES)
+    if unknown:
+        raise DataError(f"unknown column roles {sorted(unknown)}; known: {list(_ROLES)}", field="columns")
+    mapping.update(columns or {})
+
+    if all(r in mapping for r in ("ia", "ib", "ic")):
+        roles, frame = ("ia", "ib", "ic"), "abc"
+    elif all(r in mapping for r in ("id", "iq")):
+        roles, frame = ("id", "iq"), "dq"
+    else:
+        missing = [r for r in ("ia", "ib", "ic") if r not in mapping]
+        raise DataError(
+            f"{path}: no current columns for {missing} (map ia/ib/ic or id/iq); available: {sorted(data)}",
+            field=missing[0], known=sorted(data),
+        )
+    cols = [_column(data, r, mapping[r], path) for r in roles]
+    n = cols[0].size
+    for r, c in zip(roles, cols):
+        if c.size != n:
+            raise WrongLengthError(f"{path}: {r!r} has {c.size} samples, {roles[0]!r} has {n}",
+                                   field=r, expected=n, found=c.size)
+
+    time = None
+    if "time" in mapping:
+        time = _column(data, "time", mapping["time"], path)
+        if time.size != n:
+            raise WrongLengthError(f"{path}: 'time' has {time.size} samples, expected {n}",
+                                   field="time", expected=n, found=time.size)
+        back = np.flatnonzero(np.diff(time) <= 0)
+        if back.size:
+            raise NonMonotonicError(f"{path}: time not increasing at index {back[0] + 1}",
+                                    field="time", index=int(back[0] + 1))
+    if fs is None:
+        fs = file_fs
+    if fs is None and time is not None and n > 1:
+        fs = 1.0 / float(np.median(np.diff(time)))
+    if fs is None or not (np.isfinite(fs) and fs > 0):
+        raise DataError(f"{path}: no sample rate: give fs= or a time column", field="fs")
+    if time is None:
+        time = np.arange(n) / fs
+
+    if "angle" in mapping:
+        ang = _column(data, "angle", mapping["angle"], path)
+        scale = {"rad": 1.0, "deg": np.pi / 180.0, "rev": 2 * np.pi}.get(angle_unit)
+        if scale is None:
+            raise DataError(f"angle_unit {angle_unit!r}: expected 'rad', 'deg' or 'rev'", field="angle_unit")
+        ang = np.unwrap(ang * scale)
+    elif "tacho" in mapping:
+        from .detect import angle_from_tacho
+
+        ang = angle_from_tacho(_column(data, "tacho", mapping["tacho"], path), pulses_per_rev)
+    else:
+        raise DataError(f"{path}: no 'angle' or 'tacho' column; available: {sorted(data)}",
+                        field="angle", known=sorted(data))
+    if ang.size != n:
+        raise WrongLengthError(f"{path}: 'angle' has {ang.size} samples, expected {n}",
+                               field="angle", expected=n, found=ang.size)
+    back = np.flatnonzero(np.diff(ang) < 0)
+    if back.size:
+        raise NonMonotonicError(f"{path}: angle decreases at index {back[0] + 1} (after unwrapping)",
+                                field="angle", index=int(back[0] + 1))
+    return Measurement(np.column_stack(cols), ang, float(fs), time, dict(mapping), frame)
