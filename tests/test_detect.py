@@ -1,0 +1,263 @@
+"""Resonance-residual pipeline: every assert against an independent value (closed forms, a plain
+numpy/scipy implementation written here, Table 5.4, published bearing factors)."""
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+import pytest
+from scipy.interpolate import CubicSpline
+
+import empt.detect as det
+from empt import errors
+from empt.frequencies import (
+    bearing_frequencies,
+    planetary_fault_frequencies,
+    planetary_mesh_frequency,
+    spur_mesh_frequency,
+)
+
+TAU = 2 * np.pi
+
+
+def park_inverse(d, q, th):
+    """i_x = i_d cos(th_x) - i_q sin(th_x), th_b,c = th -+ 2pi/3 (written independently here)."""
+    return np.column_stack([d * np.cos(th + s) - q * np.sin(th + s) for s in (0.0, -TAU / 3, TAU / 3)])
+
+
+def make_record(n_revs=40, fs=40_000.0, drift=0.02, seed=3):
+    """Condition-I-like record: 10 rev/s sun, drifting speed, q current with mesh lines at
+    orders 21, 42, 63, fault lines around the 446 Hz mode, noise; phases via inverse Park."""
+    t_total = n_revs / 10.0 + 0.05
+    t = np.arange(int(t_total * fs)) / fs
+    theta = TAU * (10.0 * t + drift * 10.0 / (TAU * 0.5) * np.sin(TAU * 0.5 * t))
+    rng = np.random.default_rng(seed)
+    q = (-3.53 + 0.2 * np.cos(21 * theta) + 0.05 * np.cos(42 * theta + 0.3) + 0.02 * np.cos(63 * theta)
+         + 0.003 * np.cos(44 * theta) + 0.002 * np.cos(45 * theta + 1.0) + 0.004 * np.cos(theta)
+         + 0.01 * np.cos(12 * 2 * theta) + 2e-4 * rng.standard_normal(t.size))
+    d = -3.96 + 0.01 * np.cos(21 * theta)
+    return park_inverse(d, q, 2 * theta), theta, fs, d, q
+
+
+def reference_pipeline(x, theta, fs, p, mesh_order, band, harmonics_orders, n_mesh, w):
+    """Plain numpy/scipy version of Fig 5.13 on a given grid density p."""
+    n_revs = int(np.floor((theta[-1] - theta[0]) / TAU))
+    m = n_revs * p
+    grid = theta[0] + np.arange(m) * TAU / p
+    t_idx = np.interp(grid, theta, np.arange(theta.size))
+    y = CubicSpline(np.arange(x.size), x)(t_idx)
+    X = np.fft.rfft(y)
+    amp = np.abs(X) * 2 / m
+    amp[0] /= 2
+    t_end = np.interp(theta[0] + n_revs * TAU, theta, np.arange(theta.size)) / fs
+    f_nom = n_revs / t_end
+    freq = np.arange(X.size) / n_revs * f_nom
+    mesh_amp = []
+    for i in range(1, n_mesh + 1):
+        k = int(round(i * mesh_order * n_revs))
+        mesh_amp.append(np.sqrt(np.sum(amp[k - w:k + w + 1] ** 2)))
+    Xf = X.copy()
+    for o in [i * mesh_order for i in range(1, 200)] + list(harmonics_orders):
+        k = int(round(o * n_revs))
+        if k < X.size:
+            Xf[max(k - w, 0):k + w + 1] = 0
+    Xf[(freq < band[0]) | (freq > band[1])] = 0
+    r = np.fft.irfft(Xf, m)
+    return np.ptp(r) / np.sum(mesh_amp), np.array(mesh_amp), r, f_nom
+
+
+def test_pipeline_matches_plain_numpy_implementation():
+    cur, theta, fs, _, _ = make_record()
+    harm = det.TESTBED_MACHINE_HARMONICS
+    res = det.resonance_residual(cur, theta, fs, mesh_frequency_hz=210.0, fault_frequency_hz=10.0,
+                                 machine_harmonics=harm, samples_per_rev=4096)
+    # independent dq of the phases, then the reference pipeline
+    th_e = 2 * theta
+    q_ref = -(2 / 3) * sum(cur[:, k] * np.sin(th_e + s) for k, s in enumerate((0.0, -TAU / 3, TAU / 3)))
+    fi, mesh_amp, r, f_nom = reference_pipeline(q_ref, theta, fs, 4096, 210.0 / res.params["nominal_speed_hz"],
+                                                (400, 500), [2 * h for h in harm], 3, 1)
+    assert res.params["nominal_speed_hz"] == pytest.approx(f_nom, rel=1e-12)
+    # Rust interpolates with 4-point Lagrange, the reference with a cubic spline: both are cubic,
+    # so in-band values differ by O((2 pi f_hi / fs)^4) = (2 pi 500 / 40000)^4 = 3.8e-5.
+    tol = (TAU * 500 / fs) ** 4
+    assert res.fi == pytest.approx(fi, rel=tol)
+    np.testing.assert_allclose(res.mesh_amplitudes, mesh_amp, rtol=tol)
+    np.testing.assert_allclose(res.residual, r, atol=tol * np.ptp(r))
+    assert res.params["samples_per_rev"] == 4096 and res.params["n_revs"] == 40
+
+
+def test_fi_closed_form_and_existing_indicator():
+    # constant 10 rev/s, grid on the samples: residual = b cos(45 th) exactly, PP = 2b
+    fs, n_revs = 45_000.0, 12
+    theta = TAU * 10.0 * np.arange(n_revs * 4500 + 1) / fs
+    q = -3.5 + 0.2 * np.cos(21 * theta) + 0.05 * np.cos(42 * theta) + 0.03 * np.cos(63 * theta) \
+        + 0.004 * np.cos(45 * theta) + 0.007 * np.cos(theta + 0.2) + 0.05 * np.cos(30 * theta)
+    dq = np.column_stack((np.full_like(q, -3.9), q))
+    res = det.resonance_residual(dq, theta, fs, mesh_order=21, fault_order=1, samples_per_rev=4500)
+    s = 0.2 + 0.05 + 0.03
+    assert res.fi == pytest.approx(0.008 / s, rel=1e-9)
+    assert res.fi_existing == pytest.approx(0.007 / s, rel=1e-9)
+    np.testing.assert_allclose(res.mesh_amplitudes, [0.2, 0.05, 0.03], rtol=1e-9)
+    f, a = res.spectrum
+    k = np.argmin(abs(f - 450.0))
+    assert f[k] == pytest.approx(450.0) and a[k] == pytest.approx(0.004, rel=1e-9)
+    assert res.sidebands.shape == (3, 7)
+    t, r = res
+    np.testing.assert_allclose(r, 0.004 * np.cos(45 * TAU * 10 * t), atol=1e-10)
+    # params reproduce the run
+    again = det.resonance_residual(dq, theta, fs, **{k: res.params[k] for k in (
+        "mesh_order", "fault_order", "samples_per_rev", "band_hz", "machine_harmonics",
+        "n_mesh_harmonics", "zero_width", "component", "pole_pairs", "n_revs", "nominal_speed_hz")})
+    assert again.fi == res.fi
+
+
+def test_runup_line_stays_in_one_bin():
+    fs, t_total = 20_000.0, 4.0
+    t = np.arange(int(fs * t_total)) / fs
+    theta = TAU * (8.0 * t + 0.5 * 1.0 * t ** 2)  # 8 -> 12 rev/s
+    x = np.cos(21 * theta)
+    ang, y, grid = det.order_resample(x, theta, fs)
+    f, a = det.amplitude_spectrum(y, grid["samples_per_rev"])
+    k = 21 * grid["n_revs"]
+    assert f[k] == pytest.approx(21.0)
+    assert a[k] ** 2 / np.sum(a ** 2) > 1 - 1e-8
+    assert grid["min_speed_hz"] == pytest.approx(8.0, rel=0.02)
+
+
+def test_amplitude_spectrum_against_naive_dft():
+    rng = np.random.default_rng(5)
+    for n in (9, 64, 101):
+        x = rng.standard_normal(n)
+        f, a = det.amplitude_spectrum(x, 100.0)
+        k = np.arange(n // 2 + 1)
+        dft = np.array([np.sum(x * np.exp(-2j * np.pi * kk * np.arange(n) / n)) for kk in k])
+        want = 2 * np.abs(dft) / n
+        want[0] /= 2
+        if n % 2 == 0:
+            want[-1] /= 2
+        np.testing.assert_allclose(a, want, atol=1e-12)
+        np.testing.assert_allclose(f, k * 100.0 / n)
+
+
+def test_park_round_trip_and_convention():
+    rng = np.random.default_rng(1)
+    th = rng.uniform(-10, 10, 200)
+    dq = rng.normal(size=(200, 2))
+    abc = det.dq_to_abc(dq, th)
+    np.testing.assert_allclose(abc, park_inverse(dq[:, 0], dq[:, 1], th), atol=1e-12)
+    np.testing.assert_allclose(det.abc_to_dq(abc, th), dq, atol=1e-12)
+
+
+def test_band_centred_on_mode_and_components():
+    cur, theta, fs, d, q = make_record(n_revs=20)
+    a = det.resonance_residual(cur, theta, fs, mesh_order=21, band_center_hz=450.0, band_half_width_hz=50.0)
+    b = det.resonance_residual(cur, theta, fs, mesh_order=21, band_hz=(400, 500))
+    assert a.fi == pytest.approx(b.fi, rel=1e-12) and a.params["band_hz"] == (400.0, 500.0)
+    # the d current carries no in-band line: its FI is noise-free zero
+    c = det.resonance_residual(cur, theta, fs, mesh_order=21, component="d")
+    assert c.peak_to_peak < 1e-6 * b.peak_to_peak
+    with pytest.raises(errors.SignalParameterError):
+        det.resonance_residual(cur, theta, fs, mesh_order=21, component="x")
+
+
+def test_pipeline_object_reuse_gives_identical_results():
+    cur, theta, fs, _, _ = make_record(n_revs=10)
+    pipe = det.ResonanceResidual(fs, mesh_frequency_hz=210.0)
+    r1, r2 = pipe(cur, theta), pipe(cur, theta)
+    assert r1.fi == r2.fi
+    np.testing.assert_array_equal(r1.residual, r2.residual)
+
+
+def test_typed_errors():
+    cur, theta, fs, _, _ = make_record(n_revs=5)
+    with pytest.raises(errors.SignalParameterError) as e:
+        det.resonance_residual(cur, theta, fs)
+    assert e.value.field == "mesh_frequency_hz"
+    with pytest.raises(errors.WrongLengthError) as e:
+        det.resonance_residual(cur[:-3], theta, fs, mesh_order=21)
+    assert e.value.expected == theta.size and e.value.found == theta.size - 3
+    with pytest.raises(errors.WrongLengthError):
+        det.resonance_residual(cur[:, 0], theta, fs, mesh_order=21)
+    with pytest.raises(errors.WrongLengthError):
+        det.resonance_residual(np.zeros((theta.size, 4)), theta, fs, mesh_order=21)
+    bad = cur.copy()
+    bad[10, 1] = np.nan
+    with pytest.raises(errors.NonFiniteError) as e:
+        det.resonance_residual(bad, theta, fs, mesh_order=21)
+    assert e.value.index == 10
+    back = theta.copy()
+    back[50] = back[48]
+    with pytest.raises(errors.NonMonotonicError) as e:
+        det.resonance_residual(cur, back, fs, mesh_order=21)
+    assert e.value.index == 50 and isinstance(e.value, ValueError)
+    with pytest.raises(errors.SignalParameterError) as e:
+        det.resonance_residual(cur, theta, fs, mesh_order=21, band_hz=(19_000, 25_000))
+    assert e.value.field == "band_hz"
+    with pytest.raises(errors.SignalParameterError):
+        det.resonance_residual(cur, theta, fs, mesh_order=21, band_hz=(500, 400))
+
+
+def test_frequencies_testbed_and_bearing():
+    # Table 5.4: f_GM 210/525 Hz and f_GF 10/25 Hz at 600/1500 rpm
+    assert planetary_mesh_frequency(28, 84, 10.0) == pytest.approx(210.0)
+    f = planetary_fault_frequencies(28, 28, 84, 4, 25.0)
+    assert f["mesh_hz"] == pytest.approx(525.0) and f["annulus_fault_hz"] == pytest.approx(25.0)
+    assert spur_mesh_frequency(25, 10.0) == pytest.approx(250.0)
+    # CWRU SKF 6205 published multiples: BPFI 5.4152, BPFO 3.5848, FTF 0.39828, 2 BSF 4.7135
+    b = bearing_frequencies(9, 0.3126, 1.537, 0.0, 1.0)
+    assert b["bpfi_hz"] == pytest.approx(5.4152, rel=2e-4)
+    assert b["bpfo_hz"] == pytest.approx(3.5848, rel=2e-4)
+    assert b["ftf_hz"] == pytest.approx(0.39828, rel=2e-4)
+    assert 2 * b["bsf_hz"] == pytest.approx(4.7135, rel=2e-4)
+    with pytest.raises(errors.SignalParameterError):
+        bearing_frequencies(9, 2.0, 1.0)
+
+
+def test_realism_helpers_seeded():
+    x = np.column_stack([np.sin(np.arange(200_000) * 0.01 + s) for s in (0, 2, 4)])
+    y1 = det.add_white_noise(x, 30.0, seed=9)
+    y2 = det.add_white_noise(x, 30.0, seed=9)
+    np.testing.assert_array_equal(y1, y2)
+    snr = 10 * np.log10(np.mean(x ** 2, axis=0) / np.mean((y1 - x) ** 2, axis=0))
+    np.testing.assert_allclose(snr, 30.0, atol=0.05)
+    assert not np.allclose(y1[:, 0] - x[:, 0], y1[:, 1] - x[:, 1])
+    q = det.quantize_adc(np.array([[0.13, -0.2], [2.0, -2.0]]), bits=4, full_scale=1.0)  # step 1/8
+    np.testing.assert_allclose(q, [[0.125, -0.25], [0.875, -1.0]])
+    enc = det.quantize_encoder(np.array([0.0, 0.99, 1.01]) * TAU / 4, ppr=4)
+    np.testing.assert_allclose(enc, [0.0, 0.0, TAU / 4])
+    # a dq-frame harmonic h = 12 reads at 12 f_e in i_q: the pipeline zeroes it
+    cur, theta, fs, _, _ = make_record(n_revs=10)
+    th_e = 2 * theta
+    with_h = det.inject_machine_harmonics(cur, th_e, [12.0], [0.05])
+    dq = det.abc_to_dq(with_h - cur, th_e)
+    ang, y, grid = det.order_resample(dq[:, 1], theta, fs)
+    f, a = det.amplitude_spectrum(y, grid["samples_per_rev"])
+    assert a[24 * grid["n_revs"]] == pytest.approx(0.05, rel=1e-4)
+
+
+def test_encoder_quantised_angle_is_accepted():
+    cur, theta, fs, _, _ = make_record(n_revs=20, drift=0.0)
+    exact = det.resonance_residual(cur, theta, fs, mesh_order=21, fault_order=1)
+    enc = det.quantize_encoder(theta, ppr=4096)
+    coarse = det.resonance_residual(cur, enc, fs, mesh_order=21, fault_order=1)
+    assert coarse.fi == pytest.approx(exact.fi, rel=0.02)
+
+
+def test_plot_and_cli(tmp_path, capsys):
+    from matplotlib.figure import Figure
+
+    cur, theta, fs, _, _ = make_record(n_revs=10)
+    res = det.resonance_residual(cur, theta, fs, mesh_frequency_hz=210.0, fault_frequency_hz=10.0)
+    fig = res.plot(fig=Figure())
+    assert len(fig.axes) == 3
+    path = tmp_path / "rec.npz"
+    np.savez(path, ia=cur[:, 0], ib=cur[:, 1], ic=cur[:, 2], angle=theta)
+    parser = argparse.ArgumentParser(prog="empt")
+    sub = parser.add_subparsers(dest="command")
+    det.add_detect_command(sub)
+    args = parser.parse_args(["detect", str(path), "--fs", str(fs), "--band", "400", "500",
+                              "--mesh-frequency", "210", "--fault-frequency", "10", "--out", str(tmp_path / "fig")])
+    assert args.func(args) == 0
+    out = capsys.readouterr().out
+    assert f"{res.fi:.6g}" in out and f"{res.fi_existing:.6g}" in out
+    assert (tmp_path / "fig" / "rec_residual.png").stat().st_size > 1000
