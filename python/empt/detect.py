@@ -39,6 +39,8 @@ __all__ = [
     "add_detect_command",
 ]
 
+TAU = 2 * np.pi
+
 #: PMSM structural harmonics of the testbed, orders of f_e (thesis §5.2.4, MODEL.md §5).
 TESTBED_MACHINE_HARMONICS = (1, 2, 3, 4, 6, 12, 14, 16, 18, 21, 24)
 
@@ -86,7 +88,7 @@ class ResidualResult:
     Iterating yields ``time, residual_time`` (so ``t, r = result``).
     """
 
-    def __init__(self, raw: dict):
+    def __init__(self, raw: dict, angle_in=None):
         p = dict(raw["params"])
         p["band_hz"] = tuple(p["band_hz"])
         p["machine_harmonics"] = tuple(p["machine_harmonics"])
@@ -98,15 +100,38 @@ class ResidualResult:
         self.orders = raw["orders"]
         self.spectrum = Spectrum(raw["freq_hz"], raw["amplitude"])
         self.filtered_spectrum = Spectrum(raw["freq_hz"], raw["filtered_amplitude"])
-        self.angle = raw["angle"]
         self.residual = raw["residual"]
-        self.time = raw["time"]
-        self.residual_time = raw["residual_time"]
+        self.theta0 = float(raw["theta0"])
+        self._angle_in = angle_in
+        self._time = None
         self.mesh_amplitudes = raw["mesh_amplitudes"]
         ns = 2 * p["n_sidebands"] + 1
         sb = raw["sidebands"]
         self.sidebands = sb.reshape(-1, ns) if sb.size else sb.reshape(0, ns)
         self.band_sidebands = raw["band_sidebands"]
+
+    @property
+    def angle(self) -> np.ndarray:
+        """Grid angles (rad, mechanical) of :attr:`residual`."""
+        p = self.params
+        return self.theta0 + np.arange(p["n_revs"] * p["samples_per_rev"]) * (TAU / p["samples_per_rev"])
+
+    def _map_time(self):
+        if self._time is None:
+            p = self.params
+            i0, r = _empt.residual_to_time(self.residual, self._angle_in, self.theta0, p["samples_per_rev"], p["n_revs"])
+            self._time = ((i0 + np.arange(r.size)) / p["fs"], r)
+        return self._time
+
+    @property
+    def time(self) -> np.ndarray:
+        """Times (s from the first sample) of the samples covered by the angle grid."""
+        return self._map_time()[0]
+
+    @property
+    def residual_time(self) -> np.ndarray:
+        """The residual at those time samples (cubic interpolation in angle; computed on first use)."""
+        return self._map_time()[1]
 
     def __iter__(self):
         return iter((self.time, self.residual_time))
@@ -185,7 +210,7 @@ class ResonanceResidual:
         """Run on ``current`` ((n, 3) phases or (n, 2) dq) and the mechanical ``angle`` (rad)."""
         cur = _f64(current, "current", 2)
         ang = _f64(angle, "angle", 1)
-        return ResidualResult(self._inner.run(cur, ang))
+        return ResidualResult(self._inner.run(cur, ang), ang)
 
     run = __call__
 

@@ -196,13 +196,14 @@ fn fault_indicator_matches_closed_form() {
     let r = p.run(Current::Dq { d: &d, q: &q }, &theta).unwrap();
     let sum = 0.2 + 0.05 + 0.03;
     assert_eq!(r.params.n_revs, 20);
-    assert_eq!(r.params.samples_per_rev, 4512); // ceil(4500/16)*16: grid off the samples
+    // 16 x (smallest 2^a 3^b 5^c >= 4500/16 = 281.25) = 16 x 288: grid off the samples
+    assert_eq!(r.params.samples_per_rev, 4608);
     assert!(close(r.params.mean_speed_hz, 10.0, 1e-9));
     for (a, want) in r.mesh_amplitudes.iter().zip([0.2, 0.05, 0.03]) {
         assert!(close(*a, want, 1e-6), "{a} vs {want}");
     }
     // extremes of cos(45 theta) fall between grid points: PP within cos(pi 45/4512) of 2b
-    let pp_bound = 2.0 * 0.004 * (1.0 - (PI * 45.0 / 4512.0).cos());
+    let pp_bound = 2.0 * 0.004 * (1.0 - (PI * 45.0 / 4608.0).cos());
     assert!((r.peak_to_peak - 0.008).abs() < pp_bound + 1e-8, "{}", r.peak_to_peak);
     assert!(close(r.fi_existing.unwrap(), 0.007 / sum, 1e-6));
     let ns = 3;

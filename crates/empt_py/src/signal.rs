@@ -103,10 +103,8 @@ fn result_dict<'py>(py: Python<'py>, r: ResidualResult) -> PyResult<Bound<'py, P
     d.set_item("freq_hz", r.freq_hz.into_pyarray(py))?;
     d.set_item("amplitude", r.amplitude.into_pyarray(py))?;
     d.set_item("filtered_amplitude", r.filtered_amplitude.into_pyarray(py))?;
-    d.set_item("angle", r.angle.into_pyarray(py))?;
+    d.set_item("theta0", r.theta0)?;
     d.set_item("residual", r.residual.into_pyarray(py))?;
-    d.set_item("time", r.time.into_pyarray(py))?;
-    d.set_item("residual_time", r.residual_time.into_pyarray(py))?;
     d.set_item("mesh_amplitudes", r.mesh_amplitudes.into_pyarray(py))?;
     d.set_item("sidebands", r.sidebands.into_pyarray(py))?;
     d.set_item("band_sidebands", r.band_sidebands.into_pyarray(py))?;
@@ -165,6 +163,8 @@ impl PyResonanceResidual {
         cfg.n_sidebands = n_sidebands;
         cfg.pole_pairs = pole_pairs;
         cfg.component = component_of(component)?;
+        // the Python result maps the residual back to time lazily (residual_to_time)
+        cfg.map_to_time = false;
         Ok(Self { inner: sig::ResonanceResidual::new(cfg).map_err(to_py)? })
     }
 
@@ -189,6 +189,45 @@ impl PyResonanceResidual {
         });
         result_dict(py, res.map_err(to_py)?)
     }
+}
+
+/// The angle-domain residual `r` (on the grid `theta0 + k 2pi/samples_per_rev`, periodic over
+/// `n_revs`) at the time samples of `angle`; returns `(first_index, values)`.
+#[pyfunction]
+fn residual_to_time<'py>(
+    py: Python<'py>,
+    residual: PyReadonlyArray1<'py, f64>,
+    angle: PyReadonlyArray1<'py, f64>,
+    theta0: f64,
+    samples_per_rev: usize,
+    n_revs: usize,
+) -> PyResult<(usize, Arr<'py>)> {
+    let (r, angle) = (vec1("residual", &residual)?, vec1("angle", &angle)?);
+    if samples_per_rev == 0 || r.len() != samples_per_rev * n_revs {
+        return Err(sig_err(SignalError::WrongLength {
+            field: "residual".into(),
+            expected: samples_per_rev * n_revs,
+            found: r.len(),
+        }));
+    }
+    let (i0, v) = py
+        .detach(|| -> Result<_, SignalError> {
+            let theta = order::angle_from_encoder_counts(&angle)?;
+            let grid = order::OrderGrid {
+                theta0,
+                samples_per_rev,
+                n_revs,
+                mean_speed_hz: f64::NAN,
+                min_speed_hz: f64::NAN,
+                max_speed_hz: f64::NAN,
+                t_start: 0.0,
+                t_end: f64::NAN,
+                anti_alias_hz: None,
+            };
+            Ok(order::angle_to_time(&r, &theta, &grid))
+        })
+        .map_err(sig_err)?;
+    Ok((i0, v.into_pyarray(py)))
 }
 
 #[pyfunction]
@@ -391,6 +430,7 @@ fn bearing_frequencies<'py>(
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyResonanceResidual>()?;
     m.add_function(wrap_pyfunction!(abc_to_dq, m)?)?;
+    m.add_function(wrap_pyfunction!(residual_to_time, m)?)?;
     m.add_function(wrap_pyfunction!(dq_to_abc, m)?)?;
     m.add_function(wrap_pyfunction!(amplitude_spectrum, m)?)?;
     m.add_function(wrap_pyfunction!(order_resample, m)?)?;

@@ -168,10 +168,32 @@ impl OrderGrid {
     }
 }
 
+/// Smallest `16 x 2^a 3^b 5^c >= n`: an FFT-friendly grid density (the record's `R` is
+/// whatever it is; keeping `p` smooth keeps `M = R p` fast).
+#[must_use]
+pub fn next_smooth(n: usize) -> usize {
+    let target = n.div_ceil(16);
+    let mut best = usize::MAX;
+    let mut p2 = 1usize;
+    while p2 < 2 * target.max(1) {
+        let mut p3 = p2;
+        while p3 < 2 * target.max(1) {
+            let mut p5 = p3;
+            while p5 < target {
+                p5 *= 5;
+            }
+            best = best.min(p5);
+            p3 *= 3;
+        }
+        p2 *= 2;
+    }
+    16 * best
+}
+
 /// Fractional sample index at which the (linearly interpolated) angle reaches `phi`,
 /// searching forward from `*j`.
 #[inline]
-fn time_of_angle(angle: &[f64], phi: f64, j: &mut usize) -> f64 {
+pub(crate) fn time_of_angle(angle: &[f64], phi: f64, j: &mut usize) -> f64 {
     let n = angle.len();
     while *j + 2 < n && angle[*j + 1] <= phi {
         *j += 1;
@@ -182,7 +204,7 @@ fn time_of_angle(angle: &[f64], phi: f64, j: &mut usize) -> f64 {
 
 /// 4-point Lagrange weights at `t` in `[0, 1)` between nodes 0 and 1 of nodes `-1, 0, 1, 2`.
 #[inline]
-fn lagrange4(t: f64) -> [f64; 4] {
+pub(crate) fn lagrange4(t: f64) -> [f64; 4] {
     let (tp1, tm1, tm2) = (t + 1.0, t - 1.0, t - 2.0);
     [
         -t * tm1 * tm2 / 6.0,
@@ -208,8 +230,27 @@ pub(crate) fn cubic_periodic(x: &[f64], s: f64) -> f64 {
     let f = s.floor();
     let w = lagrange4(s - f);
     let i = f as isize;
+    if i >= 1 && i + 2 < m {
+        let i = i as usize;
+        return w[0] * x[i - 1] + w[1] * x[i] + w[2] * x[i + 1] + w[3] * x[i + 2];
+    }
     let at = |k: isize| x[(k.rem_euclid(m)) as usize];
     w[0] * at(i - 1) + w[1] * at(i) + w[2] * at(i + 1) + w[3] * at(i + 2)
+}
+
+/// Grid points per parallel chunk.
+const CHUNK: usize = 1 << 16;
+
+/// Run `f(first_index, chunk)` over `out` in parallel chunks (rayon).
+pub(crate) fn for_grid_chunks<F: Fn(usize, &mut [f64]) + Sync>(out: &mut [f64], f: F) {
+    use rayon::prelude::*;
+    out.par_chunks_mut(CHUNK).enumerate().for_each(|(c, chunk)| f(c * CHUNK, chunk));
+}
+
+/// Index `j` with `angle[j] <= phi` from which [`time_of_angle`] may search forward.
+#[inline]
+pub(crate) fn start_index(angle: &[f64], phi: f64) -> usize {
+    angle.partition_point(|&a| a <= phi).saturating_sub(1).min(angle.len().saturating_sub(2))
 }
 
 /// Resampler from time to shaft angle; holds FFT plans (anti-alias filter) between runs.
@@ -290,7 +331,7 @@ impl OrderResampler {
             Some(p) => return Err(invalid("samples_per_rev", p as f64, ">= 4")),
             None => {
                 let want = (fs / f_min).min(8.0 * fs / mean_speed_hz).ceil() as usize;
-                want.div_ceil(16).max(1) * 16
+                next_smooth(want.max(16))
             }
         };
         let anti_alias_hz = if (p as f64) * f_min < fs * (1.0 - 1e-9) { Some(0.45 * p as f64 * f_min) } else { None };
@@ -367,11 +408,14 @@ impl OrderResampler {
             None => x,
         };
         let dtheta = grid.dtheta();
-        let mut j = 0;
-        for (k, o) in out.iter_mut().enumerate() {
-            let s = time_of_angle(angle, grid.theta0 + k as f64 * dtheta, &mut j);
-            *o = cubic_at(src, s);
-        }
+        let theta0 = grid.theta0;
+        for_grid_chunks(out, |k0, chunk| {
+            let mut j = start_index(angle, theta0 + k0 as f64 * dtheta);
+            for (k, o) in chunk.iter_mut().enumerate() {
+                let s = time_of_angle(angle, theta0 + (k0 + k) as f64 * dtheta, &mut j);
+                *o = cubic_at(src, s);
+            }
+        });
         Ok(())
     }
 
@@ -393,11 +437,14 @@ impl OrderResampler {
 pub fn angle_to_time(r: &[f64], angle: &[f64], grid: &OrderGrid) -> (usize, Vec<f64>) {
     let span = grid.n_revs as f64 * TWO_PI;
     let dtheta = grid.dtheta();
-    let i0 = angle.iter().position(|&a| a >= grid.theta0).unwrap_or(angle.len());
-    let vals = angle[i0..]
-        .iter()
-        .take_while(|&&a| a - grid.theta0 < span)
-        .map(|&a| cubic_periodic(r, (a - grid.theta0) / dtheta))
-        .collect();
+    let i0 = angle.partition_point(|&a| a < grid.theta0);
+    let i1 = angle.partition_point(|&a| a - grid.theta0 < span).max(i0);
+    let mut vals = vec![0.0; i1 - i0];
+    let sub = &angle[i0..i1];
+    for_grid_chunks(&mut vals, |k0, chunk| {
+        for (k, v) in chunk.iter_mut().enumerate() {
+            *v = cubic_periodic(r, (sub[k0 + k] - grid.theta0) / dtheta);
+        }
+    });
     (i0, vals)
 }

@@ -92,3 +92,41 @@ pub fn dq_to_abc(
     }
     Ok(out)
 }
+
+/// One dq component (or the magnitude) of the phase currents at the *mechanical* angle
+/// `theta_m` times `pole_pairs`, into `out`: the pipeline's step 1 without storing both axes.
+///
+/// # Errors
+/// `WrongLength`, `NonFinite`.
+pub(crate) fn park_component(
+    a: &[f64],
+    b: &[f64],
+    c: &[f64],
+    theta_m: &[f64],
+    pole_pairs: f64,
+    component: crate::signal::Component,
+    out: &mut [f64],
+) -> Result<(), SignalError> {
+    use crate::signal::Component;
+    let n = theta_m.len();
+    for (name, x) in [("current[:, 0]", a), ("current[:, 1]", b), ("current[:, 2]", c)] {
+        check_len(name, x, n)?;
+        check_finite(name, x)?;
+    }
+    check_len("out", out, n)?;
+    let (s3, c3) = SHIFT.sin_cos();
+    for i in 0..n {
+        let (sa, ca) = (pole_pairs * theta_m[i]).sin_cos();
+        // i_d = 2/3 sum i_x cos th_x, i_q = -2/3 sum i_x sin th_x with th_b,c = th -+ 2pi/3:
+        // sum over b, c of cos th_x = ca c3 (b + c) + sa s3 (b - c), etc.
+        let (bp, bm) = (b[i] + c[i], b[i] - c[i]);
+        let d = || (2.0 / 3.0) * (a[i] * ca + bp * ca * c3 + bm * sa * s3);
+        let q = || -(2.0 / 3.0) * (a[i] * sa + bp * sa * c3 - bm * ca * s3);
+        out[i] = match component {
+            Component::Q => q(),
+            Component::D => d(),
+            Component::Magnitude => d().hypot(q()),
+        };
+    }
+    Ok(())
+}

@@ -21,7 +21,8 @@
 
 use crate::error::{EmptError, SignalError};
 use crate::signal::order::{angle_from_encoder_counts, angle_to_time, OrderResampler};
-use crate::signal::park::abc_to_dq_into;
+use crate::signal::order::{for_grid_chunks, lagrange4, start_index, time_of_angle};
+use crate::signal::park::park_component;
 use crate::signal::spectrum::amplitudes_into;
 use crate::signal::{check_finite, check_len, check_positive, invalid};
 use realfft::num_complex::Complex64;
@@ -111,6 +112,9 @@ pub struct ResidualConfig {
     pub nominal_speed_hz: Option<f64>,
     /// Sidebands `+-1..n` of `f_GF` reported around each mesh harmonic and the band centre.
     pub n_sidebands: usize,
+    /// Also map the residual back to the time samples (default true; the Python layer maps
+    /// lazily, on first access, with [`crate::signal::order::angle_to_time`]).
+    pub map_to_time: bool,
 }
 
 impl ResidualConfig {
@@ -131,6 +135,7 @@ impl ResidualConfig {
             n_revs: None,
             nominal_speed_hz: None,
             n_sidebands: 3,
+            map_to_time: true,
         }
     }
 
@@ -207,7 +212,9 @@ pub struct ResidualResult {
     pub amplitude: Vec<f64>,
     /// 0-pk amplitude after zeroing and band-pass.
     pub filtered_amplitude: Vec<f64>,
-    /// Grid angles (rad, mechanical) and the residual on them.
+    /// First grid angle (rad); the grid is `theta0 + k 2pi / samples_per_rev`.
+    pub theta0: f64,
+    /// Grid angles (rad, mechanical; empty unless `map_to_time`) and the residual on them.
     pub angle: Vec<f64>,
     pub residual: Vec<f64>,
     /// Residual at the time samples covered by the grid, and their times (s).
@@ -250,7 +257,6 @@ pub struct ResonanceResidual {
     resampler: OrderResampler,
     planner: RealFftPlanner<f64>,
     d: Vec<f64>,
-    q: Vec<f64>,
     y: Vec<f64>,
     spec: Vec<Complex64>,
     filt: Vec<Complex64>,
@@ -269,7 +275,6 @@ impl ResonanceResidual {
             resampler: OrderResampler::new(),
             planner: RealFftPlanner::new(),
             d: Vec::new(),
-            q: Vec::new(),
             y: Vec::new(),
             spec: Vec::new(),
             filt: Vec::new(),
@@ -291,29 +296,6 @@ impl ResonanceResidual {
         let cfg = self.cfg.clone();
         let n = angle.len();
         let theta = angle_from_encoder_counts(angle)?;
-        self.d.resize(n, 0.0);
-        self.q.resize(n, 0.0);
-        match current {
-            Current::Abc { a, b, c } => {
-                let pp = f64::from(cfg.pole_pairs);
-                let theta_e: Vec<f64> = theta.iter().map(|t| pp * t).collect();
-                abc_to_dq_into(a, b, c, &theta_e, &mut self.d, &mut self.q)?;
-            }
-            Current::Dq { d, q } => {
-                check_len("current[:, 0]", d, n)?;
-                check_len("current[:, 1]", q, n)?;
-                check_finite("current[:, 0]", d)?;
-                check_finite("current[:, 1]", q)?;
-                self.d.copy_from_slice(d);
-                self.q.copy_from_slice(q);
-            }
-        }
-        let x: Vec<f64> = match cfg.component {
-            Component::Q => std::mem::take(&mut self.q),
-            Component::D => std::mem::take(&mut self.d),
-            Component::Magnitude => self.d.iter().zip(&self.q).map(|(d, q)| d.hypot(*q)).collect(),
-        };
-
         let grid = self.resampler.plan_grid(&theta, cfg.fs, cfg.samples_per_rev, cfg.n_revs)?;
         let f_nom = cfg.nominal_speed_hz.unwrap_or(grid.mean_speed_hz);
         let to_order = |l: Line| match l {
@@ -336,15 +318,39 @@ impl ResonanceResidual {
             .into());
         }
 
-        // Step 2: resample.
+        // Steps 1-2: dq component on the angle grid.
         let m = grid.len();
         self.y.resize(m, 0.0);
-        self.resampler.resample_into(&x, &theta, cfg.fs, &grid, &mut self.y)?;
-        // restore the component buffer for the next run's allocation
-        if cfg.component == Component::Q {
-            self.q = x;
-        } else if cfg.component == Component::D {
-            self.d = x;
+        match current {
+            Current::Abc { a, b, c } if grid.anti_alias_hz.is_none() => {
+                // Interpolate the phases to the grid, then Park at the exact grid angle, whose
+                // sin/cos repeat every revolution: one table of p entries, no per-sample trig.
+                resample_park(a, b, c, &theta, &grid, f64::from(cfg.pole_pairs), cfg.component, &mut self.y)?;
+            }
+            _ => {
+                let mut x = std::mem::take(&mut self.d);
+                x.resize(n, 0.0);
+                match current {
+                    Current::Abc { a, b, c } => {
+                        park_component(a, b, c, &theta, f64::from(cfg.pole_pairs), cfg.component, &mut x)?;
+                    }
+                    Current::Dq { d, q } => {
+                        check_len("current[:, 0]", d, n)?;
+                        check_len("current[:, 1]", q, n)?;
+                        check_finite("current[:, 0]", d)?;
+                        check_finite("current[:, 1]", q)?;
+                        match cfg.component {
+                            Component::Q => x.copy_from_slice(q),
+                            Component::D => x.copy_from_slice(d),
+                            Component::Magnitude => {
+                                x.iter_mut().zip(d.iter().zip(q)).for_each(|(o, (d, q))| *o = d.hypot(*q));
+                            }
+                        }
+                    }
+                }
+                self.resampler.resample_into(&x, &theta, cfg.fs, &grid, &mut self.y)?;
+                self.d = x; // keep the buffer for the next run
+            }
         }
 
         // Step 3: FFT.
@@ -354,8 +360,7 @@ impl ResonanceResidual {
         self.spec.resize(nb, Complex64::new(0.0, 0.0));
         let need = r2c.get_scratch_len().max(c2r.get_scratch_len());
         self.scratch.resize(need, Complex64::new(0.0, 0.0));
-        let mut work = self.y.clone();
-        r2c.process_with_scratch(&mut work, &mut self.spec, &mut self.scratch)
+        r2c.process_with_scratch(&mut self.y, &mut self.spec, &mut self.scratch)
             .map_err(|e| invalid("fft", m as f64, format!("realfft: {e}")))?;
         let mut amplitude = vec![0.0; nb];
         amplitudes_into(&self.spec, m, &mut amplitude);
@@ -457,8 +462,10 @@ impl ResonanceResidual {
         };
 
         let dtheta = grid.dtheta();
-        let angle_grid: Vec<f64> = (0..m).map(|k| grid.theta0 + k as f64 * dtheta).collect();
-        let (i0, residual_time) = angle_to_time(&residual, &theta, &grid);
+        let angle_grid: Vec<f64> =
+            if cfg.map_to_time { (0..m).map(|k| grid.theta0 + k as f64 * dtheta).collect() } else { Vec::new() };
+        let (i0, residual_time) =
+            if cfg.map_to_time { angle_to_time(&residual, &theta, &grid) } else { (0, Vec::new()) };
         let time = (0..residual_time.len()).map(|k| (i0 + k) as f64 / cfg.fs).collect();
 
         let params = ResidualParams {
@@ -489,6 +496,7 @@ impl ResonanceResidual {
             freq_hz,
             amplitude,
             filtered_amplitude,
+            theta0: grid.theta0,
             angle: angle_grid,
             residual,
             time,
@@ -505,3 +513,56 @@ impl ResonanceResidual {
     }
 }
 
+
+/// Phases -> one dq component on the angle grid (steps 1-2 fused, no anti-alias filter needed).
+#[allow(clippy::too_many_arguments)]
+fn resample_park(
+    a: &[f64],
+    b: &[f64],
+    c: &[f64],
+    theta: &[f64],
+    grid: &crate::signal::OrderGrid,
+    pole_pairs: f64,
+    component: Component,
+    out: &mut [f64],
+) -> Result<(), SignalError> {
+    let n = theta.len();
+    for (name, x) in [("current[:, 0]", a), ("current[:, 1]", b), ("current[:, 2]", c)] {
+        check_len(name, x, n)?;
+        check_finite(name, x)?;
+    }
+    let p = grid.samples_per_rev;
+    let dtheta = grid.dtheta();
+    let third = 2.0 * std::f64::consts::PI / 3.0;
+    // (cos, sin) of th_e at grid point j of a revolution: th_e repeats every p points.
+    let table: Vec<[f64; 6]> = (0..p)
+        .map(|j| {
+            let th = pole_pairs * (grid.theta0 + j as f64 * dtheta);
+            let (sa, ca) = th.sin_cos();
+            let (sb, cb) = (th - third).sin_cos();
+            let (sc, cc) = (th + third).sin_cos();
+            [ca, cb, cc, sa, sb, sc]
+        })
+        .collect();
+    let theta0 = grid.theta0;
+    for_grid_chunks(out, |k0, chunk| {
+        let mut j = start_index(theta, theta0 + k0 as f64 * dtheta);
+        for (k, o) in chunk.iter_mut().enumerate() {
+            let kk = k0 + k;
+            let s = time_of_angle(theta, theta0 + kk as f64 * dtheta, &mut j);
+            let base = ((s.floor() as isize) - 1).clamp(0, n as isize - 4) as usize;
+            let w = lagrange4(s - (base + 1) as f64);
+            let at = |x: &[f64]| w[0] * x[base] + w[1] * x[base + 1] + w[2] * x[base + 2] + w[3] * x[base + 3];
+            let (ia, ib, ic) = (at(a), at(b), at(c));
+            let t = &table[kk % p];
+            let d = || (2.0 / 3.0) * (ia * t[0] + ib * t[1] + ic * t[2]);
+            let q = || -(2.0 / 3.0) * (ia * t[3] + ib * t[4] + ic * t[5]);
+            *o = match component {
+                Component::Q => q(),
+                Component::D => d(),
+                Component::Magnitude => d().hypot(q()),
+            };
+        }
+    });
+    Ok(())
+}
