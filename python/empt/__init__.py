@@ -18,8 +18,12 @@ from .presets import testbed
 from .scenario import load_scenario
 from .result import (FrequencyResponse, ModalResult, SimulationResult, frf, load_result,
                      modes, simulate, two_mass, two_mass_tf)
+from . import detect, frequencies, io
 from .detect import *  # noqa: F401,F403
 from .detect import __all__ as _detect_all
+from .frequencies import *  # noqa: F401,F403
+from .frequencies import __all__ as _freq_all
+from .io import read_measurement
 from .rattle import *  # noqa: F401,F403
 from .rattle import __all__ as _rattle_all
 from . import rattle
@@ -28,4 +32,5 @@ __version__ = "0.1.0"
 
 __all__ = ["EmptError", "errors", "Model", "ToothFault", "testbed", "load_scenario",
            "simulate", "SimulationResult", "load_result", "modes", "ModalResult", "frf",
-           "two_mass", "two_mass_tf", "FrequencyResponse", "rattle"] + list(_detect_all) + list(_rattle_all)
+           "two_mass", "two_mass_tf", "FrequencyResponse", "rattle", "detect", "frequencies", "io",
+           "read_measurement"] + list(_detect_all) + list(_freq_all) + list(_rattle_all)

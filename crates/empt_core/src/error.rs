@@ -85,6 +85,7 @@ pub(crate) fn check_range(field: &str, value: f64, lo: f64, hi: f64) -> Result<f
 }
 
 /// Check that `value` is finite and strictly positive.
+#[allow(dead_code)]
 pub(crate) fn check_positive(field: &str, value: f64) -> Result<f64, ModelError> {
     if value.is_finite() && value > 0.0 {
         Ok(value)
