@@ -22,5 +22,6 @@ pub mod profile;
 pub mod rattle;
 pub mod signal;
 pub mod spec;
+pub mod sweep;
 
 pub use error::{EmptError, Result};

@@ -5,6 +5,7 @@ mod errors;
 mod rattle;
 mod signal;
 mod sim;
+mod sweep;
 
 #[pymodule]
 fn _empt(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -13,5 +14,6 @@ fn _empt(m: &Bound<'_, PyModule>) -> PyResult<()> {
     sim::register(m)?;
     signal::register(m)?;
     rattle::register(m)?;
+    sweep::register(m)?;
     Ok(())
 }

@@ -1,0 +1,2 @@
+"""empt.sweep (placeholder)."""
+__all__: list = []
