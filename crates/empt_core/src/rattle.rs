@@ -388,14 +388,25 @@ impl ImpactOscillator {
         ImpactState { penetration, rate, acceleration: self.free_acceleration - force / self.mass, force }
     }
 
-    /// First time after contact where the contact force returns to zero (the teeth separate),
-    /// or `None` if they stay in contact for four damped half-periods (`a0` large).
+    /// First time after contact where the contact force returns to zero (a unilateral contact
+    /// separates here), or `None` if they stay in contact for four damped half-periods.
     #[must_use]
     pub fn separation_time(&self) -> Option<f64> {
+        self.first_zero(|s| s.force)
+    }
+
+    /// First time after contact where the penetration returns to zero (a dead-zone model whose
+    /// damping acts while `|xi| > b`, tension allowed, separates here), or `None`.
+    #[must_use]
+    pub fn exit_time(&self) -> Option<f64> {
+        self.first_zero(|s| s.penetration)
+    }
+
+    fn first_zero(&self, g: impl Fn(&ImpactState) -> f64) -> Option<f64> {
         let half = PI / self.damped_frequency();
         let n = 256;
         let h = 4.0 * half / f64::from(n);
-        let f = |t: f64| self.state(t).force;
+        let f = |t: f64| g(&self.state(t));
         let mut lo = h * 1e-3;
         let mut f_lo = f(lo);
         for i in 1..=n {

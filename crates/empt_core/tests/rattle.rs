@@ -317,6 +317,11 @@ fn damped_impact_separates_before_half_period() {
     assert!(t1 < PI / osc.damped_frequency());
     assert!(osc.state(t1).force.abs() < 1e-9 * 1e3);
     assert!(osc.state(t1).penetration > 0.0);
+    // the penetration itself returns to zero later, at about pi/w_d: for small zeta the
+    // homogeneous solution e ~ e^{-sigma t} sin(w_d t) vanishes exactly at pi/w_d (a0 = 0)
+    let t2 = osc.exit_time().unwrap();
+    assert!(t2 > t1);
+    assert!(close(t2, PI / osc.damped_frequency(), 1e-9));
 }
 
 // ------------------------------------------------------------------ impact statistics

@@ -159,6 +159,7 @@ fn rattle_impact_response<'py>(
     d.set_item("acceleration", states.iter().map(|s| s.acceleration).collect::<Vec<_>>().into_pyarray(py))?;
     d.set_item("force", states.iter().map(|s| s.force).collect::<Vec<_>>().into_pyarray(py))?;
     d.set_item("separation_time", osc.separation_time())?;
+    d.set_item("exit_time", osc.exit_time())?;
     d.set_item("mass", osc.mass)?;
     d.set_item("natural_frequency", osc.natural_frequency())?;
     d.set_item("damped_frequency", osc.damped_frequency())?;
