@@ -103,8 +103,10 @@ class ScipyRig:
         t = np.concatenate(ts)
         Y = np.concatenate(ys, axis=1)
         M = np.concatenate(ms)
-        acc_w = np.array([self.rhs(tt, yy, m)[3] for tt, yy, m in zip(t, Y.T, M)])
-        return {"t": t, "gears.mesh.dte": self.r_p * Y[0] - self.r_w * Y[2], "gears.wheel.accel": acc_w}
+        acc = np.array([self.rhs(tt, yy, m) for tt, yy, m in zip(t, Y.T, M)])
+        return {"t": t, "gears.mesh.dte": self.r_p * Y[0] - self.r_w * Y[2], "gears.wheel.accel": acc[:, 3],
+                "gears.pinion.accel": acc[:, 1], "gears.pinion.speed": self.w_m + Y[1],
+                "gears.wheel.speed": self.w_w + Y[3], "gears.mesh.contact": M.astype(float)}
 
 
 def scipy_study(rig, parameter, factors, duration, settle, fs):

@@ -170,9 +170,13 @@ pub enum RmsFormula {
 /// The damping function of the first-impact RMS: `RMS = v_d w_n sqrt(F(zeta))` (tangential).
 ///
 /// # Errors
-/// `InvalidParameter` for zeta outside (0, 1).
+/// `InvalidParameter` for zeta outside [0, 1).
 pub fn damping_function(zeta: f64, formula: RmsFormula) -> Result<f64> {
-    check_range("zeta", zeta, f64::MIN_POSITIVE, 1.0 - 1e-12)?;
+    check_range("zeta", zeta, 0.0, 1.0 - 1e-12)?;
+    if zeta < 1e-9 {
+        // both forms tend to 1/2 (mean of sin^2 over half a period) as zeta -> 0
+        return Ok(0.5);
+    }
     Ok(match formula {
         RmsFormula::Thesis => (1.0 - (-2.0 * PI * zeta).exp()) * (1.0 + 4.0 * zeta.powi(4)) / (4.0 * PI * zeta),
         RmsFormula::Exact => {
@@ -212,7 +216,7 @@ impl MeshImpact {
         check_nonneg("half_backlash", self.half_backlash)?;
         check_positive("wheel_inertia", self.wheel_inertia)?;
         check_positive("base_radius_wheel", self.base_radius_wheel)?;
-        check_range("zeta", self.zeta, f64::MIN_POSITIVE, 1.0 - 1e-12)?;
+        check_range("zeta", self.zeta, 0.0, 1.0 - 1e-12)?;
         Ok(())
     }
 

@@ -218,6 +218,14 @@ fn thesis_damping_function_hand_value() {
 }
 
 #[test]
+fn damping_function_tends_to_one_half_without_damping() {
+    // mean of sin^2 over half a period = 1/2; both forms are continuous there
+    assert_eq!(damping_function(0.0, RmsFormula::Exact).unwrap(), 0.5);
+    assert!(close(damping_function(1e-6, RmsFormula::Thesis).unwrap(), 0.5, 1e-5));
+    assert!(close(damping_function(1e-6, RmsFormula::Exact).unwrap(), 0.5, 1e-5));
+}
+
+#[test]
 fn rms_indicator_scales_as_sqrt_kg_b_over_iw() {
     let p = reference_mesh();
     let r0 = p.rms_indicator(1.0).unwrap();
