@@ -626,7 +626,7 @@ pub fn window_rms(t: &[f64], a: &[f64], windows: &[(f64, f64)]) -> Result<f64> {
     let (mut integral, mut length) = (0.0, 0.0);
     for &(w0, w1) in windows {
         let (w0, w1) = (w0.max(t[0]), w1.min(t[n - 1]));
-        if !(w1 > w0) {
+        if w0.is_nan() || w1.is_nan() || w1 <= w0 {
             continue;
         }
         // first segment index containing w0

@@ -142,7 +142,7 @@ fn rattle_impact_response<'py>(
             free_acceleration,
         ),
         None => {
-            if !(base_radius_wheel > 0.0) {
+            if base_radius_wheel.is_nan() || base_radius_wheel <= 0.0 {
                 Err(ModelError::InvalidParameter { field: "base_radius_wheel".into(), value: base_radius_wheel, allowed: "finite and > 0".into() }.into())
             } else {
                 ImpactOscillator::new(inertia_wheel / base_radius_wheel.powi(2), stiffness, damping, impact_speed, free_acceleration)
