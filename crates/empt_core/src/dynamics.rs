@@ -158,16 +158,21 @@ impl<'a> Dynamics<'a> {
     pub fn element_force(&self, e: usize, d: f64, v: f64) -> f64 {
         let el = &self.sys.elements[e];
         let k = self.kel[e];
-        let g = if el.half_backlash > 0.0 {
+        if el.half_backlash > 0.0 {
             match self.modes.contact[e] {
-                1 => d - el.half_backlash,
-                -1 => d + el.half_backlash,
-                _ => 0.0,
+                1 => k * (d - el.half_backlash) + el.damping * v,
+                -1 => k * (d + el.half_backlash) + el.damping * v,
+                _ => {
+                    if el.damping_in_gap {
+                        el.damping * v
+                    } else {
+                        0.0
+                    }
+                }
             }
         } else {
-            d
-        };
-        k * g + el.damping * v
+            k * d + el.damping * v
+        }
     }
 
     /// Machine equations at absolute mechanical speed `w_m`.

@@ -76,6 +76,8 @@ pub struct Element {
     pub law: StiffnessLaw,
     pub damping: f64,
     pub half_backlash: f64,
+    /// damping acts in the backlash gap too ((4.4) as printed)
+    pub damping_in_gap: bool,
     pub te: Vec<TeTerm>,
     /// time-averaged stiffness (modal analysis, healthy)
     pub mean_k: f64,
@@ -576,6 +578,7 @@ impl System {
                                     law,
                                     damping: mesh.damping.unwrap_or(0.0),
                                     half_backlash: mesh.half_backlash,
+                                    damping_in_gap: mesh.damping_in_gap,
                                     te: te_terms(mesh, &format!("{f}.{}", if is_sun { "sun_mesh" } else { "ring_mesh" }))?,
                                     mean_k: mean_level(breaks, levels),
                                     component: s.name.clone(),
@@ -663,6 +666,7 @@ impl System {
                             law,
                             damping: s.mesh.damping.unwrap_or(0.0),
                             half_backlash: s.mesh.half_backlash,
+                            damping_in_gap: s.mesh.damping_in_gap,
                             te: te_terms(&s.mesh, &format!("{f}.mesh"))?,
                             mean_k: mean_level(&br, &lv),
                             component: s.name.clone(),
@@ -727,6 +731,7 @@ impl System {
                             law: StiffnessLaw::Constant(k),
                             damping: s.damping.unwrap_or(0.0),
                             half_backlash: 0.0,
+                            damping_in_gap: false,
                             te: vec![],
                             mean_k: k,
                             component: s.name.clone(),

@@ -179,6 +179,10 @@ pub struct MeshSpec {
     /// Half backlash b (m): dead zone |d| <= b of (4.5). 0 = always in contact.
     #[serde(default)]
     pub half_backlash: f64,
+    /// With backlash: keep the damping force while the teeth are apart, as (4.4) is printed.
+    /// Default false: teeth that do not touch transmit no force (docs/model.md).
+    #[serde(default)]
+    pub damping_in_gap: bool,
     /// Static transmission error terms (manufacturing errors).
     #[serde(default)]
     pub transmission_error: Vec<TransmissionError>,
