@@ -48,8 +48,18 @@ pub struct Dynamics<'a> {
     q: Vec<f64>,
     u: Vec<f64>,
     force: Vec<f64>,
-    /// predicted time to each switch's next boundary (from the last `predict_event`)
-    pred: Vec<f64>,
+    /// predicted absolute time of each switch's next boundary; a prediction far ahead of the
+    /// step is reused (the nominal rotation dominates every switch angle), NaN = stale
+    t_next: Vec<f64>,
+    /// how far the prediction may be off: 5% of its horizon (the switch-angle rate deviates
+    /// from the nominal by a fraction of a percent under vibration)
+    t_unc: Vec<f64>,
+    /// deflection rows flattened (element e: entries row_start[e]..row_start[e+1])
+    row_start: Vec<usize>,
+    row_dof: Vec<usize>,
+    row_coef: Vec<f64>,
+    /// elements with a transmission error or backlash take the general path
+    plain: Vec<bool>,
     pub n_rhs: u64,
 }
 
@@ -78,7 +88,17 @@ impl<'a> Dynamics<'a> {
             q: vec![0.0; n],
             u: vec![0.0; n],
             force: vec![0.0; n],
-            pred: vec![0.0; sys.switches.len()],
+            t_next: vec![f64::NAN; sys.switches.len()],
+            t_unc: vec![0.0; sys.switches.len()],
+            row_start: std::iter::once(0)
+                .chain(sys.elements.iter().scan(0, |acc, e| {
+                    *acc += e.row.len();
+                    Some(*acc)
+                }))
+                .collect(),
+            row_dof: sys.elements.iter().flat_map(|e| e.row.iter().map(|r| r.0)).collect(),
+            row_coef: sys.elements.iter().flat_map(|e| e.row.iter().map(|r| r.1)).collect(),
+            plain: sys.elements.iter().map(|e| e.te.is_empty() && e.half_backlash == 0.0).collect(),
             n_rhs: 0,
         };
         d.refresh_stiffness();
@@ -229,10 +249,22 @@ impl<'a> Dynamics<'a> {
         let alpha = sys.profile.accel(t);
         self.force.iter_mut().for_each(|f| *f = 0.0);
         for e in 0..sys.elements.len() {
-            let (d, v) = self.deflection(e, phi, w);
-            let f = self.element_force(e, d, v);
-            for &(j, c) in &sys.elements[e].row {
-                self.force[j] -= c * f;
+            let (a, b) = (self.row_start[e], self.row_start[e + 1]);
+            let f = if self.plain[e] {
+                let mut d = 0.0;
+                let mut v = 0.0;
+                for k in a..b {
+                    let j = self.row_dof[k];
+                    d += self.row_coef[k] * self.q[j];
+                    v += self.row_coef[k] * self.u[j];
+                }
+                self.kel[e] * d + sys.elements[e].damping * v
+            } else {
+                let (d, v) = self.deflection(e, phi, w);
+                self.element_force(e, d, v)
+            };
+            for k in a..b {
+                self.force[self.row_dof[k]] -= self.row_coef[k] * f;
             }
         }
         for dr in &sys.drags {
@@ -295,33 +327,37 @@ impl<'a> Dynamics<'a> {
 
     /// Set every mode from the state, taking at a boundary the mode the motion enters.
     pub fn set_modes(&mut self, t: f64, y: &[f64]) -> bool {
-        let old = self.modes.clone();
+        let mut changed = false;
         for s in 0..self.sys.switches.len() {
             if !self.sys.switches[s].active {
                 continue;
             }
             let (a, r) = self.switch_angle(s, t, y);
             let nudge = r.signum() * ANGLE_TOL.max(r.abs() * EVENT_GROUP_TIME);
-            let x = (a + nudge).rem_euclid(TWO_PI);
-            self.modes.seg[s] = self.sys.switches[s].segment_of(x) as u16;
+            let x = reduce(a + nudge);
+            let seg = self.sys.switches[s].segment_of(x) as u16;
+            changed |= seg != self.modes.seg[s];
+            self.modes.seg[s] = seg;
         }
         for e in 0..self.sys.elements.len() {
             let b = self.sys.elements[e].half_backlash;
             if b > 0.0 {
                 let (d, v) = self.gap(e, t, y);
                 let dn = d + v.signum() * GAP_TOL.max(v.abs() * EVENT_GROUP_TIME);
-                self.modes.contact[e] = if dn > b {
+                let c = if dn > b {
                     1
                 } else if dn < -b {
                     -1
                 } else {
                     0
                 };
+                changed |= c != self.modes.contact[e];
+                self.modes.contact[e] = c;
             }
         }
-        let changed = old != self.modes;
         if changed {
             self.refresh_stiffness();
+            self.t_next.iter_mut().for_each(|x| *x = f64::NAN);
         }
         changed
     }
@@ -330,7 +366,7 @@ impl<'a> Dynamics<'a> {
     /// unreduced angle.
     fn next_boundary(&self, s: usize, a: f64, r: f64) -> (f64, f64) {
         let sw = &self.sys.switches[s];
-        let x = a.rem_euclid(TWO_PI);
+        let x = reduce(a);
         let nudge = ANGLE_TOL.max(r.abs() * EVENT_GROUP_TIME);
         let bps = &sw.breakpoints;
         if r >= 0.0 {
@@ -356,19 +392,24 @@ impl<'a> Dynamics<'a> {
         }
     }
 
-    /// Predicted time to the earliest event from (t, y, ydot), quadratic in time.
-    pub fn predict_event(&mut self, t: f64, y: &[f64], ydot: &[f64]) -> f64 {
+    /// Predicted time to the earliest event from (t, y, ydot), quadratic in time; `h` is the
+    /// step about to be tried (predictions more than 4 steps ahead are reused).
+    pub fn predict_event(&mut self, t: f64, y: &[f64], ydot: &[f64], h: f64) -> f64 {
         let mut best = f64::INFINITY;
         let nf = self.sys.n_free;
         let (phi, w, alpha) = (self.sys.profile.angle(t), self.sys.profile.speed(t), self.sys.profile.accel(t));
         for s in 0..self.sys.switches.len() {
-            self.pred[s] = f64::INFINITY;
             if !self.sys.switches[s].active {
+                continue;
+            }
+            if self.t_next[s] - t > 4.0 * h + self.t_unc[s] {
+                best = best.min(self.t_next[s] - t);
                 continue;
             }
             let (a, r) = self.switch_angle_at(s, t, phi, w, y);
             if r == 0.0 {
-                self.pred[s] = 0.0;
+                self.t_next[s] = t;
+                best = 0.0;
                 continue;
             }
             let sw = &self.sys.switches[s];
@@ -379,8 +420,14 @@ impl<'a> Dynamics<'a> {
                 }
             }
             let (dist, _) = self.next_boundary(s, a, r);
-            self.pred[s] = time_to(dist, r.abs(), acc * r.signum());
-            best = best.min(self.pred[s]);
+            // far ahead the linear prediction is the reliable one (the acceleration is
+            // vibration, which does not extrapolate); the quadratic refines a near event
+            let dt_lin = dist / r.abs();
+            self.t_next[s] = t + dt_lin;
+            self.t_unc[s] = 0.05 * dt_lin;
+
+            let dt = if dt_lin < 4.0 * h { time_to(dist, r.abs(), acc * r.signum()) } else { dt_lin };
+            best = best.min(dt);
         }
         for e in 0..self.sys.elements.len() {
             let b = self.sys.elements[e].half_backlash;
@@ -416,8 +463,8 @@ impl<'a> Dynamics<'a> {
             if !self.sys.switches[s].active {
                 continue;
             }
-            // the quadratic prediction is far more accurate than a factor 2
-            if self.pred[s] > 2.0 * (t1 - t0) {
+            // a prediction errs by far less than a step
+            if self.t_next[s] - t0 > 2.0 * (t1 - t0) + self.t_unc[s] {
                 continue;
             }
             let (a0, r0) = self.switch_angle_at(s, t0, p0, w0, y0);
@@ -474,8 +521,8 @@ impl<'a> Dynamics<'a> {
             if !self.sys.switches[s].active {
                 continue;
             }
-            // the quadratic prediction is far more accurate than a factor 2
-            if self.pred[s] > 2.0 * (t1 - t0) {
+            // a prediction errs by far less than a step
+            if self.t_next[s] - t0 > 2.0 * (t1 - t0) + self.t_unc[s] {
                 continue;
             }
             let (a0, r0) = self.switch_angle_at(s, t0, p0, w0, y0);
@@ -561,6 +608,20 @@ fn classify(over: f64, tol: f64) -> Crossing {
         Crossing::Landed
     } else {
         Crossing::None
+    }
+}
+
+/// `x` reduced to [0, 2 pi): a floor instead of libm's fmod, which costs hundreds of
+/// instructions for arguments of thousands of radians; the rounding is far below the angle's own.
+#[inline]
+fn reduce(x: f64) -> f64 {
+    let r = x - TWO_PI * (x * (1.0 / TWO_PI)).floor();
+    if r < 0.0 {
+        0.0
+    } else if r >= TWO_PI {
+        r - TWO_PI
+    } else {
+        r
     }
 }
 

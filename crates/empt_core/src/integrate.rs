@@ -85,7 +85,7 @@ pub struct SimOptions {
 
 impl Default for SimOptions {
     fn default() -> Self {
-        SimOptions { duration: 1.0, fs: 50_000.0, dt: None, method: Method::Dopri5, rtol: 1e-6, channels: None, initial_deviation: vec![] }
+        SimOptions { duration: 1.0, fs: 50_000.0, dt: None, method: Method::Dopri5, rtol: 1e-4, channels: None, initial_deviation: vec![] }
     }
 }
 
@@ -908,13 +908,12 @@ pub fn simulate(sys: &System, opts: &SimOptions, progress: &mut dyn FnMut(f64) -
                 h = b - t;
             }
         }
-        let dt_ev = dy.predict_event(t, &y, stepper.derivative());
+        let dt_ev = dy.predict_event(t, &y, stepper.derivative(), h);
         let mut limited = h < stepper.proposed();
         if dt_ev < h {
             h = dt_ev.max(h_min);
             limited = true;
         }
-        if std::env::var("EMPT_DEBUG_STEPS").is_ok() && (h - stepper.proposed()).abs() > 1e-3 * h { eprintln!("t={t:e} h={h:e} prop={:e} dt_ev={dt_ev:e}", stepper.proposed()); }
         let mut tries = 0;
         loop {
             if h < h_min || !h.is_finite() {
@@ -949,13 +948,12 @@ pub fn simulate(sys: &System, opts: &SimOptions, progress: &mut dyn FnMut(f64) -
         }
         // outputs inside (t, t + h], with the modes of this step
         let t_new = t + h;
-        let y_cur = y.clone();
         while k_out < n_out {
             let tk = k_out as f64 / opts.fs;
             if tk > t_new * (1.0 + 1e-14) + 1e-300 {
                 break;
             }
-            stepper.interpolate(&y_cur, ((tk - t) / h).clamp(0.0, 1.0), &mut ys);
+            stepper.interpolate(&y, ((tk - t) / h).clamp(0.0, 1.0), &mut ys);
             rec.record(&mut dy, tk, &ys);
             t_out.push(tk);
             k_out += 1;

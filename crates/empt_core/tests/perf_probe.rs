@@ -9,13 +9,13 @@ fn rhs_cost() {
     let mut dy = Dynamics::new(&sys);
     dy.set_modes(0.0, &y);
     let mut yd = vec![0.0; y.len()];
-    let n = 1_000_000;
+    let n: u32 = std::env::var("PROBE_N").ok().and_then(|s| s.parse().ok()).unwrap_or(1_000_000);
     let t0 = std::time::Instant::now();
     for i in 0..n { dy.rhs(i as f64 * 1e-9, &y, &mut yd); }
     println!("rhs {:?} per call", t0.elapsed() / n);
     let t0 = std::time::Instant::now();
     let mut s = 0.0;
-    for i in 0..n { s += dy.predict_event(i as f64 * 1e-9, &y, &yd); }
+    for i in 0..n { s += dy.predict_event(i as f64 * 1e-9, &y, &yd, 1e-5); }
     println!("predict {:?} per call {s}", t0.elapsed() / n);
     let t0 = std::time::Instant::now();
     let mut c = 0;

@@ -111,7 +111,7 @@ fn simulate<'py>(
         Some(m) => Method::parse(m).map_err(|e| to_py(e.into()))?,
         None => Method::Dopri5,
     };
-    let opts = SimOptions { duration, fs, dt, method, rtol: rtol.unwrap_or(1e-6), channels, initial_deviation: initial.unwrap_or_default() };
+    let opts = SimOptions { duration, fs, dt, method, rtol: rtol.unwrap_or(1e-4), channels, initial_deviation: initial.unwrap_or_default() };
     let mut py_err: Option<PyErr> = None;
     let result = py.detach(|| {
         let mut cb = |frac: f64| -> bool {
