@@ -1,0 +1,471 @@
+"""Peers harness (issue 6): empt against other integrators on the faulty testbed, 1 s at 50 kHz
+output, each at several tolerances; a work-precision plot (mesh-force error over its ripple vs
+wall time) and a table; growth of empt's wall time with model size and duration (fitted
+exponent); empt's peak memory vs recorded channels and duration.
+
+Peers (each on the equations of :mod:`benches.numpy_testbed`, built from the same description):
+- numba fixed-step RK4 with every switch located (:mod:`benches.numba_testbed`);
+- SUNDIALS CVODE (BDF and Adams) through scikit-sundae, numpy RHS, no event location;
+- diffsol through pydiffsol, the model generated in DiffSL (rectangular waves as Heaviside of
+  a cosine), tsit45 and bdf, no event location;
+- diffrax Tsit5 (jax, jit-compiled; compile time excluded), no event location.
+A peer that does not install, compile or run is reported as such in the table.
+
+    python -m benches.peers                 # everything (about 10-20 min on 2 shared cores)
+    python -m benches.peers --only peers    # just the work-precision part
+    python -m benches.peers --only growth   # just growth and memory
+
+Writes benches/results/peers.json, docs/figures/work_precision.png, docs/figures/growth.png.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .common import CHANNELS, CURRENT, FORCE, FS, errors, machine, model, reference, run_empt, save
+from .numpy_testbed import NumpyTestbed, error_scales
+
+FIG = Path(__file__).resolve().parent.parent / "docs" / "figures"
+
+
+def _row(label, family, wall, duration, ef, es, **kw):
+    r = {"solver": label, "family": family, "wall_s": wall, "rtf": duration / wall, "force_err": ef,
+         "band_err": es, "duration": duration}
+    r.update(kw)
+    print(f"| {label} | {wall:.3f} | {duration / wall:.1f} | {ef:.2e} | {es:.2e} |", flush=True)
+    return r
+
+
+def _fail(label, family, why):
+    print(f"| {label} | {why} | | | |", flush=True)
+    return {"solver": label, "family": family, "skipped": why}
+
+
+def _outputs(tb, t, Y, k=None):
+    e = tb.element_names.index("stage2.ring_planet1")
+    n = tb.n_free
+    if k is None:
+        k = np.array([tb.stiffness(tb.segments(tt, yy, nudge=False))[e] for tt, yy in zip(t, Y)])
+    F = k * (Y[:, :n] @ tb.A[e]) + tb.C[e] * (Y[:, n:2 * n] @ tb.A[e])
+    return F, tb.generator_currents(t, Y)[:, 0]
+
+
+# ---------------------------------------------------------------- empt
+def empt_rows(m, duration, ref, repeat):
+    rows = []
+    for rtol in [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8]:
+        wall, res = run_empt(m, duration, "dopri5", rtol=rtol, repeat=repeat)
+        ef, es = errors(res[FORCE], res[CURRENT][:, 0], ref)
+        rows.append(_row(f"empt dopri5 rtol {rtol:g}", "empt dopri5", wall, duration, ef, es, steps=res.stats["steps"]))
+    for dt in [40e-6, 20e-6, 10e-6, 5e-6, 2.5e-6]:
+        wall, res = run_empt(m, duration, "galpha", dt=dt, repeat=repeat)
+        ef, es = errors(res[FORCE], res[CURRENT][:, 0], ref)
+        rows.append(_row(f"empt galpha dt {dt * 1e6:g} us", "empt galpha", wall, duration, ef, es, steps=res.stats["steps"]))
+    return rows
+
+
+# ---------------------------------------------------------------- numba RK4, located switches
+def numba_rows(tb, duration, ref, repeat):
+    try:
+        from . import numba_testbed as nt
+        nt.warm_up(tb)
+    except Exception as exc:
+        return [_fail("numba RK4 + located switches", "numba RK4", f"not available: {exc!r}")]
+    rows = []
+    for m in [1, 2, 4, 8]:
+        best = math.inf
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            t, Y, K, steps, events = nt.run(tb, duration, FS, steps_per_sample=m)
+            best = min(best, time.perf_counter() - t0)
+        F, ia = _outputs(tb, t, Y, K)
+        ef, es = errors(F, ia, ref)
+        rows.append(_row(f"numba RK4 located, dt {20 / m:g} us", "numba RK4 located", best, duration, ef, es, steps=int(steps)))
+    return rows
+
+
+# ---------------------------------------------------------------- SUNDIALS CVODE
+def cvode_rows(tb, duration, ref, max_wall):
+    try:
+        from sksundae.cvode import CVODE
+    except Exception as exc:
+        return [_fail("CVODE (scikit-sundae)", "CVODE", f"not installed: {exc!r}")]
+    rows = []
+    t_eval = np.arange(int(duration * FS) + 1) / FS
+    y0 = tb.initial_state()
+    sc = error_scales(tb)
+    for method, rtol in [("BDF", 1e-5), ("BDF", 1e-7), ("Adams", 1e-5), ("Adams", 1e-7)]:
+        label = f"CVODE {method} rtol {rtol:g}"
+        start = time.perf_counter()
+
+        def f(t, y, yp):
+            if time.perf_counter() - start > max_wall:
+                raise RuntimeError(f"over {max_wall:g} s wall at t = {t:.4f} s")
+            yp[:] = tb.rhs(t, y)
+
+        try:
+            solver = CVODE(f, method=method, rtol=rtol, atol=rtol * sc, max_num_steps=1_000_000, max_step=1e-4)
+            t0 = time.perf_counter()
+            sol = solver.solve(t_eval, y0)
+            wall = time.perf_counter() - t0
+            if not sol.success or len(sol.t) != len(t_eval):
+                raise RuntimeError(f"{sol.message} (reached t = {sol.t[-1]:.4f})")
+        except Exception as exc:
+            rows.append(_fail(label, f"CVODE {method}", f"failed: {exc}"))
+            continue
+        F, ia = _outputs(tb, sol.t, np.asarray(sol.y))
+        ef, es = errors(F, ia, ref)
+        rows.append(_row(label, f"CVODE {method}", wall, duration, ef, es, nfev=int(getattr(sol, "nfev", -1) or -1)))
+    return rows
+
+
+# ---------------------------------------------------------------- diffsol (DiffSL)
+def _num(x):
+    s = format(float(x), ".17g")
+    if s in ("inf", "-inf", "nan"):
+        raise ValueError(s)
+    return f"({s})" if s.startswith("-") else s
+
+
+def diffsl_code(tb, y0):
+    """The testbed's RHS in DiffSL: one scalar line per state; the rectangular mesh wave and the
+    fault windows as `heaviside(cos(x - w/2) - cos(w/2))` (1 on the first `w` of each cycle)."""
+    n = tb.n_free
+    ns = tb.n_states
+    lines = []
+    lines.append("u_i {\n" + ",\n".join(f"  y{i} = {_num(y0[i])}" for i in range(ns)) + "\n}")
+    w0 = tb.w0
+
+    def lin(row, off):
+        terms = [f"{_num(c)} * y{j + off}" for j, c in enumerate(row) if c != 0.0]
+        return " + ".join(terms) if terms else "0"
+
+    for s in np.nonzero(tb.sw_active)[0]:
+        half = tb.sw_b1[s] / 2.0
+        ang = f"{_num(tb.sw_rate[s] * w0)} * t + {_num(tb.sw_offset[s] - half)} + {lin(tb.S[s], 0)}"
+        lines.append(f"g{s} {{ heaviside(cos({ang}) - {_num(math.cos(half))}) }}")
+    for e in range(tb.A.shape[0]):
+        sw = tb.el_switch[e]
+        lo, hi = tb.levels[e, 1], tb.levels[e, 0]
+        kexpr = _num(hi) if sw < 0 else f"{_num(lo)} + {_num(hi - lo)} * g{sw}"
+        for j in np.nonzero(tb.fault_el == e)[0]:
+            ds, dd = tb.fault_single[j], tb.fault_double[j]
+            fs_ = tb.fault_sw[j]
+            kexpr += f" - g{fs_} * ({_num(dd)} * g{sw} + {_num(ds)} * (1 - g{sw}))"
+        lines.append(f"k{e} {{ {kexpr} }}")
+        lines.append(f"f{e} {{ k{e} * ({lin(tb.A[e], 0)}) + {_num(tb.C[e])} * ({lin(tb.A[e], n)}) }}")
+    mo, ge = tb.motor, tb.gen
+    s, d = mo["state"], mo["dof"]
+    P = {k: _num(v) for k, v in mo.items() if isinstance(v, float)}
+    lines += [
+        f"mid {{ (y{s} - {P['flux']}) / {P['ld']} }}", f"miq {{ y{s + 1} / {P['lq']} }}",
+        f"mwm {{ {_num(tb.kappa[d] * w0)} + y{n + d} }}", f"mwr {{ {P['p']} * mwm }}",
+        f"mew {{ {_num(w0)} - mwm }}", f"meq {{ {P['kp_w']} * mew + y{s + 2} - miq }}",
+        f"mvd0 {{ {P['kp_d']} * (0 - mid) + y{s + 3} - mwr * {P['lq']} * miq }}",
+        f"mvq0 {{ {P['kp_q']} * meq + y{s + 4} + mwr * ({P['ld']} * mid + {P['flux']}) }}",
+        f"msc {{ min(1, {P['v_max']} / sqrt(mvd0 * mvd0 + mvq0 * mvq0 + 1e-30)) }}",
+        f"mte {{ 1.5 * {P['p']} * ({P['flux']} * miq + ({_num(mo['ld'] - mo['lq'])}) * mid * miq) }}",
+    ]
+    s2, d2 = ge["state"], ge["dof"]
+    G = {k: _num(v) for k, v in ge.items() if isinstance(v, float)}
+    lines += [
+        f"gid {{ (y{s2} - {G['flux']}) / {G['ld']} }}", f"giq {{ y{s2 + 1} / {G['lq']} }}",
+        f"gwr {{ {G['p']} * ({_num(tb.kappa[d2] * w0)} + y{n + d2}) }}",
+        f"gte {{ 1.5 * {G['p']} * ({G['flux']} * giq + ({_num(ge['ld'] - ge['lq'])}) * gid * giq) }}",
+    ]
+    F = []
+    for i in range(n):
+        F.append(f"y{n + i}")
+    for i in range(n):
+        terms = [f"{_num(-tb.A[e, i])} * f{e}" for e in range(tb.A.shape[0]) if tb.A[e, i] != 0.0]
+        if i == d:
+            terms.append("mte")
+        if i == d2:
+            terms.append("gte")
+        F.append(f"({' + '.join(terms)}) / {_num(tb.J[i])}")
+    F += [
+        f"msc * mvd0 - {P['rs']} * (y{s} - {P['flux']}) / {P['ld']} + mwr * y{s + 1}",
+        f"msc * mvq0 - {P['rs']} * y{s + 1} / {P['lq']} - mwr * y{s}",
+        f"{P['ki_w']} * mew", f"{P['ki_d']} * (0 - mid)", f"{P['ki_q']} * meq",
+        f"(0 - {G['R']}) * gid - {G['rs']} * (y{s2} - {G['flux']}) / {G['ld']} + gwr * y{s2 + 1}",
+        f"(0 - {G['R']}) * giq - {G['rs']} * y{s2 + 1} / {G['lq']} - gwr * y{s2}",
+    ]
+    lines.append("F_i {\n" + ",\n".join(f"  {x}" for x in F) + "\n}")
+    lines.append("out_i {\n" + ",\n".join(f"  y{i}" for i in range(ns)) + "\n}")
+    return "\n".join(lines)
+
+
+def diffsol_rows(tb, duration, ref, max_wall):
+    try:
+        import pydiffsol as ds
+    except Exception as exc:
+        return [_fail("diffsol (pydiffsol)", "diffsol", f"not installed: {exc!r}")]
+    rows = []
+    y0 = tb.initial_state()
+    code = diffsl_code(tb, y0)
+    t_eval = np.arange(int(duration * FS) + 1) / FS
+    try:
+        t0 = time.perf_counter()
+        ode = ds.Ode(code, matrix_type=ds.nalgebra_dense)
+        compile_s = time.perf_counter() - t0
+        print(f"  (DiffSL JIT compile {compile_s:.1f} s)", flush=True)
+    except Exception as exc:
+        return [_fail("diffsol (pydiffsol)", "diffsol", f"DiffSL compile failed: {exc}")]
+    # a 1 ms probe first: a solver that takes longer than max_wall/1000 there is not run for 1 s
+    for solver, rtol in [("tsit45", 1e-5), ("tsit45", 1e-7), ("bdf", 1e-5), ("esdirk34", 1e-5)]:
+        label = f"diffsol {solver} rtol {rtol:g}"
+        try:
+            ode.ode_solver = getattr(ds, solver)
+            ode.rtol, ode.atol = rtol, rtol * 1e-5
+            t0 = time.perf_counter()
+            probe = ode.solve_dense(np.array([]), t_eval[:501])
+            probe_s = time.perf_counter() - t0
+            if probe_s * len(t_eval) / 501 > max_wall:
+                rows.append(_fail(label, f"diffsol {solver}",
+                                  f"skipped: 10 ms took {probe_s:.1f} s (> {max_wall:g} s projected for 1 s)"))
+                continue
+            t0 = time.perf_counter()
+            sol = ode.solve_dense(np.array([]), t_eval)
+            wall = time.perf_counter() - t0
+        except Exception as exc:
+            rows.append(_fail(label, f"diffsol {solver}", f"failed: {str(exc)[:200]}"))
+            continue
+        Y = np.asarray(sol.ys).T
+        F, ia = _outputs(tb, t_eval, Y)
+        ef, es = errors(F, ia, ref)
+        rows.append(_row(label, f"diffsol {solver}", wall, duration, ef, es))
+    return rows
+
+
+# ---------------------------------------------------------------- diffrax
+def diffrax_rows(tb, duration, ref, max_wall):
+    try:
+        import jax
+        jax.config.update("jax_enable_x64", True)
+        import jax.numpy as jnp
+        import diffrax
+    except Exception as exc:
+        return [_fail("diffrax Tsit5", "diffrax", f"not installed: {exc!r}")]
+    n = tb.n_free
+    A, C, J = jnp.asarray(tb.A), jnp.asarray(tb.C), jnp.asarray(tb.J)
+    S, off, rate, b1 = jnp.asarray(tb.S), jnp.asarray(tb.sw_offset), jnp.asarray(tb.sw_rate), jnp.asarray(tb.sw_b1)
+    lev, els = jnp.asarray(tb.levels), jnp.asarray(np.maximum(tb.el_switch, 0))
+    has_sw = jnp.asarray(tb.el_switch >= 0)
+    fmat = jnp.asarray(tb._fault_mat)
+    fsw, fdd, fds = jnp.asarray(tb.fault_sw), jnp.asarray(tb.fault_double), jnp.asarray(tb.fault_single)
+    fel, mk = jnp.asarray(tb.fault_el), jnp.asarray(tb.mean_k)
+    mo, ge = tb.motor, tb.gen
+    w0 = tb.w0
+
+    def vf(t, y, args):
+        q, u = y[:n], y[n:2 * n]
+        x = jnp.mod(rate * w0 * t + off + S @ q, 2 * jnp.pi)
+        seg = (x >= b1).astype(jnp.int32)
+        k = jnp.where(has_sw, lev[jnp.arange(lev.shape[0]), seg[els]], lev[:, 0])
+        base = k[fel]
+        drop = jnp.where(seg[fsw] == 0, jnp.where(base > mk[fel], fdd, fds), 0.0)
+        k = jnp.maximum(k - fmat @ drop, 0.0)
+        force = -(A.T @ (k * (A @ q) + C * (A @ u)))
+        s, d = mo["state"], mo["dof"]
+        i_d, i_q = (y[s] - mo["flux"]) / mo["ld"], y[s + 1] / mo["lq"]
+        wm = tb.kappa[d] * w0 + u[d]
+        wr = mo["p"] * wm
+        e_w = w0 - wm
+        e_q = mo["kp_w"] * e_w + y[s + 2] - i_q
+        v_d = mo["kp_d"] * (-i_d) + y[s + 3] - wr * mo["lq"] * i_q
+        v_q = mo["kp_q"] * e_q + y[s + 4] + wr * (mo["ld"] * i_d + mo["flux"])
+        sc = jnp.minimum(1.0, mo["v_max"] / jnp.sqrt(v_d * v_d + v_q * v_q + 1e-30))
+        v_d, v_q = v_d * sc, v_q * sc
+        mdot = jnp.stack([v_d - mo["rs"] * (y[s] - mo["flux"]) / mo["ld"] + wr * y[s + 1],
+                          v_q - mo["rs"] * y[s + 1] / mo["lq"] - wr * y[s],
+                          mo["ki_w"] * e_w, mo["ki_d"] * (-i_d), mo["ki_q"] * e_q])
+        force = force.at[d].add(1.5 * mo["p"] * (mo["flux"] * i_q + (mo["ld"] - mo["lq"]) * i_d * i_q))
+        s2, d2 = ge["state"], ge["dof"]
+        gi_d, gi_q = (y[s2] - ge["flux"]) / ge["ld"], y[s2 + 1] / ge["lq"]
+        gwr = ge["p"] * (tb.kappa[d2] * w0 + u[d2])
+        gdot = jnp.stack([-ge["R"] * gi_d - ge["rs"] * (y[s2] - ge["flux"]) / ge["ld"] + gwr * y[s2 + 1],
+                          -ge["R"] * gi_q - ge["rs"] * y[s2 + 1] / ge["lq"] - gwr * y[s2]])
+        force = force.at[d2].add(1.5 * ge["p"] * (ge["flux"] * gi_q + (ge["ld"] - ge["lq"]) * gi_d * gi_q))
+        return jnp.concatenate([u, force / J, mdot, gdot])
+
+    t_eval = np.arange(int(duration * FS) + 1) / FS
+    y0 = jnp.asarray(tb.initial_state())
+    sc = jnp.asarray(error_scales(tb))
+    rows = []
+    for rtol in [1e-5, 1e-7]:
+        label = f"diffrax Tsit5 rtol {rtol:g}"
+
+        @jax.jit
+        def solve(y0, rtol=rtol):
+            return diffrax.diffeqsolve(diffrax.ODETerm(vf), diffrax.Tsit5(), t0=0.0, t1=float(t_eval[-1]), dt0=1e-6,
+                                       y0=y0, saveat=diffrax.SaveAt(ts=jnp.asarray(t_eval)),
+                                       stepsize_controller=diffrax.PIDController(rtol=rtol, atol=rtol * sc),
+                                       max_steps=4_000_000).ys
+        try:
+            t0 = time.perf_counter()
+            solve(y0).block_until_ready()
+            first = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            Y = np.asarray(solve(y0).block_until_ready())
+            wall = time.perf_counter() - t0
+        except Exception as exc:
+            rows.append(_fail(label, "diffrax Tsit5", f"failed: {str(exc)[:200]}"))
+            continue
+        F, ia = _outputs(tb, t_eval, Y)
+        ef, es = errors(F, ia, ref)
+        rows.append(_row(label, "diffrax Tsit5", wall, duration, ef, es, first_call_s=first))
+    return rows
+
+
+# ---------------------------------------------------------------- plot
+def plot(rows, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    fams = []
+    for r in rows:
+        if "force_err" in r and r["family"] not in fams:
+            fams.append(r["family"])
+    for f in fams:
+        rr = sorted([r for r in rows if r.get("family") == f and "force_err" in r], key=lambda r: r["wall_s"])
+        style = "o-" if f.startswith("empt") else "s--"
+        ax.loglog([r["wall_s"] for r in rr], [max(r["force_err"], 1e-12) for r in rr], style, label=f, lw=2 if f.startswith("empt") else 1)
+    ax.axhline(1e-3, color="grey", lw=0.8, ls=":")
+    ax.set_xlabel("wall time for 1 s simulated at 50 kHz output (s)")
+    ax.set_ylabel("stage-2 ring-mesh force RMS error / RMS ripple")
+    ax.set_title("Faulty testbed, condition I: work-precision\n" + machine()[:90], fontsize=8)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+# ---------------------------------------------------------------- growth and memory
+def growth(repeat):
+    import empt
+
+    out = {"planets": [], "duration": []}
+    base = model()
+    for p in [3, 4, 5, 6, 7, 8]:
+        m = base.with_overrides(**{"stage1.planets": p, "stage2.planets": p})
+        wall, res = run_empt(m, 0.5, "dopri5", rtol=1e-6, repeat=repeat)
+        n_states = len(m.summary().get("states", [])) if isinstance(m.summary().get("states"), list) else None
+        out["planets"].append({"planets": p, "wall_s": wall, "steps": res.stats["steps"], "events": res.stats["events"],
+                               "n_states": n_states})
+        print(f"  planets {p}: {wall:.3f} s for 0.5 s, steps {res.stats['steps']}, events {res.stats['events']}", flush=True)
+    for d in [1, 2, 5, 10, 30, 60]:
+        wall, res = run_empt(base, float(d), "dopri5", rtol=1e-6, repeat=1 if d > 5 else repeat)
+        out["duration"].append({"duration": d, "wall_s": wall, "steps": res.stats["steps"]})
+        print(f"  duration {d} s: {wall:.3f} s", flush=True)
+    x = np.log([r["planets"] for r in out["planets"]])
+    out["planets_exponent"] = float(np.polyfit(x, np.log([r["wall_s"] for r in out["planets"]]), 1)[0])
+    x = np.log([r["duration"] for r in out["duration"]])
+    out["duration_exponent"] = float(np.polyfit(x, np.log([r["wall_s"] for r in out["duration"]]), 1)[0])
+    print(f"  fitted exponents: planets {out['planets_exponent']:.2f}, duration {out['duration_exponent']:.2f}", flush=True)
+    return out
+
+
+_MEM_SNIPPET = """
+import resource, sys, json, empt
+from benches.common import model
+chs = json.loads(sys.argv[1]); d = float(sys.argv[2])
+m = model()
+base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+res = empt.simulate(m, d, 50000.0, method="dopri5", rtol=1e-6, channels=chs)
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+n = sum(v.size for k, v in res.data.items()) if hasattr(res, "data") else 0
+print(json.dumps({"rss_before_kb": base, "rss_peak_kb": peak, "values": int(n)}))
+"""
+
+
+def memory():
+    import empt
+
+    all_ch = empt.testbed("I").summary()["channels"]
+    sets = {"2 channels": CHANNELS, "default set": None, f"all {len(all_ch)} channels": all_ch}
+    out = []
+    root = Path(__file__).resolve().parent.parent
+    for name, chs in sets.items():
+        for d in [1.0, 4.0, 16.0]:
+            r = subprocess.run([sys.executable, "-c", _MEM_SNIPPET, json.dumps(chs), str(d)], capture_output=True,
+                               text=True, cwd=root)
+            if r.returncode:
+                out.append({"channels": name, "duration": d, "error": r.stderr[-300:]})
+                continue
+            v = json.loads(r.stdout.strip().splitlines()[-1])
+            v.update(channels=name, duration=d, increase_mb=(v["rss_peak_kb"] - v["rss_before_kb"]) / 1024)
+            out.append(v)
+            print(f"  memory {name}, {d:g} s: peak RSS +{v['increase_mb']:.0f} MB over import ({v['values']} values, "
+                  f"{v['values'] * 8 / 2**20:.0f} MB of samples)", flush=True)
+    return out
+
+
+def plot_growth(g, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.6))
+    a.loglog([r["planets"] for r in g["planets"]], [r["wall_s"] for r in g["planets"]], "o-")
+    a.set_xlabel("planets per stage")
+    a.set_ylabel("wall (s) for 0.5 s simulated")
+    a.set_title(f"model size: exponent {g['planets_exponent']:.2f}", fontsize=9)
+    b.loglog([r["duration"] for r in g["duration"]], [r["wall_s"] for r in g["duration"]], "o-")
+    b.set_xlabel("simulated duration (s)")
+    b.set_ylabel("wall (s)")
+    b.set_title(f"duration: exponent {g['duration_exponent']:.2f}", fontsize=9)
+    for ax in (a, b):
+        ax.grid(True, which="both", alpha=0.3)
+    fig.suptitle("empt dopri5 rtol 1e-6, 50 kHz output: " + machine()[:70], fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--duration", type=float, default=1.0)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--max-wall", type=float, default=60.0)
+    ap.add_argument("--only", choices=["peers", "growth"], default=None)
+    a = ap.parse_args(argv)
+    print(f"machine: {machine()}", flush=True)
+    payload = {"duration": a.duration}
+    results = Path(__file__).resolve().parent / "results"
+    if a.only in (None, "peers"):
+        m = model()
+        tb = NumpyTestbed(m.spec)
+        ref = reference(a.duration)
+        print("| solver | wall (s) | x real time | mesh-force error / ripple | 400-500 Hz current error |")
+        print("|---|---|---|---|---|", flush=True)
+        rows = empt_rows(m, a.duration, ref, a.repeat)
+        rows += numba_rows(tb, a.duration, ref, a.repeat)
+        rows += diffsol_rows(tb, a.duration, ref, a.max_wall)
+        rows += diffrax_rows(tb, a.duration, ref, a.max_wall)
+        rows += cvode_rows(tb, a.duration, ref, a.max_wall)
+        scipy_json = results / "bench_testbed.json"
+        if scipy_json.exists():  # the scipy rows of `python -m benches.bench_testbed`, for the plot
+            rows += [r for r in json.loads(scipy_json.read_text())["rows"] if r["solver"].startswith("scipy")]
+        payload["rows"] = rows
+        plot(rows, FIG / "work_precision.png")
+    if a.only in (None, "growth"):
+        g = growth(a.repeat)
+        payload["growth"] = g
+        payload["memory"] = memory()
+        plot_growth(g, FIG / "growth.png")
+    save("peers" if a.only is None else f"peers_{a.only}", payload)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
