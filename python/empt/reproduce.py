@@ -1,0 +1,391 @@
+"""Reproduce the fault-detection results of thesis Ch. 5 (§5.2.4-5.2.5) with empt.
+
+``empt reproduce [--quick] [--out DIR]`` (or :func:`reproduce`) runs, in order:
+
+1. natural frequencies of the testbed (``empt.modes``, the two-mass ``f_N`` of (5.9)) beside the
+   thesis's 90 / 449 / 2530 Hz (simulated) and 446 Hz (measured);
+2. condition I, ideal model (Park PMSM, perfect gears, exact angle, no noise), healthy and with
+   the annulus crack of §5.2.4.1 (0.2e8 N/m on a stage-2 annulus tooth): the proposed FI (5.18)
+   and the existing low-frequency sideband indicator, beside the thesis's 2.8e-3 / 8.9e-3;
+3. a step study of those indicators (``galpha`` at three steps, ``dopri5`` at three tolerances);
+4. Table 5.5: conditions I, II, III with the imperfections of :mod:`empt.realism` (gear
+   manufacturing errors in the model; machine harmonics, noise, ADC and encoder in the
+   measurement), faulty/healthy ratios of both indicators, averaged over noise seeds;
+5. Figs 5.12 (G1, G2 of the two-mass reduction and the full linearised FRF), 5.14 (i_d
+   waveforms), 5.15 (current spectra), 5.16 (residuals) as PNG.
+
+Every table is printed and written to ``DIR/tables.md``; docs/thesis-reproduction.md quotes it.
+Python only orchestrates: simulation, modes, FRFs and the detection pipeline are the core's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from . import detect as det
+from . import realism
+from .model import ToothFault
+from .presets import testbed
+from .result import frf, modes, simulate, two_mass_tf
+
+__all__ = ["ReproConfig", "reproduce", "crack", "indicators", "add_reproduce_command", "THESIS"]
+
+#: The thesis's numbers this module is compared against.
+THESIS = {
+    "fi_healthy": 2.8e-3, "fi_faulty": 8.9e-3,
+    "modes_sim_hz": (90.0, 449.0, 2530.0), "mode_measured_hz": 446.0,
+    # Table 5.5: (healthy, faulty, ratio) existing and proposed
+    "table55": {
+        "I": {"existing": (0.41, 0.53, 1.29), "proposed": (1.02, 1.74, 1.71)},
+        "II": {"existing": (0.91, 1.12, 1.23), "proposed": (1.77, 2.33, 1.35)},
+        "III": {"existing": (1.14, 1.35, 1.18), "proposed": (0.21, 0.35, 1.67)},
+    },
+}
+
+#: Output channels every run records.
+CHANNELS = ["generator.i_abc", "generator.theta", "generator.i_d", "generator.i_q"]
+
+
+def crack() -> ToothFault:
+    """The annulus crack of §5.2.4.1: one stage-2 annulus tooth, 0.2e8 N/m stiffness drop."""
+    return ToothFault(stage=2, gear="annulus", stiffness_drop=2e7)
+
+
+@dataclass
+class ReproConfig:
+    """Run lengths and study settings (``quick()`` for the one-minute version)."""
+
+    duration: float = 6.0          # s simulated per run
+    settle: float = 1.0            # s dropped at the start (controller transient)
+    fs: float = 50_000.0           # Hz output
+    galpha_dt: Sequence[float] = (20e-6, 10e-6, 5e-6)
+    dopri_rtol: Sequence[float] = (1e-5, 1e-6, 1e-7)
+    step_faulty: bool = True       # also converge the cracked FI
+    noise_seeds: int = 8           # measurement realisations per case of Table 5.5
+    gear_seed: int = 2014          # phases of the manufacturing errors (the same gearbox)
+    figures: bool = True
+    quick: bool = False
+
+    @classmethod
+    def quick_config(cls) -> "ReproConfig":
+        return cls(duration=2.0, settle=0.5, galpha_dt=(20e-6, 10e-6), dopri_rtol=(),
+                   step_faulty=False, noise_seeds=3, quick=True)
+
+
+def indicators(current, angle, fs: float, op: Dict[str, float], *, stage: str = "stage2",
+               machine_harmonics: Sequence[float] = det.TESTBED_MACHINE_HARMONICS):
+    """Run the resonance-residual pipeline with the testbed's settings (400-500 Hz, §5.2.4.1).
+
+    Mesh and fault frequencies come from the core's operating point of the model.
+    """
+    return det.resonance_residual(
+        current, angle, fs,
+        mesh_frequency_hz=op[f"{stage}.mesh_frequency_hz"],
+        fault_frequency_hz=op[f"{stage}.fault_frequency_hz"],
+        band_hz=(400.0, 500.0), machine_harmonics=machine_harmonics)
+
+
+# ----------------------------------------------------------------- helpers
+
+
+@dataclass
+class _Log:
+    out: Callable[[str], None] = print
+    sim_wall: float = 0.0
+    sim_seconds: float = 0.0
+    runs: int = 0
+    lines: List[str] = field(default_factory=list)
+
+    def __call__(self, text: str = "") -> None:
+        self.out(text)
+
+
+def _run(model, cfg: ReproConfig, log: _Log, **kw):
+    t0 = time.perf_counter()
+    res = simulate(model, cfg.duration, cfg.fs, channels=CHANNELS, **kw)
+    log.sim_wall += time.perf_counter() - t0
+    log.sim_seconds += cfg.duration
+    log.runs += 1
+    return res
+
+
+def _ideal_fi(res, op, cfg: ReproConfig):
+    part = res.window(cfg.settle)
+    return indicators(part["generator.i_abc"], part["generator.theta"], res.fs, op,
+                      machine_harmonics=())
+
+
+def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def _g(x: float, digits: int = 3) -> str:
+    return f"{x:.{digits}g}" if np.isfinite(x) else "nan"
+
+
+# ----------------------------------------------------------------- sections
+
+
+def natural_frequencies(log: _Log) -> Tuple[str, dict]:
+    m = modes(testbed("I"))
+    f = np.asarray(m.frequencies_hz)
+    labels = list(m.labels) if m.labels is not None else [""] * len(f)
+    f_n = float(m.two_mass["f_n_hz"])
+    rows = [[str(i), f"{fi:.1f}", labels[i]] for i, fi in enumerate(f)]
+    text = ("Natural frequencies of `empt.testbed(\"I\")` at mean mesh stiffness "
+            "(`empt.modes`):\n\n" + _md_table(["mode", "f (Hz)", "dominant motion"], rows))
+    near = {t: float(f[np.argmin(np.abs(f - t))]) for t in THESIS["modes_sim_hz"]}
+    rows2 = [["thesis simulated", "90", "449", "2530"],
+             ["empt, nearest mode", *(f"{near[t]:.1f}" for t in THESIS["modes_sim_hz"])],
+             ["thesis measured", "-", "446", "-"],
+             ["two-mass f_N (5.9)", "-", f"{f_n:.1f}", "-"]]
+    two = m.two_mass
+    text += ("\n\nComparison with the thesis:\n\n" + _md_table(["", "mode 1", "mode 2", "mode 3"], rows2)
+             + f"\n\nTwo-mass reduction (5.6)-(5.9): J_eq = {two['j_eq']:.4g} kg.m2, "
+               f"J_L = {two['j_l']:.4g} kg.m2, k = {two['k']:.4g} N.m/rad, f_N = {f_n:.1f} Hz.")
+    log(text)
+    return text, {"frequencies_hz": f.tolist(), "f_n_hz": f_n, "nearest": near}
+
+
+def condition_one(cfg: ReproConfig, log: _Log):
+    healthy, faulty = testbed("I"), testbed("I", fault=crack())
+    op = healthy.operating_point
+    runs = {"healthy": _run(healthy, cfg, log), "faulty": _run(faulty, cfg, log)}
+    fi = {k: _ideal_fi(r, op, cfg) for k, r in runs.items()}
+    h, f = fi["healthy"], fi["faulty"]
+    rows = [["proposed FI (5.18)", _g(h.fi), _g(f.fi), _g(f.fi / h.fi), "2.8e-3", "8.9e-3", "3.2"],
+            ["existing (A(f_GF)/sum A_GM)", _g(h.fi_existing), _g(f.fi_existing),
+             _g(f.fi_existing / h.fi_existing), "-", "-", "-"]]
+    text = (f"Condition I, ideal model (perfect gears, Park PMSM, exact angle, no noise), "
+            f"{cfg.duration:g} s runs, first {cfg.settle:g} s dropped, core default integrator:\n\n"
+            + _md_table(["indicator", "healthy", "cracked", "ratio", "thesis healthy",
+                         "thesis cracked", "thesis ratio"], rows))
+    log(text)
+    return text, runs, fi, op
+
+
+def step_study(cfg: ReproConfig, log: _Log):
+    cases = [("galpha", {"method": "galpha", "dt": dt}, f"dt = {dt * 1e6:g} us") for dt in cfg.galpha_dt]
+    cases += [("dopri5", {"method": "dopri5", "rtol": r}, f"rtol = {r:g}") for r in cfg.dopri_rtol]
+    models = {"healthy": testbed("I")}
+    if cfg.step_faulty:
+        models["cracked"] = testbed("I", fault=crack())
+    op = models["healthy"].operating_point
+    rows, values = [], {}
+    for method, kw, label in cases:
+        row = [method, label]
+        for name, model in models.items():
+            t0 = time.perf_counter()
+            r = _ideal_fi(_run(model, cfg, log, **kw), op, cfg)
+            wall = time.perf_counter() - t0
+            values[(method, label, name)] = (r.fi, r.fi_existing)
+            row += [_g(r.fi, 4), _g(r.fi_existing, 4)]
+        row.append(f"{wall:.1f}")
+        rows.append(row)
+    header = ["method", "setting"]
+    for name in models:
+        header += [f"FI {name}", f"existing {name}"]
+    header.append("wall (s, last run)")
+    text = ("Step study, condition I ideal model (a converged healthy FI is the model's own floor, "
+            "not a numerical artefact):\n\n" + _md_table(header, rows))
+    log(text)
+    return text, values
+
+
+def table_55(cfg: ReproConfig, log: _Log):
+    rows, values = [], {}
+    for cond in ("I", "II", "III"):
+        healthy = realism.manufacturing_errors(testbed(cond), seed=cfg.gear_seed)
+        faulty = realism.manufacturing_errors(testbed(cond, fault=crack()), seed=cfg.gear_seed)
+        op = healthy.operating_point
+        runs = {"healthy": _run(healthy, cfg, log), "faulty": _run(faulty, cfg, log)}
+        acc: Dict[str, Dict[str, List[float]]] = {k: {"existing": [], "proposed": []} for k in runs}
+        for k, res in runs.items():
+            for s in range(cfg.noise_seeds):
+                seed = s + (0 if k == "healthy" else 1000)
+                cur, ang = realism.measure(res, start=cfg.settle, seed=seed)
+                r = indicators(cur, ang, res.fs, op)
+                acc[k]["existing"].append(r.fi_existing)
+                acc[k]["proposed"].append(r.fi)
+        v = {}
+        for ind in ("existing", "proposed"):
+            hv, fv = np.mean(acc["healthy"][ind]), np.mean(acc["faulty"][ind])
+            hs, fs_ = np.std(acc["healthy"][ind]), np.std(acc["faulty"][ind])
+            v[ind] = (hv, fv, fv / hv, hs, fs_)
+        values[cond] = v
+        th = THESIS["table55"][cond]
+        rows.append([cond, _g(v["existing"][0]), _g(v["existing"][1]), f"{v['existing'][2]:.2f}",
+                     _g(v["proposed"][0]), _g(v["proposed"][1]), f"{v['proposed'][2]:.2f}",
+                     f"{th['existing'][2]:.2f}", f"{th['proposed'][2]:.2f}"])
+    text = (f"Table 5.5, realistic testbed (`empt.realism` defaults: manufacturing errors seed "
+            f"{cfg.gear_seed}, same gearbox healthy and cracked; machine harmonics, 50 dB SNR, "
+            f"16-bit ADC, 5000-PPR encoder; mean over {cfg.noise_seeds} measurement seeds):\n\n"
+            + _md_table(["cond.", "existing healthy", "existing cracked", "existing ratio",
+                         "proposed healthy", "proposed cracked", "proposed ratio",
+                         "thesis existing ratio", "thesis proposed ratio"], rows))
+    spread = []
+    for cond, v in values.items():
+        spread.append([cond] + [f"{100 * v[i][3 + j] / v[i][j]:.1f}" for i in ("existing", "proposed")
+                                for j in (0, 1)])
+    text += ("\n\nSpread over measurement seeds (std / mean, %):\n\n"
+             + _md_table(["cond.", "existing healthy", "existing cracked", "proposed healthy",
+                          "proposed cracked"], spread))
+    log(text)
+    return text, values
+
+
+# ----------------------------------------------------------------- figures
+
+
+def _save(fig, path: Path) -> None:
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    import matplotlib.pyplot as plt
+    plt.close(fig)
+
+
+def figures(out: Path, runs, fi, op, cfg: ReproConfig, log: _Log) -> List[Path]:
+    from . import plotting
+    plotting.use_agg()
+    import matplotlib.pyplot as plt
+
+    paths = []
+    model = testbed("I")
+    f = np.linspace(1.0, 3000.0, 3000)
+    two = two_mass_tf(model, f)
+    full = frf(model, "stage2.sun", f)
+    w = 2 * np.pi * f
+    theta_full = full["generator.speed"] / (1j * w)    # rotor angle per unit sun-2 torque
+    fig, ax = plt.subplots(2, 1, figsize=(7, 5.5))
+    ax[0].semilogy(f, np.abs(two["G1"]), label="G1 two-mass (5.8)")
+    ax[0].semilogy(f, np.abs(theta_full), "--", label="full model: generator angle / sun-2 torque")
+    ax[0].set_ylabel("|G1| (rad/N.m)")
+    ax[0].set_title("Fig 5.12(a): gearbox torque -> generator rotor angle")
+    ax[0].legend(fontsize=8)
+    ax[1].semilogy(f, np.abs(two["G2"]), label="G2 (5.17): rotor angle -> i_as")
+    ax[1].semilogy(f, np.abs(full["generator.i_q"] / theta_full), "--",
+                   label="full model: i_q / rotor angle")
+    ax[1].set_ylabel("|G2| (A/rad)")
+    ax[1].set_xlabel("frequency (Hz)")
+    ax[1].set_title("Fig 5.12(b): rotor angle -> stator current")
+    ax[1].legend(fontsize=8)
+    paths.append(out / "fig5_12_frf.png")
+    _save(fig, paths[-1])
+
+    # Fig 5.14: i_d waveform, 0.2 s after settling
+    fig, ax = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
+    for a, (k, res) in zip(ax, runs.items()):
+        part = res.window(cfg.settle, cfg.settle + 0.2)
+        a.plot(part.t, part["generator.i_d"], lw=0.6)
+        a.set_ylabel("i_d (A)")
+        a.set_title(f"Fig 5.14({'ab'[list(runs).index(k)]}): {k}, condition I (ideal model)")
+    ax[-1].set_xlabel("t (s)")
+    paths.append(out / "fig5_14_id_waveform.png")
+    _save(fig, paths[-1])
+
+    # Fig 5.15: dq (i_q) spectrum from the pipeline, before zeroing
+    fig, ax = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True, sharey=True)
+    for a, (k, r) in zip(ax, fi.items()):
+        fr, amp = r.spectrum
+        sel = (fr > 0) & (fr <= 700)
+        a.semilogy(fr[sel], np.maximum(amp[sel], 1e-9), lw=0.6)
+        a.axvspan(400, 500, color="0.85", zorder=0)
+        a.set_ylabel("|i_q| (A, 0-pk)")
+        a.set_title(f"Fig 5.15({'ab'[list(fi).index(k)]}): {k}, i_q order spectrum (Hz at nominal speed)")
+    ax[-1].set_xlabel("frequency (Hz)")
+    paths.append(out / "fig5_15_spectra.png")
+    _save(fig, paths[-1])
+
+    # Fig 5.16: residuals over 1 s
+    fig, ax = plt.subplots(1, 1, figsize=(7, 3.2))
+    for k, r in fi.items():
+        t, resid = r
+        sel = t <= t[0] + 1.0
+        ax.plot(t[sel] - t[0], resid[sel], lw=0.6, label=f"{k}: FI = {r.fi:.3g}")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("r(t) (A)")
+    ax.set_title("Fig 5.16: resonance residual (400-500 Hz), condition I ideal model")
+    ax.legend(fontsize=8)
+    paths.append(out / "fig5_16_residual.png")
+    _save(fig, paths[-1])
+    log("figures: " + ", ".join(str(p) for p in paths))
+    return paths
+
+
+# ----------------------------------------------------------------- driver
+
+
+def reproduce(out: "str | Path" = "thesis-repro", *, quick: bool = False,
+              config: Optional[ReproConfig] = None,
+              log: Callable[[str], None] = print) -> dict:
+    """Run every section, print the tables, write ``out/tables.md`` and the figures.
+
+    Returns a dict of the numbers (``modes``, ``condition_I``, ``step``, ``table55``,
+    ``wall_time``).
+    """
+    cfg = config or (ReproConfig.quick_config() if quick else ReproConfig())
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    lg = _Log(log)
+    t0 = time.perf_counter()
+    sections, numbers = [], {}
+    text, numbers["modes"] = natural_frequencies(lg)
+    sections.append(text)
+    text, runs, fi, op = condition_one(cfg, lg)
+    numbers["condition_I"] = {k: (r.fi, r.fi_existing) for k, r in fi.items()}
+    sections.append(text)
+    text, numbers["step"] = step_study(cfg, lg)
+    sections.append(text)
+    text, numbers["table55"] = table_55(cfg, lg)
+    sections.append(text)
+    if cfg.figures:
+        numbers["figures"] = [str(p) for p in figures(out, runs, fi, op, cfg, lg)]
+    wall = time.perf_counter() - t0
+    numbers["wall_time"] = wall
+    footer = (f"Generated by `empt reproduce{' --quick' if cfg.quick else ''}`: {lg.runs} runs, "
+              f"{lg.sim_seconds:g} simulated s in {lg.sim_wall:.0f} s of simulation wall time, "
+              f"{wall:.0f} s total.")
+    lg(footer)
+    (out / "tables.md").write_text("\n\n".join(sections + [footer]) + "\n", encoding="utf-8")
+    return numbers
+
+
+def add_reproduce_command(subparsers) -> argparse.ArgumentParser:
+    """``empt reproduce [--quick] [--out DIR]``."""
+    p = subparsers.add_parser(
+        "reproduce", help="reproduce the thesis's fault-detection results (Ch. 5)",
+        description="Regenerate the thesis-reproduction tables (printed and DIR/tables.md) and "
+                    "figures (Figs 5.12, 5.14-5.16) of docs/thesis-reproduction.md.")
+    p.add_argument("--quick", action="store_true", help="short runs (under a minute)")
+    p.add_argument("--out", default="thesis-repro", help="output directory (default thesis-repro)")
+    p.add_argument("--no-figures", action="store_true", help="tables only")
+    p.set_defaults(func=_cmd_reproduce)
+    return p
+
+
+def _cmd_reproduce(args) -> int:
+    cfg = ReproConfig.quick_config() if args.quick else ReproConfig()
+    cfg.figures = not args.no_figures
+    reproduce(args.out, config=cfg)
+    return 0
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m empt.reproduce")
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_reproduce_command(sub)
+    args = parser.parse_args(["reproduce", *(argv if argv is not None else [])] if argv is None or
+                             (argv and argv[0] != "reproduce") else argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(__import__("sys").argv[1:]))
