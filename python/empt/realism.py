@@ -24,16 +24,20 @@ assumptions, stated here and in docs/thesis-reproduction.md, not fits to the the
 ================================  ===========  =====================================================
 option                            default      reason
 ================================  ===========  =====================================================
-``sun_eccentricity``              5 um         ISO 1328 grade 6-7, d = 56 mm: run-out tolerance
-                                               F_r ~ 15-20 um, i.e. an eccentricity of ~ F_r / 2
-                                               on a part; we take half of that because the core
-                                               applies one TE list to all P planets in phase, the
-                                               torsionally worst phasing (see below).
-``carrier_eccentricity``          5 um         same class, the carrier pin circle / ring run-out.
-``pitch_error``                   1 um         cumulative (long-wave) pitch error, harmonics 2..6
-                                               of each rotation with amplitude ``pitch_error / h``.
-``planet_runout``                 2 um         planet run-out, once per planet revolution.
-``snr_db``                        50 dB        current probe + conditioning of a lab DAQ chain.
+``sun_eccentricity``              0.5 um       ISO 1328 grade 6-7, d = 56 mm: run-out tolerance
+                                               F_r ~ 10-20 um, an eccentricity of ~ 5 um on a
+                                               part. Only its unequally shared part survives the
+                                               planet phasing torsionally (below): 10 %, the
+                                               load-sharing imbalance of a 4-planet set (AGMA 6123
+                                               K_gamma ~ 1.1-1.25).
+``carrier_eccentricity``          0.5 um       same class and reasoning, carrier pin circle / ring.
+``pitch_error``                   0.1 um       cumulative (long-wave) pitch error F_p ~ 1 um x 10 %,
+                                               harmonics 2..6 of each rotation, amplitude
+                                               ``pitch_error / h``.
+``planet_runout``                 0.2 um       planet run-out, once per planet revolution, 10 % of
+                                               ~ 2 um.
+``snr_db``                        60 dB        broadband floor of a current probe + 16-bit DAQ
+                                               chain (noise rms 0.1 % of the phase-current rms).
 ``adc_bits`` / ``full_scale``     16, 10 A     a 16-bit +-10 V DAQ behind a 1 V/A probe.
 ``encoder_ppr``                   5000         the testbed's encoder (thesis §5.1.4).
 ``MACHINE_HARMONICS_REL``         see below    0.05-0.5 % of the fundamental current.
@@ -52,7 +56,7 @@ the core applies the same terms to every planet. A geometric eccentricity would 
 shifted by its position ``psi_i``, and in a purely torsional model the P contributions then cancel
 at every harmonic that is not a multiple of P; on a real rig they survive through unequal load
 sharing and the translational motion this model does not have. The in-phase terms stand for that
-surviving part, which is why the default amplitudes are half the tolerance values.
+surviving part, which is why the default amplitudes are a tenth of the tolerance values.
 """
 
 from __future__ import annotations
@@ -84,9 +88,9 @@ MEASURE_CHANNELS = ("generator.i_abc", "generator.theta", "generator.i_d", "gene
 
 #: Every default of this module, for reports.
 DEFAULTS = {
-    "sun_eccentricity": 5e-6, "carrier_eccentricity": 5e-6, "pitch_error": 1e-6,
-    "pitch_harmonics": 6, "planet_runout": 2e-6,
-    "snr_db": 50.0, "adc_bits": 16, "full_scale": 10.0, "encoder_ppr": 5000,
+    "sun_eccentricity": 0.5e-6, "carrier_eccentricity": 0.5e-6, "pitch_error": 0.1e-6,
+    "pitch_harmonics": 6, "planet_runout": 0.2e-6,
+    "snr_db": 60.0, "adc_bits": 16, "full_scale": 10.0, "encoder_ppr": 5000,
 }
 
 

@@ -52,6 +52,16 @@ THESIS = {
 CHANNELS = ["generator.i_abc", "generator.theta", "generator.i_d", "generator.i_q"]
 
 
+#: Condition III (1500 rpm, 12.7 N.m) needs |v_dq| ~ 390 V with i_d* = 0 and Table 5.1's
+#: L_q = 160 mH, above the core's default 310 V inverter limit (380 V line-line): the drive
+#: saturates and the power-train stalls. We lift the limit for the reproduction (documented).
+CONDITION_OVERRIDES = {"III": {"motor.drive.v_max": 450.0}}
+
+
+def _testbed(cond: str, fault=None):
+    return testbed(cond, fault=fault, **CONDITION_OVERRIDES.get(cond, {}))
+
+
 def crack() -> ToothFault:
     """The annulus crack of §5.2.4.1: one stage-2 annulus tooth, 0.2e8 N/m stiffness drop."""
     return ToothFault(stage=2, gear="annulus", stiffness_drop=2e7)
@@ -201,41 +211,61 @@ def step_study(cfg: ReproConfig, log: _Log):
 
 
 def table_55(cfg: ReproConfig, log: _Log):
+    """Table 5.5 for three levels of realism: ideal model; gear manufacturing errors (noiseless
+    record, exact angle); gear errors plus the measurement chain (mean over noise seeds)."""
     rows, values = [], {}
+    d = realism.DEFAULTS
     for cond in ("I", "II", "III"):
-        healthy = realism.manufacturing_errors(testbed(cond), seed=cfg.gear_seed)
-        faulty = realism.manufacturing_errors(testbed(cond, fault=crack()), seed=cfg.gear_seed)
-        op = healthy.operating_point
-        runs = {"healthy": _run(healthy, cfg, log), "faulty": _run(faulty, cfg, log)}
-        acc: Dict[str, Dict[str, List[float]]] = {k: {"existing": [], "proposed": []} for k in runs}
-        for k, res in runs.items():
-            for s in range(cfg.noise_seeds):
-                seed = s + (0 if k == "healthy" else 1000)
-                cur, ang = realism.measure(res, start=cfg.settle, seed=seed)
-                r = indicators(cur, ang, res.fs, op)
-                acc[k]["existing"].append(r.fi_existing)
-                acc[k]["proposed"].append(r.fi)
-        v = {}
-        for ind in ("existing", "proposed"):
-            hv, fv = np.mean(acc["healthy"][ind]), np.mean(acc["faulty"][ind])
-            hs, fs_ = np.std(acc["healthy"][ind]), np.std(acc["faulty"][ind])
-            v[ind] = (hv, fv, fv / hv, hs, fs_)
-        values[cond] = v
         th = THESIS["table55"][cond]
-        rows.append([cond, _g(v["existing"][0]), _g(v["existing"][1]), f"{v['existing'][2]:.2f}",
-                     _g(v["proposed"][0]), _g(v["proposed"][1]), f"{v['proposed'][2]:.2f}",
-                     f"{th['existing'][2]:.2f}", f"{th['proposed'][2]:.2f}"])
-    text = (f"Table 5.5, realistic testbed (`empt.realism` defaults: manufacturing errors seed "
-            f"{cfg.gear_seed}, same gearbox healthy and cracked; machine harmonics, 50 dB SNR, "
-            f"16-bit ADC, 5000-PPR encoder; mean over {cfg.noise_seeds} measurement seeds):\n\n"
-            + _md_table(["cond.", "existing healthy", "existing cracked", "existing ratio",
+        values[cond] = {}
+        ideal = {"healthy": _testbed(cond), "faulty": _testbed(cond, fault=crack())}
+        gears = {k: realism.manufacturing_errors(m, seed=cfg.gear_seed) for k, m in ideal.items()}
+        op = ideal["healthy"].operating_point
+        for variant, models in (("ideal", ideal), ("gear errors", gears), ("gear errors + measurement", gears)):
+            if variant != "gear errors + measurement":
+                runs = {k: _run(m, cfg, log) for k, m in models.items()}
+            acc: Dict[str, Dict[str, List[float]]] = {k: {"existing": [], "proposed": []} for k in runs}
+            for k, res in runs.items():
+                if variant == "gear errors + measurement":
+                    recs = [realism.measure(res, start=cfg.settle, seed=s + (0 if k == "healthy" else 1000))
+                            for s in range(cfg.noise_seeds)]
+                    harm = det.TESTBED_MACHINE_HARMONICS
+                else:
+                    part = res.window(cfg.settle)
+                    recs = [(part["generator.i_abc"], part["generator.theta"])]
+                    harm = ()
+                for cur, ang in recs:
+                    r = indicators(cur, ang, res.fs, op, machine_harmonics=harm)
+                    acc[k]["existing"].append(r.fi_existing)
+                    acc[k]["proposed"].append(r.fi)
+            v = {}
+            for ind in ("existing", "proposed"):
+                hv, fv = float(np.mean(acc["healthy"][ind])), float(np.mean(acc["faulty"][ind]))
+                hs, fs_ = float(np.std(acc["healthy"][ind])), float(np.std(acc["faulty"][ind]))
+                v[ind] = (hv, fv, fv / hv, hs, fs_)
+            values[cond][variant] = v
+            rows.append([cond, variant, _g(v["existing"][0]), _g(v["existing"][1]),
+                         f"{v['existing'][2]:.2f}", _g(v["proposed"][0]), _g(v["proposed"][1]),
+                         f"{v['proposed'][2]:.2f}", f"{th['existing'][2]:.2f}",
+                         f"{th['proposed'][2]:.2f}"])
+    text = (f"Table 5.5, faulty/healthy ratios of both indicators at three levels of realism "
+            f"({cfg.duration:g} s runs, first {cfg.settle:g} s dropped). *gear errors*: "
+            f"`empt.realism.manufacturing_errors` defaults (sun and carrier eccentricity "
+            f"{d['sun_eccentricity'] * 1e6:g} um, pitch {d['pitch_error'] * 1e6:g} um, planet run-out "
+            f"{d['planet_runout'] * 1e6:g} um, seed {cfg.gear_seed}: the same gearbox healthy and "
+            f"cracked), noiseless record, exact angle. *+ measurement*: `empt.realism.measure` "
+            f"defaults (machine harmonics, {d['snr_db']:g} dB SNR, {d['adc_bits']}-bit ADC over "
+            f"+-{d['full_scale']:g} A, {d['encoder_ppr']}-PPR encoder), machine harmonics zeroed by "
+            f"the pipeline, mean over {cfg.noise_seeds} measurement seeds:\n\n"
+            + _md_table(["cond.", "model", "existing healthy", "existing cracked", "existing ratio",
                          "proposed healthy", "proposed cracked", "proposed ratio",
                          "thesis existing ratio", "thesis proposed ratio"], rows))
     spread = []
-    for cond, v in values.items():
+    for cond, vv in values.items():
+        v = vv["gear errors + measurement"]
         spread.append([cond] + [f"{100 * v[i][3 + j] / v[i][j]:.1f}" for i in ("existing", "proposed")
                                 for j in (0, 1)])
-    text += ("\n\nSpread over measurement seeds (std / mean, %):\n\n"
+    text += ("\n\nSpread of the *+ measurement* indicators over seeds (std / mean, %):\n\n"
              + _md_table(["cond.", "existing healthy", "existing cracked", "proposed healthy",
                           "proposed cracked"], spread))
     log(text)
@@ -261,16 +291,20 @@ def figures(out: Path, runs, fi, op, cfg: ReproConfig, log: _Log) -> List[Path]:
     model = testbed("I")
     f = np.linspace(1.0, 3000.0, 3000)
     two = two_mass_tf(model, f)
-    full = frf(model, "stage2.sun", f)
+    full = frf(model, "stage2.sun", f).outputs
+    if "outputs" in full:  # the core's nested {"input", "outputs"} (see the branch report)
+        full = np.asarray(full["outputs"]).item()
+    g1 = two.outputs.get("G1", two.outputs.get("g1"))
+    g2 = two.outputs.get("G2", two.outputs.get("g2"))
     w = 2 * np.pi * f
     theta_full = full["generator.speed"] / (1j * w)    # rotor angle per unit sun-2 torque
     fig, ax = plt.subplots(2, 1, figsize=(7, 5.5))
-    ax[0].semilogy(f, np.abs(two["G1"]), label="G1 two-mass (5.8)")
+    ax[0].semilogy(f, np.abs(g1), label="G1 two-mass (5.8)")
     ax[0].semilogy(f, np.abs(theta_full), "--", label="full model: generator angle / sun-2 torque")
     ax[0].set_ylabel("|G1| (rad/N.m)")
     ax[0].set_title("Fig 5.12(a): gearbox torque -> generator rotor angle")
     ax[0].legend(fontsize=8)
-    ax[1].semilogy(f, np.abs(two["G2"]), label="G2 (5.17): rotor angle -> i_as")
+    ax[1].semilogy(f, np.abs(g2), label="G2 (5.17): rotor angle -> i_as")
     ax[1].semilogy(f, np.abs(full["generator.i_q"] / theta_full), "--",
                    label="full model: i_q / rotor angle")
     ax[1].set_ylabel("|G2| (A/rad)")
