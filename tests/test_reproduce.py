@@ -178,3 +178,14 @@ def test_quick_reproduction_writes_tables(tmp_path):
     m = empt.modes(empt.testbed("I")).two_mass
     assert numbers["modes"]["f_n_hz"] == pytest.approx(
         np.sqrt(m["k"] * (1 / m["j_eq"] + 1 / m["j_l"])) / (2 * np.pi), rel=1e-9)
+
+
+def test_shipped_realistic_scenario_is_the_default_errors():
+    from importlib import resources
+    from empt.scenario import load_scenario
+    path = resources.files("empt").joinpath("data", "testbed-realistic.toml")
+    shipped = load_scenario(str(path))
+    ref = realism.manufacturing_errors(empt.testbed("I"), seed=2014)
+    for st in ("stage1", "stage2"):
+        for mesh in ("sun_mesh", "ring_mesh"):
+            assert shipped[st][mesh]["transmission_error"] == ref[st][mesh]["transmission_error"]

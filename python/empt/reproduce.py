@@ -338,16 +338,16 @@ def figures(out: Path, runs, fi, op, cfg: ReproConfig, log: _Log) -> List[Path]:
     paths.append(out / "fig5_15_spectra.png")
     _save(fig, paths[-1])
 
-    # Fig 5.16: residuals over 1 s
-    fig, ax = plt.subplots(1, 1, figsize=(7, 3.2))
-    for k, r in fi.items():
+    # Fig 5.16: residuals over 1 s, one panel each (the healthy one is ~300x smaller)
+    fig, ax = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
+    for a, (k, r) in zip(ax, fi.items()):
         t, resid = r
         sel = t <= t[0] + 1.0
-        ax.plot(t[sel] - t[0], resid[sel], lw=0.6, label=f"{k}: FI = {r.fi:.3g}")
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("r(t) (A)")
-    ax.set_title("Fig 5.16: resonance residual (400-500 Hz), condition I ideal model")
-    ax.legend(fontsize=8)
+        a.plot(t[sel] - t[0], resid[sel], lw=0.5)
+        a.set_ylabel("r(t) (A)")
+        a.set_title(f"Fig 5.16: residual (400-500 Hz), {k}, condition I ideal model, FI = {r.fi:.3g}",
+                    fontsize=9)
+    ax[-1].set_xlabel("t (s)")
     paths.append(out / "fig5_16_residual.png")
     _save(fig, paths[-1])
     log("figures: " + ", ".join(str(p) for p in paths))
