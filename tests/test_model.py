@@ -56,7 +56,7 @@ def test_testbed_table_values(tb):
     (1, 600.0, 12.1), ("3", 1500.0, 12.7)])
 def test_testbed_conditions(condition, rpm, torque):
     m = testbed(condition)
-    assert m["motor"]["drive"] == {"kind": "vector_control",
+    assert m["motor"]["drive"] == {"kind": "vector_control", "v_max": 600.0,
                                    "speed": {"kind": "constant", "rpm": rpm}}
     assert m["generator"]["drive"] == {"kind": "resistive_load", "torque": torque}
 

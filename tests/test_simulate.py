@@ -54,11 +54,13 @@ class FakeCore:
 
     def frf(self, spec_json, input_port, freqs_hz):
         s = 2j * np.pi * np.asarray(freqs_hz)
-        return {"generator.speed": 1.0 / (s + 1.0), "generator.i_q": 2.0 / (s + 1.0)}
+        return {"freqs_hz": np.asarray(freqs_hz), "input": input_port,
+                "outputs": {"generator.speed": 1.0 / (s + 1.0), "generator.i_q": 2.0 / (s + 1.0)}}
 
     def two_mass_tf(self, spec_json, freqs_hz):
         s = 2j * np.pi * np.asarray(freqs_hz)
-        return {"G1": 1.0 / s ** 2, "G2": s}
+        return {"freqs_hz": np.asarray(freqs_hz), "g1": 1.0 / s ** 2, "g2": s, "j_eq": 1.0,
+                "j_l": 1.0, "k": 1.0, "f_n_hz": 1.0, "coupling": "c"}
 
 
 @pytest.fixture

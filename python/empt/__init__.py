@@ -26,7 +26,7 @@ from .frequencies import __all__ as _freq_all
 from .io import read_measurement
 from .rattle import *  # noqa: F401,F403
 from .rattle import __all__ as _rattle_all
-from . import rattle
+from . import rattle, realism, reproduce
 from .sweep import *  # noqa: F401,F403
 from .sweep import __all__ as _sweep_all
 
@@ -34,5 +34,5 @@ __version__ = "0.1.0"
 
 __all__ = ["EmptError", "errors", "Model", "ToothFault", "testbed", "load_scenario",
            "simulate", "SimulationResult", "load_result", "modes", "ModalResult", "frf",
-           "two_mass", "two_mass_tf", "FrequencyResponse", "rattle", "detect", "frequencies", "io",
+           "two_mass", "two_mass_tf", "FrequencyResponse", "rattle", "realism", "reproduce", "detect", "frequencies", "io",
            "read_measurement"] + list(_detect_all) + list(_freq_all) + list(_rattle_all) + list(_sweep_all)

@@ -22,7 +22,7 @@ __all__ = ["main", "build_parser", "parse_assignment", "model_from_arg"]
 
 #: Optional command providers: (module, function).
 EXTENSIONS = (("detect", "add_detect_command"), ("rattle", "add_rattle_command"),
-              ("sweep", "add_sweep_command"))
+              ("sweep", "add_sweep_command"), ("reproduce", "add_reproduce_command"))
 
 # Channels the demo keeps (of those the model has): what the figures and the indicator need.
 DEMO_CHANNELS = ("t", "motor.speed", "generator.speed", "generator.theta", "generator.encoder",

@@ -55,7 +55,7 @@ CHANNELS = ["generator.i_abc", "generator.theta", "generator.i_d", "generator.i_
 #: Condition III (1500 rpm, 12.7 N.m) needs |v_dq| ~ 390 V with i_d* = 0 and Table 5.1's
 #: L_q = 160 mH, above the core's default 310 V inverter limit (380 V line-line): the drive
 #: saturates and the power-train stalls. We lift the limit for the reproduction (documented).
-CONDITION_OVERRIDES = {"III": {"motor.drive.v_max": 450.0}}
+CONDITION_OVERRIDES: dict = {}  # the testbed preset lifts the inverter limit (testbed.toml)
 
 
 def _testbed(cond: str, fault=None):
@@ -292,10 +292,7 @@ def figures(out: Path, runs, fi, op, cfg: ReproConfig, log: _Log) -> List[Path]:
     f = np.linspace(1.0, 3000.0, 3000)
     two = two_mass_tf(model, f)
     full = frf(model, "stage2.sun", f).outputs
-    if "outputs" in full:  # the core's nested {"input", "outputs"} (see the branch report)
-        full = np.asarray(full["outputs"]).item()
-    g1 = two.outputs.get("G1", two.outputs.get("g1"))
-    g2 = two.outputs.get("G2", two.outputs.get("g2"))
+    g1, g2 = two["G1"], two["G2"]
     w = 2 * np.pi * f
     theta_full = full["generator.speed"] / (1j * w)    # rotor angle per unit sun-2 torque
     fig, ax = plt.subplots(2, 1, figsize=(7, 5.5))

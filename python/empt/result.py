@@ -491,13 +491,14 @@ def frf(model: ModelLike, input_port: str, freqs_hz: Any) -> FrequencyResponse:
     """
     f = np.asarray(freqs_hz, dtype=float)
     out = _core("frf")(as_model(model).to_json(), input_port, f)
-    return FrequencyResponse(f, {k: v for k, v in out.items() if k not in ("f", "freqs_hz")},
-                             input=input_port)
+    return FrequencyResponse(f, dict(out["outputs"]), input=input_port)
 
 
 def two_mass_tf(model: ModelLike, freqs_hz: Any) -> FrequencyResponse:
     """Transfer functions of the two-mass reduction: ``G1`` (5.8) and ``G2`` (5.17)."""
     f = np.asarray(freqs_hz, dtype=float)
     out = _core("two_mass_tf")(as_model(model).to_json(), f)
-    return FrequencyResponse(f, {k: v for k, v in out.items() if k not in ("f", "freqs_hz")},
-                             input="two_mass")
+    fr = FrequencyResponse(f, {"G1": out["g1"], "G2": out["g2"]}, input="two_mass")
+    #: the reduction's numbers: j_eq, j_l, k, f_n_hz, coupling
+    fr.two_mass = {k: out[k] for k in ("j_eq", "j_l", "k", "f_n_hz", "coupling")}
+    return fr

@@ -242,6 +242,19 @@ pub fn initial_state(sys: &System) -> Result<Vec<f64>, ModelError> {
                 let _ = mi;
                 let t_m = -balance / sys.kappa[m.dof];
                 let i_q = t_m / (1.5 * p.pole_pairs * p.flux);
+                if let MachineDrive::VectorControl { v_max, .. } = m.drive {
+                    // steady voltage with i_d = 0: v_d = -w_r L_q i_q, v_q = r_s i_q + w_r lambda_f
+                    let wr = p.pole_pairs * w;
+                    let v = (wr * p.lq * i_q).hypot(p.rs * i_q + wr * p.flux);
+                    if v > v_max * (1.0 + 1e-9) {
+                        return Err(ModelError::SteadyState {
+                            message: format!(
+                                "{}: the operating point needs {v:.1} V peak phase voltage with i_d = 0, above drive.v_max = {v_max} V; raise `{}.drive.v_max`",
+                                m.name, m.name
+                            ),
+                        });
+                    }
+                }
                 y[s] = p.flux;
                 y[s + 1] = p.lq * i_q;
                 y[s + 2] = i_q;

@@ -62,6 +62,8 @@ pub struct TeTerm {
     pub amplitude: f64,
     pub harmonic: f64,
     pub rotation: TeRotation,
+    /// the rotation as an angle `sum c theta` (raw nodes until assembly remaps them)
+    pub angle: Vec<(usize, f64)>,
     /// angle per radian of the nominal reference rotation (harmonic x rotation rate)
     pub rate: f64,
     pub phase: f64,
@@ -579,7 +581,15 @@ impl System {
                                     damping: mesh.damping.unwrap_or(0.0),
                                     half_backlash: mesh.half_backlash,
                                     damping_in_gap: mesh.damping_in_gap,
-                                    te: te_terms(mesh, &format!("{f}.{}", if is_sun { "sun_mesh" } else { "ring_mesh" }))?,
+                                    te: te_terms(
+                                        mesh,
+                                        &format!("{f}.{}", if is_sun { "sun_mesh" } else { "ring_mesh" }),
+                                        &[
+                                            ("sun", vec![(sun, 1.0), (carrier, -1.0)]),
+                                            ("planet", vec![(planets[i], 1.0), (carrier, -1.0)]),
+                                            ("carrier", vec![(carrier, 1.0)]),
+                                        ],
+                                    )?,
                                     mean_k: mean_level(breaks, levels),
                                     component: s.name.clone(),
                                 },
@@ -667,7 +677,7 @@ impl System {
                             damping: s.mesh.damping.unwrap_or(0.0),
                             half_backlash: s.mesh.half_backlash,
                             damping_in_gap: s.mesh.damping_in_gap,
-                            te: te_terms(&s.mesh, &format!("{f}.mesh"))?,
+                            te: te_terms(&s.mesh, &format!("{f}.mesh"), &[("pinion", vec![(pin, 1.0)]), ("wheel", vec![(wh, 1.0)])])?,
                             mean_k: mean_level(&br, &lv),
                             component: s.name.clone(),
                         },
@@ -826,6 +836,9 @@ impl System {
         for re in raw_el {
             let mut el = re.el;
             el.row = remap(&re.row);
+            for t in el.te.iter_mut() {
+                t.angle = remap(&t.angle);
+            }
             if let Some(z) = re.zeta {
                 // equivalent mass along the deflection: 1/m_e = sum a_j^2 / J_j (prescribed: infinite)
                 let inv_m: f64 = el
@@ -916,7 +929,7 @@ impl System {
                 StiffnessLaw::Constant(_) => 0.0,
             };
             for t in el.te.iter_mut() {
-                t.rate = resolve_te_rate(t, mesh_rate, &el.row, &kappa);
+                t.rate = resolve_te_rate(t, mesh_rate, &kappa);
             }
         }
 
@@ -1235,43 +1248,42 @@ impl System {
 /// Which rotation a transmission-error term follows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TeRotation {
+    /// the mesh angle (harmonic 1 = once per mesh cycle)
     Mesh,
-    /// first DOF of the deflection row (sun, pinion)
-    First,
-    /// last DOF of the row (carrier of a planetary mesh, wheel)
-    Last,
-    /// the planet of a sun-planet row
-    Planet,
+    /// a gear's rotation: planetary sun and planet relative to the carrier, carrier absolute;
+    /// spur pinion and wheel absolute
+    Gear,
 }
 
-fn te_terms(m: &MeshSpec, field: &str) -> Result<Vec<TeTerm>, ModelError> {
+/// Transmission-error terms of a mesh; `roles` maps rotation names to angles of raw nodes.
+fn te_terms(m: &MeshSpec, field: &str, roles: &[(&str, Vec<(usize, f64)>)]) -> Result<Vec<TeTerm>, ModelError> {
     m.transmission_error
         .iter()
         .enumerate()
         .map(|(i, t)| {
-            let rotation = match t.rotation.as_str() {
-                "mesh" => TeRotation::Mesh,
-                "sun" | "pinion" => TeRotation::First,
-                "carrier" | "wheel" => TeRotation::Last,
-                "planet" => TeRotation::Planet,
-                other => {
-                    return Err(ModelError::Parse {
-                        field: format!("{field}.transmission_error[{i}].rotation"),
-                        message: format!("unknown rotation `{other}`; allowed: mesh, sun, carrier, planet, pinion, wheel"),
-                    })
+            let (rotation, angle) = if t.rotation == "mesh" {
+                (TeRotation::Mesh, vec![])
+            } else {
+                match roles.iter().find(|r| r.0 == t.rotation) {
+                    Some(r) => (TeRotation::Gear, r.1.clone()),
+                    None => {
+                        let allowed: Vec<&str> = std::iter::once("mesh").chain(roles.iter().map(|r| r.0)).collect();
+                        return Err(ModelError::Parse {
+                            field: format!("{field}.transmission_error[{i}].rotation"),
+                            message: format!("unknown rotation `{}`; allowed: {}", t.rotation, allowed.join(", ")),
+                        });
+                    }
                 }
             };
-            Ok(TeTerm { amplitude: t.amplitude, harmonic: t.harmonic, rotation, rate: 0.0, phase: t.phase })
+            Ok(TeTerm { amplitude: t.amplitude, harmonic: t.harmonic, rotation, angle, rate: 0.0, phase: t.phase })
         })
         .collect()
 }
 
-fn resolve_te_rate(t: &TeTerm, mesh_rate: f64, row: &[(usize, f64)], kappa: &[f64]) -> f64 {
+fn resolve_te_rate(t: &TeTerm, mesh_rate: f64, kappa: &[f64]) -> f64 {
     let rot = match t.rotation {
         TeRotation::Mesh => mesh_rate.abs(),
-        TeRotation::First => row.first().map(|&(d, _)| kappa[d].abs()).unwrap_or(0.0),
-        TeRotation::Last => row.last().map(|&(d, _)| kappa[d].abs()).unwrap_or(0.0),
-        TeRotation::Planet => row.get(1).map(|&(d, _)| kappa[d].abs()).unwrap_or(0.0),
+        TeRotation::Gear => t.angle.iter().map(|&(d, c)| c * kappa[d]).sum::<f64>().abs(),
     };
     t.harmonic * rot
 }

@@ -154,7 +154,8 @@ pub struct TransmissionError {
     /// rad
     #[serde(default)]
     pub phase: f64,
-    /// "mesh" (per mesh cycle), or a gear of the pair: "sun", "carrier", "planet", "pinion", "wheel"
+    /// "mesh" (per mesh cycle), or a gear of the pair: "sun" and "planet" (relative to the
+    /// carrier), "carrier" (planetary); "pinion", "wheel" (spur)
     #[serde(default = "default_te_rotation")]
     pub rotation: String,
 }
