@@ -1,1 +1,0 @@
-//! Monte Carlo fault sweeps (parallel, reproducible).
