@@ -97,6 +97,7 @@ pub struct SimSettings {
     /// Start-up time dropped before detection (s).
     #[serde(default)]
     pub settle: f64,
+    /// Integrator (default `"dopri5"`, as `empt.simulate`).
     #[serde(default = "default_method")]
     pub method: String,
     #[serde(default)]
@@ -106,7 +107,8 @@ pub struct SimSettings {
 }
 
 fn default_method() -> String {
-    "galpha".into()
+    // the core default; galpha fails Newton at testbed condition III (reported)
+    "dopri5".into()
 }
 
 /// What is measured and how badly.
