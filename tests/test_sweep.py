@@ -290,3 +290,22 @@ def test_example_spec_resolves():
     plan = sw.SweepPlan(os.path.join(here, "..", "examples", "annulus_crack_sweep.toml"))
     plan.kernel()
     assert plan.runs % plan.grid_size == 0
+
+
+def test_kernel_matches_simulate_and_detect(tmp_path):
+    # one noise-free run of the kernel against empt.simulate + empt.resonance_residual by hand
+    spec = small_spec(runs=1, duration=0.5)
+    spec["measurement"] = {}
+    spec["parameters"] = [{"path": "stage2.faults[0].stiffness_drop", "kind": "fixed",
+                           "value": 3e7}]
+    row = sw.sweep(spec, tmp_path / "one", workers=1, progress=False).to_pylist()[0]
+    model = empt.testbed("I", fault=empt.ToothFault(stage=2, gear="annulus", stiffness_drop=3e7))
+    res = empt.simulate(model, 0.5, 5000.0, method="dopri5",
+                        channels=["generator.i_abc", "generator.encoder"]).window(0.1)
+    ref = empt.resonance_residual(res["generator.i_abc"], res["generator.encoder"], 5000.0,
+                                  mesh_order=21.0, fault_order=1.0,
+                                  machine_harmonics=empt.TESTBED_MACHINE_HARMONICS)
+    assert row["fi"] == pytest.approx(ref.fi, rel=1e-12)
+    assert row["fi_existing"] == pytest.approx(ref.fi_existing, rel=1e-12)
+    assert row["mesh_amplitude_2"] == pytest.approx(ref.mesh_amplitudes[1], rel=1e-12)
+    assert row["sideband_1_+1"] == pytest.approx(ref.sidebands[0, 4], rel=1e-12)
