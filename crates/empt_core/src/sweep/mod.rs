@@ -571,7 +571,7 @@ impl Kernel {
             fs: sim.fs,
             dt: sim.dt,
             method: self.method,
-            rtol: sim.rtol.unwrap_or(1e-6),
+            rtol: sim.rtol.unwrap_or(SimOptions::default().rtol),
             channels: Some(channels),
             initial_deviation: vec![],
         };
