@@ -36,7 +36,7 @@ def test_rig_spec_follows_the_schema():
     assert gears["mesh"]["damping"] == pytest.approx(1347.597, rel=1e-6)
     assert gears["mesh"]["half_backlash"] == 50e-6
     assert {c["port"] for c in rig["components"][3:]} == {"gears.wheel"}
-    assert rattle.rattle_rig() == rig
+    assert rattle.rattle_rig().spec == rig
 
 
 def test_zeta_held_when_stiffness_changes():

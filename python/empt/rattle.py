@@ -158,9 +158,16 @@ def rattle_rig_spec(**overrides: Any) -> Dict[str, Any]:
     return {"name": "gear rattle rig (thesis Fig 4.6, Table 4.1)", "components": components}
 
 
-def rattle_rig(**overrides: Any) -> Dict[str, Any]:
-    """The Fig 4.6 rig; for now the same plain dict as :func:`rattle_rig_spec`."""
-    return rattle_rig_spec(**overrides)
+def rattle_rig(**overrides: Any) -> "Model":
+    """The Fig 4.6 rig (Table 4.1, MODEL.md §6) as an :class:`empt.Model`.
+
+    Components: ``flywheel`` (speed source), ``clutch``, ``gears`` (spur pair with backlash),
+    and the wheel's drag laws; ``overrides`` are the rig parameters of :func:`rattle_rig_spec`.
+    Every function of this module takes the Model or its plain spec dict.
+    """
+    from .model import Model
+
+    return Model(rattle_rig_spec(**overrides))
 
 
 def _json(rig: Any) -> str:

@@ -202,6 +202,22 @@ impl<'a> Dynamics<'a> {
         let w_r = p.pole_pairs * w_m;
         match &m.drive {
             MachineDrive::TorqueSource { torque } => MachineEval { torque: *torque, ..Default::default() },
+            MachineDrive::Engine { profile, gain, delay, time_constant, kp, ki, friction, pulsation } => {
+                let s = m.state;
+                let (te, z, xi) = (y[s], y[s + 1], y[s + 2]);
+                let e_w = profile.speed(t) - w_m;
+                let fuel = kp * e_w + xi; // Y, fuel index
+                let u = gain * fuel;
+                // e^{-tau s} ~ (1 - tau s/2)/(1 + tau s/2) = -1 + 2/(1 + tau s/2)
+                let (ud, dz) = if *delay > 0.0 { (2.0 * z - u, (u - z) / (0.5 * delay)) } else { (u, 0.0) };
+                let mut torque = te - friction * w_m;
+                let theta = self.sys.kappa[m.dof] * self.sys.profile.angle(t);
+                for h in pulsation {
+                    torque += h[1] * (h[0] * theta + h[2]).cos();
+                }
+                // i_q carries the fuel index for the `fuel` channel
+                MachineEval { i_q: fuel, torque, rates: [(ud - te) / time_constant, dz, ki * e_w, 0.0, 0.0], ..Default::default() }
+            }
             MachineDrive::Resistive { resistance } => {
                 let (ld, lq) = (y[m.state], y[m.state + 1]);
                 let (i_d, i_q) = p.currents(ld, lq);
@@ -576,7 +592,11 @@ impl<'a> Dynamics<'a> {
         } else {
             for m in &self.sys.machines {
                 if i >= m.state && i < m.state + m.n_states() {
-                    let k = ["flux_d", "flux_q", "speed_integrator", "current_d_integrator", "current_q_integrator"];
+                    let k = if matches!(m.drive, MachineDrive::Engine { .. }) {
+                        ["torque", "delay_state", "governor_integrator", "", ""]
+                    } else {
+                        ["flux_d", "flux_q", "speed_integrator", "current_d_integrator", "current_q_integrator"]
+                    };
                     return format!("{} ({})", m.name, k[i - m.state]);
                 }
             }

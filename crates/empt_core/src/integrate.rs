@@ -159,6 +159,10 @@ fn channel_table(sys: &System) -> Vec<(String, Ch, bool)> {
     for (mi, m) in sys.machines.iter().enumerate() {
         let n = &m.name;
         v.push((format!("{n}.torque"), Ch::Torque(mi), true));
+        if matches!(m.drive, MachineDrive::Engine { .. }) {
+            v.push((format!("{n}.fuel"), Ch::Iq(mi), true));
+            continue;
+        }
         if !matches!(m.drive, MachineDrive::TorqueSource { .. }) {
             v.push((format!("{n}.i_d"), Ch::Id(mi), true));
             v.push((format!("{n}.i_q"), Ch::Iq(mi), true));
@@ -214,7 +218,7 @@ pub fn initial_state(sys: &System) -> Result<Vec<f64>, ModelError> {
         .machines
         .iter()
         .enumerate()
-        .filter(|(_, m)| matches!(m.drive, MachineDrive::VectorControl { .. }))
+        .filter(|(_, m)| matches!(m.drive, MachineDrive::VectorControl { .. } | MachineDrive::Engine { .. }))
         .map(|(i, _)| i)
         .collect();
     let reference_prescribed = sys.dofs[sys.reference].prescribed.is_some();
@@ -238,6 +242,15 @@ pub fn initial_state(sys: &System) -> Result<Vec<f64>, ModelError> {
                 torque[m.dof] += p.torque(i_d, i_q);
             }
             MachineDrive::TorqueSource { torque: t } => torque[m.dof] += t,
+            MachineDrive::Engine { gain, friction, .. } => {
+                // the engine balances the load; its friction adds to what it must produce
+                let t_m = -balance / sys.kappa[m.dof];
+                let t_eng = t_m + friction * w;
+                y[s] = t_eng;
+                y[s + 1] = t_eng;
+                y[s + 2] = t_eng / gain;
+                torque[m.dof] += t_m;
+            }
             MachineDrive::VectorControl { .. } => {
                 let _ = mi;
                 let t_m = -balance / sys.kappa[m.dof];
@@ -898,7 +911,7 @@ pub fn simulate(sys: &System, opts: &SimOptions, progress: &mut dyn FnMut(f64) -
     let breakpoints: Vec<f64> = {
         let mut b: Vec<f64> = sys.profile.breakpoints().to_vec();
         for m in &sys.machines {
-            if let MachineDrive::VectorControl { profile, .. } = &m.drive {
+            if let MachineDrive::VectorControl { profile, .. } | MachineDrive::Engine { profile, .. } = &m.drive {
                 b.extend_from_slice(profile.breakpoints());
             }
         }

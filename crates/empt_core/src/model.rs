@@ -127,6 +127,17 @@ pub enum MachineDrive {
     },
     TorqueSource { torque: f64 },
     Resistive { resistance: f64 },
+    /// diesel engine (2.1-2.2); states: lagged torque, Pade state, governor integral
+    Engine {
+        profile: SpeedProfile,
+        gain: f64,
+        delay: f64,
+        time_constant: f64,
+        kp: f64,
+        ki: f64,
+        friction: f64,
+        pulsation: Vec<[f64; 3]>,
+    },
 }
 
 #[derive(Debug, Clone)]
@@ -146,6 +157,7 @@ impl Machine {
     pub fn n_states(&self) -> usize {
         match self.drive {
             MachineDrive::VectorControl { .. } => 5,
+            MachineDrive::Engine { .. } => 3,
             MachineDrive::TorqueSource { .. } => 0,
             MachineDrive::Resistive { .. } => 2,
         }
@@ -353,6 +365,7 @@ impl System {
         let mut raw_el: Vec<RawElement> = vec![];
         let mut raw_sw: Vec<RawSwitch> = vec![];
         let mut machines_raw: Vec<(usize, &PmsmSpec, String)> = vec![];
+        let mut engines_raw: Vec<(usize, &EngineSpec, String)> = vec![];
         let mut torques_raw = vec![];
         let mut drags_raw = vec![];
         let mut stages_raw = vec![];
@@ -382,6 +395,7 @@ impl System {
                 Component::SpeedSource(_) => "speed_source",
                 Component::TorqueSource(_) => "torque_source",
                 Component::Drag(_) => "drag",
+                Component::Engine(_) => "engine",
             };
             components.push((c.name().to_string(), ty.to_string()));
             match c {
@@ -397,6 +411,14 @@ impl System {
                         if reference.is_none() {
                             reference = Some((n, SpeedProfile::from_spec(speed, &format!("{f}.drive.speed"))?));
                         }
+                    }
+                }
+                Component::Engine(s) => {
+                    check_positive(&format!("{f}.inertia"), s.inertia)?;
+                    let n = b.node(s.name.clone(), s.inertia);
+                    engines_raw.push((n, s, f.clone()));
+                    if reference.is_none() {
+                        reference = Some((n, SpeedProfile::from_spec(&s.speed, &format!("{f}.speed"))?));
                     }
                 }
                 Component::SpeedSource(s) => {
@@ -1026,6 +1048,48 @@ impl System {
             state += m.n_states();
             machines.push(m);
         }
+        for (node, s, f) in engines_raw {
+            let dof = dof_of_node[node];
+            let gain = check_positive(&format!("{f}.gain"), s.gain)?;
+            let dk = check_range(&format!("{f}.gain_deviation"), s.gain_deviation, -0.99, 10.0)?;
+            let delay = check_range(&format!("{f}.delay"), s.delay, 0.0, 10.0)?;
+            let tau_e = check_positive(&format!("{f}.time_constant"), s.time_constant)?;
+            let friction = check_nonneg(&format!("{f}.friction"), s.friction)?;
+            for (i, h) in s.pulsation.iter().enumerate() {
+                check_range(&format!("{f}.pulsation[{i}][0]"), h[0], 0.0, 1e4)?;
+                check_range(&format!("{f}.pulsation[{i}][1]"), h[1], -1e9, 1e9)?;
+                check_range(&format!("{f}.pulsation[{i}][2]"), h[2], -1e6, 1e6)?;
+            }
+            let prof = SpeedProfile::from_spec(&s.speed, &format!("{f}.speed"))?;
+            // governor default: speed loop at 2 pi 2 rad/s on the rigid-train inertia
+            let ws = TWO_PI * 2.0;
+            let jm = j_rigid / (kappa[dof] * kappa[dof]);
+            let g = gain * (1.0 + dk);
+            let kp = s.governor_kp.unwrap_or(ws * jm / g);
+            let ki = s.governor_ki.unwrap_or(kp * ws / 4.0);
+            check_nonneg(&format!("{f}.governor_kp"), kp)?;
+            check_nonneg(&format!("{f}.governor_ki"), ki)?;
+            let m = Machine {
+                name: s.name.clone(),
+                dof,
+                params: PmsmParams { pole_pairs: 1.0, rs: 0.0, ld: 1.0, lq: 1.0, flux: 1.0 },
+                drive: MachineDrive::Engine {
+                    profile: prof,
+                    gain: g,
+                    delay,
+                    time_constant: tau_e,
+                    kp,
+                    ki,
+                    friction,
+                    pulsation: s.pulsation.clone(),
+                },
+                leakage: 0.0,
+                encoder_ppr: 5000,
+                state,
+            };
+            state += m.n_states();
+            machines.push(m);
+        }
         if dofs.iter().take(n_free).count() == 0 {
             return Err(ModelError::Parse { field: "components".into(), message: "no free DOF".into() });
         }
@@ -1128,7 +1192,7 @@ impl System {
             let t = match m.drive {
                 MachineDrive::Resistive { resistance } => m.params.resistive_steady_torque(resistance, w),
                 MachineDrive::TorqueSource { torque } => torque,
-                MachineDrive::VectorControl { .. } => 0.0,
+                MachineDrive::VectorControl { .. } | MachineDrive::Engine { .. } => 0.0,
             };
             s += self.kappa[m.dof] * t;
         }

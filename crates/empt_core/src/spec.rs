@@ -43,6 +43,7 @@ pub enum Component {
     SpeedSource(SpeedSourceSpec),
     TorqueSource(TorqueSourceSpec),
     Drag(DragSpec),
+    Engine(EngineSpec),
 }
 
 impl Component {
@@ -57,6 +58,7 @@ impl Component {
             Component::SpeedSource(c) => &c.name,
             Component::TorqueSource(c) => &c.name,
             Component::Drag(c) => &c.name,
+            Component::Engine(c) => &c.name,
         }
     }
 }
@@ -397,6 +399,43 @@ pub struct TorqueSourceSpec {
     /// (order, amplitude N.m, phase rad)
     #[serde(default)]
     pub harmonics: Vec<[f64; 3]>,
+}
+
+/// Diesel engine with speed governor (thesis 2.1-2.2): energy conversion
+/// `T_eng(s) = k_Y (1 + dk_Y) e^{-tau s} / (1 + tau_e s) Y(s)` (the delay by a first-order Pade
+/// approximant), crankshaft `J_cs w' = T_eng - T_L - T_f` with viscous friction, fuel index `Y`
+/// from a PI governor on the crankshaft speed, and firing pulsation as torque harmonics of the
+/// crank angle. Port = its name (the crankshaft).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct EngineSpec {
+    pub name: String,
+    /// crankshaft inertia J_cs (kg.m^2)
+    pub inertia: f64,
+    /// governor speed command
+    pub speed: Profile,
+    /// k_Y: torque per unit fuel index (N.m)
+    pub gain: f64,
+    /// dk_Y: relative gain deviation
+    #[serde(default)]
+    pub gain_deviation: f64,
+    /// tau: manifold-to-power delay (s)
+    #[serde(default)]
+    pub delay: f64,
+    /// tau_e: combustion time constant (s)
+    pub time_constant: f64,
+    /// governor gains (fuel index per rad/s, per rad); default from the rigid-train inertia
+    #[serde(default)]
+    pub governor_kp: Option<f64>,
+    #[serde(default)]
+    pub governor_ki: Option<f64>,
+    /// T_f = friction x w (N.m.s/rad)
+    #[serde(default)]
+    pub friction: f64,
+    /// firing pulsation: (order per crank revolution, amplitude N.m, phase rad); a four-stroke
+    /// N-cylinder engine fires at order N/2
+    #[serde(default)]
+    pub pulsation: Vec<[f64; 3]>,
 }
 
 /// Drag torque on a port.

@@ -316,3 +316,36 @@ fn divergence_names_time_and_dof() {
         other => panic!("{:?}", other.map(|o| o.stats)),
     }
 }
+
+/// Diesel engine (2.1-2.2) on a stiff shaft to a load inertia with viscous drag.
+fn engine_rig(pulsation: f64) -> Value {
+    json!({"components": [
+        {"type": "engine", "name": "engine", "inertia": 0.03, "speed": {"kind": "constant", "rpm": 800.0},
+         "gain": 200.0, "delay": 0.01, "time_constant": 0.02, "governor_kp": 0.0, "governor_ki": 1e-3,
+         "pulsation": [[3.0, pulsation, 0.0]]},
+        {"type": "coupling", "name": "shaft", "between": ["engine", "load"], "stiffness": 1e6, "damping_ratio": 0.05},
+        {"type": "inertia", "name": "load", "inertia": 0.01},
+        {"type": "drag", "name": "loss", "port": "load", "model": {"kind": "viscous", "coefficient": 0.05}}]})
+}
+
+#[test]
+fn engine_holds_speed_and_pulsation_gives_the_rigid_speed_ripple() {
+    let w = 800.0 * PI / 30.0;
+    // steady state: the engine produces the drag c w, speed at the command
+    let sys = common::build(&engine_rig(0.0));
+    let out = simulate(&sys, &opts(0.5, 2000.0, Method::Dopri5, &["engine.torque", "load.speed"]), &mut |_| true).unwrap();
+    let last = out.t.len() - 1;
+    assert!((ch(&out, "engine.torque")[last] - 0.05 * w).abs() < 1e-6 * 0.05 * w);
+    assert!((ch(&out, "load.speed")[last] - w).abs() < 1e-6 * w, "{}", ch(&out, "load.speed")[last] - w);
+    // firing pulsation A cos(3 theta) on a (nearly) rigid train (shaft mode 1.8 kHz vs 40 Hz):
+    // speed ripple A / (J_total 3 w)
+    let a = 50.0;
+    let sys = common::build(&engine_rig(a));
+    let mut o = opts(1.0, 20000.0, Method::Dopri5, &["load.speed"]);
+    o.rtol = 1e-7;
+    let out = simulate(&sys, &o, &mut |_| true).unwrap();
+    let v = &ch(&out, "load.speed")[10000..];
+    let ripple = 0.5 * (v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min));
+    let expect = a / (0.04 * 3.0 * w);
+    assert!((ripple / expect - 1.0).abs() < 0.01, "ripple {ripple} vs {expect}");
+}

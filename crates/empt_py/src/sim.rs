@@ -74,6 +74,10 @@ fn validate<'py>(py: Python<'py>, spec_json: &str) -> PyResult<Bound<'py, PyDict
             MachineDrive::TorqueSource { torque } => {
                 op.set_item(format!("{}.torque", m.name), torque)?;
             }
+            MachineDrive::Engine { gain, friction, .. } => {
+                op.set_item(format!("{}.torque", m.name), y0[m.state] - friction * w)?;
+                op.set_item(format!("{}.fuel", m.name), y0[m.state] / gain)?;
+            }
         }
         op.set_item(format!("{}.electrical_frequency_hz", m.name), w * m.params.pole_pairs / (2.0 * std::f64::consts::PI))?;
     }
