@@ -275,3 +275,29 @@ def test_progress_cancel():
 
     with pytest.raises((CancelledError, KeyboardInterrupt)):
         simulate(make_testbed(), 1.0, 1000.0, progress=cancel)
+
+
+def _iq_spectrum(model, rtol):
+    res = simulate(model, 1.2, 20_000.0, method="dopri5", rtol=rtol, channels=["generator.i_q"])
+    x = res["generator.i_q"][4_000:24_000]  # exactly 1 s: whole mesh and fault periods
+    amp = np.abs(np.fft.rfft(x)) * 2 / len(x)
+    f = np.fft.rfftfreq(len(x), 1 / 20_000.0)
+    return f, amp
+
+
+@needs_validate
+def test_healthy_spectrum_is_converged_in_the_step():
+    # the healthy testbed's current spectrum does not move when the tolerance drops 100x, and
+    # its 400-500 Hz content stays far below the cracked one's (MODEL.md §5: an unlocated
+    # integrator puts the healthy band at 0.6x the cracked one)
+    healthy = make_testbed()
+    cracked = healthy.with_faults(ToothFault(stage=2, gear="annulus", stiffness_drop=2e7))
+    f, a1 = _iq_spectrum(healthy, 1e-5)
+    _, a2 = _iq_spectrum(healthy, 1e-7)
+    _, ac = _iq_spectrum(cracked, 1e-7)
+    keep = f <= 1000.0
+    assert np.max(np.abs(a1 - a2)[keep]) < 1e-3 * np.max(a2[keep][1:])
+    # the band without the mesh harmonic at 2 f_GM = 420 Hz (whole-period record: no leakage)
+    band = (f >= 400) & (f <= 500) & (np.abs(f - 420.0) > 1.5)
+    for a in (a1, a2):
+        assert np.sqrt(np.sum(a[band] ** 2)) < 1e-2 * np.sqrt(np.sum(ac[band] ** 2))
