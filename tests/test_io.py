@@ -114,3 +114,19 @@ def test_tdms_round_trip(tmp_path):
     m = read_measurement(p)
     assert m.fs == pytest.approx(FS)
     np.testing.assert_allclose(m.angle, theta)
+
+
+def test_reads_a_result_saved_by_empt(tmp_path):
+    import empt
+
+    if not hasattr(empt._empt, "simulate"):
+        pytest.skip("no simulator in this build")
+    res = empt.simulate(empt.testbed("I"), 0.05, 5000.0,
+                        channels=["generator.i_abc", "generator.encoder"])
+    path = tmp_path / "run.npz"
+    res.save(path)
+    m = read_measurement(path)
+    # the phase currents and the encoder angle come back as saved, fs from the time axis
+    np.testing.assert_array_equal(np.column_stack([m.current[:, k] for k in range(3)]),
+                                  res["generator.i_abc"])
+    assert m.fs == pytest.approx(5000.0)

@@ -116,6 +116,7 @@ def read_measurement(
     angle_unit: str = "rad",
     pulses_per_rev: int = 1,
     delimiter: Optional[str] = None,
+    machine: str = "generator",
 ) -> Measurement:
     """Read a current + angle record.
 
@@ -132,6 +133,9 @@ def read_measurement(
         Unit of the angle column. A wrapped angle (sawtooth) is unwrapped.
     pulses_per_rev : int
         Tachometer pulses per revolution when the shaft is given as ``tacho``.
+    machine : str
+        For a result saved by ``empt simulate`` / ``SimulationResult.save`` (no ``ia`` column):
+        the machine whose ``X.i_abc`` and ``X.encoder`` (else ``X.theta``) are read.
 
     Returns
     -------
@@ -153,6 +157,15 @@ def read_measurement(
     else:
         raise DataError(f"{path}: unknown format {ext!r}; expected .csv, .npz, .mat or .tdms", field="file")
 
+    # a result saved by empt itself: phase currents, encoder angle and time of one machine
+    if "ia" not in data and f"{machine}.i_abc" in data and np.ndim(data[f"{machine}.i_abc"]) == 2:
+        iabc = data[f"{machine}.i_abc"]
+        data = dict(data, ia=iabc[:, 0], ib=iabc[:, 1], ic=iabc[:, 2])
+        for key in (f"{machine}.encoder", f"{machine}.theta"):
+            if key in data and "angle" not in data:
+                data["angle"] = data[key]
+        if "t" in data and "time" not in data:
+            data["time"] = data["t"]
     mapping = {r: r for r in _ROLES if r in data}
     unknown = set(columns or {}) - set(_ROLES)
     if unknown:
