@@ -381,7 +381,10 @@ import resource, sys, json, empt
 from benches.common import model
 chs = json.loads(sys.argv[1]); d = float(sys.argv[2])
 m = model()
-base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+def rss_kb():  # current resident set (the peak so far would hide what the run adds)
+    with open("/proc/self/status") as fh:
+        return next(int(l.split()[1]) for l in fh if l.startswith("VmRSS:"))
+base = rss_kb()
 res = empt.simulate(m, d, 50000.0, method="dopri5", rtol=1e-6, channels=chs)
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 n = sum(v.size for k, v in res.data.items()) if hasattr(res, "data") else 0
@@ -406,7 +409,7 @@ def memory():
             v = json.loads(r.stdout.strip().splitlines()[-1])
             v.update(channels=name, duration=d, increase_mb=(v["rss_peak_kb"] - v["rss_before_kb"]) / 1024)
             out.append(v)
-            print(f"  memory {name}, {d:g} s: peak RSS +{v['increase_mb']:.0f} MB over import ({v['values']} values, "
+            print(f"  memory {name}, {d:g} s: peak RSS +{v['increase_mb']:.0f} MB over the RSS before the run ({v['values']} values, "
                   f"{v['values'] * 8 / 2**20:.0f} MB of samples)", flush=True)
     return out
 
