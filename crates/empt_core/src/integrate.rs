@@ -941,6 +941,7 @@ pub fn simulate(sys: &System, opts: &SimOptions, progress: &mut dyn FnMut(f64) -
             limited = true;
         }
         let mut tries = 0;
+        let mut last_crossing = Crossing::Passed;
         loop {
             if h < h_min || !h.is_finite() {
                 return Err(IntegrationError::StepSizeTooSmall { t, h }.into());
@@ -951,6 +952,7 @@ pub fn simulate(sys: &System, opts: &SimOptions, progress: &mut dyn FnMut(f64) -
                 continue;
             }
             let crossing = dy.check_step(t, &y, t + h, stepper.y_new());
+            last_crossing = crossing;
             if crossing != Crossing::Passed || tries >= 6 {
                 break;
             }
@@ -1005,7 +1007,9 @@ pub fn simulate(sys: &System, opts: &SimOptions, progress: &mut dyn FnMut(f64) -
             }
         }
         let at_breakpoint = breakpoints.iter().any(|&b| (b - t).abs() < 1e-13);
-        if dy.set_modes(t, &y) || at_breakpoint {
+        // modes can change only where an event function reached a boundary (check_step sees
+        // every switch that could, and every backlash gap)
+        if (last_crossing != Crossing::None && dy.set_modes(t, &y)) || at_breakpoint {
             stats.events += 1;
             stepper.reset(&mut dy, t, &y);
         }
