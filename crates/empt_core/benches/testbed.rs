@@ -97,7 +97,7 @@ fn state_near_switch(sys: &System) -> (f64, Vec<f64>) {
     dy.set_modes(0.0, &y0);
     let mut yd = vec![0.0; y0.len()];
     dy.rhs(0.0, &y0, &mut yd);
-    let t_ev = dy.predict_event(0.0, &y0, &yd);
+    let t_ev = dy.predict_event(0.0, &y0, &yd, 1e-5);
     // rigid motion to 1 us before the first event (the deviations barely move in 1 ms)
     let t = (t_ev - 1e-6).max(0.0);
     (t, y0)
@@ -182,8 +182,8 @@ fn kernels(cr: &mut Criterion) {
         dy.set_modes(t, &ys);
         let mut yd = vec![0.0; n];
         dy.rhs(t, &ys, &mut yd);
-        let t_ev = dy.predict_event(t, &ys, &yd);
-        g.bench_function("predict_event", |b| b.iter(|| black_box(dy.predict_event(black_box(t), &ys, &yd))));
+        let t_ev = dy.predict_event(t, &ys, &yd, 1e-5);
+        g.bench_function("predict_event", |b| b.iter(|| black_box(dy.predict_event(black_box(t), &ys, &yd, 1e-5))));
         // a trial step 2 us long passes the switch 1 us ahead
         let h = 2e-6;
         let t1 = t + h;

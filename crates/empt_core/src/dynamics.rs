@@ -6,8 +6,7 @@
 //! The state is `y = [q (free DOFs), u = q' (free DOFs), machine states]`. Since `a^T kappa = 0`
 //! for every element, deflections are `a^T q`: microns stay microns however long the run.
 
-use crate::model::{ElementKind, MachineDrive, StiffnessLaw, System};
-use crate::pmsm::dq_to_abc;
+use crate::model::{MachineDrive, StiffnessLaw, System};
 use std::f64::consts::PI;
 
 const TWO_PI: f64 = 2.0 * PI;
@@ -472,6 +471,20 @@ impl<'a> Dynamics<'a> {
     /// Classify where the event functions stand at the end of a trial step from (t0, y0) to
     /// (t1, y1) with the modes held; returns the worst case.
     pub fn check_step(&mut self, t0: f64, y0: &[f64], t1: f64, y1: &[f64]) -> Crossing {
+        self.scan_step(t0, y0, t1, y1, None)
+    }
+
+    /// The event functions a trial step passed beyond tolerance, each with the boundary it
+    /// passed, for the root finder.
+    pub fn passed_events(&mut self, t0: f64, y0: &[f64], t1: f64, y1: &[f64]) -> Vec<EventFn> {
+        let mut out = vec![];
+        self.scan_step(t0, y0, t1, y1, Some(&mut out));
+        out
+    }
+
+    /// One pass over every event function: the worst crossing, and (if `passed` is given) every
+    /// function passed beyond tolerance. Without `passed` it stops at the first pass.
+    fn scan_step(&mut self, t0: f64, y0: &[f64], t1: f64, y1: &[f64], mut passed: Option<&mut Vec<EventFn>>) -> Crossing {
         let mut worst = Crossing::None;
         let (p0, w0) = (self.sys.profile.angle(t0), self.sys.profile.speed(t0));
         let (p1, w1) = (self.sys.profile.angle(t1), self.sys.profile.speed(t1));
@@ -485,92 +498,54 @@ impl<'a> Dynamics<'a> {
             }
             let (a0, r0) = self.switch_angle_at(s, t0, p0, w0, y0);
             let (a1, _) = self.switch_angle_at(s, t1, p1, w1, y1);
-            let (dist, _) = self.next_boundary(s, a0, if r0 == 0.0 { 1.0 } else { r0 });
-            let travel = (a1 - a0) * r0.signum();
+            let sign = r0.signum();
+            let (dist, target) = self.next_boundary(s, a0, sign);
+            let travel = (a1 - a0) * sign;
             let tol = ANGLE_TOL.max(r0.abs() * EVENT_GROUP_TIME);
-            let c = if travel > dist + tol {
-                Crossing::Passed
+            let (c, ev) = if travel > dist + tol {
+                (Crossing::Passed, Some(EventFn::Angle { s, target, sign }))
             } else if travel >= dist - tol {
-                Crossing::Landed
+                (Crossing::Landed, None)
             } else {
                 // backwards past the previous boundary (the angle rate reversed)
-                let (back, _) = self.next_boundary(s, a0, -r0.signum());
-                if -travel > back + tol {
-                    Crossing::Passed
-                } else {
-                    Crossing::None
-                }
-            };
-            worst = worse(worst, c);
-            if worst == Crossing::Passed {
-                return worst;
-            }
-        }
-        for e in 0..self.sys.elements.len() {
-            let b = self.sys.elements[e].half_backlash;
-            if b <= 0.0 {
-                continue;
-            }
-            let (d1, v1) = self.gap(e, t1, y1);
-            let tol = GAP_TOL.max(v1.abs() * EVENT_GROUP_TIME);
-            let c = match self.modes.contact[e] {
-                1 => classify(b - d1, tol),
-                -1 => classify(d1 + b, tol),
-                _ => worse(classify(d1 - b, tol), classify(-b - d1, tol)),
-            };
-            worst = worse(worst, c);
-            if worst == Crossing::Passed {
-                return worst;
-            }
-        }
-        worst
-    }
-
-    /// Signed event function (negative before the event, zero at it) of the earliest-crossing
-    /// element, evaluated along a dense-output path; used by the root finder.
-    /// Returns a closure-friendly description: for each passed event, (kind, index, target).
-    pub fn passed_events(&mut self, t0: f64, y0: &[f64], t1: f64, y1: &[f64]) -> Vec<EventFn> {
-        let mut out = vec![];
-        let (p0, w0) = (self.sys.profile.angle(t0), self.sys.profile.speed(t0));
-        let (p1, w1) = (self.sys.profile.angle(t1), self.sys.profile.speed(t1));
-        for s in 0..self.sys.switches.len() {
-            if !self.sys.switches[s].active {
-                continue;
-            }
-            // a prediction errs by far less than a step
-            if self.t_next[s] - t0 > 2.0 * (t1 - t0) + self.t_unc[s] {
-                continue;
-            }
-            let (a0, r0) = self.switch_angle_at(s, t0, p0, w0, y0);
-            let (a1, _) = self.switch_angle_at(s, t1, p1, w1, y1);
-            let sign = if r0 == 0.0 { 1.0 } else { r0.signum() };
-            let (dist, target) = self.next_boundary(s, a0, sign);
-            let tol = ANGLE_TOL.max(r0.abs() * EVENT_GROUP_TIME);
-            if (a1 - a0) * sign > dist + tol {
-                out.push(EventFn::Angle { s, target, sign });
-            } else {
                 let (back, target_b) = self.next_boundary(s, a0, -sign);
-                if -(a1 - a0) * sign > back + tol {
-                    out.push(EventFn::Angle { s, target: target_b, sign: -sign });
+                if -travel > back + tol {
+                    (Crossing::Passed, Some(EventFn::Angle { s, target: target_b, sign: -sign }))
+                } else {
+                    (Crossing::None, None)
                 }
-            }
-        }
-        for e in 0..self.sys.elements.len() {
-            let b = self.sys.elements[e].half_backlash;
-            if b <= 0.0 {
-                continue;
-            }
-            let (d1, v1) = self.gap(e, t1, y1);
-            let tol = GAP_TOL.max(v1.abs() * EVENT_GROUP_TIME);
-            match self.modes.contact[e] {
-                1 if b - d1 > tol => out.push(EventFn::Gap { e, target: b, sign: -1.0 }),
-                -1 if d1 + b > tol => out.push(EventFn::Gap { e, target: -b, sign: 1.0 }),
-                0 if d1 - b > tol => out.push(EventFn::Gap { e, target: b, sign: 1.0 }),
-                0 if -b - d1 > tol => out.push(EventFn::Gap { e, target: -b, sign: -1.0 }),
+            };
+            worst = worse(worst, c);
+            match (&mut passed, ev) {
+                (Some(list), Some(ev)) => list.push(ev),
+                (None, _) if worst == Crossing::Passed => return worst,
                 _ => {}
             }
         }
-        out
+        for e in 0..self.sys.elements.len() {
+            let b = self.sys.elements[e].half_backlash;
+            if b <= 0.0 {
+                continue;
+            }
+            let (d1, v1) = self.gap(e, t1, y1);
+            let tol = GAP_TOL.max(v1.abs() * EVENT_GROUP_TIME);
+            // (distance past the boundary, the boundary, direction of the crossing)
+            let candidates: [(f64, f64, f64); 2] = match self.modes.contact[e] {
+                1 => [(b - d1, b, -1.0), (f64::NEG_INFINITY, 0.0, 0.0)],
+                -1 => [(d1 + b, -b, 1.0), (f64::NEG_INFINITY, 0.0, 0.0)],
+                _ => [(d1 - b, b, 1.0), (-b - d1, -b, -1.0)],
+            };
+            for (over, target, sign) in candidates {
+                let c = classify(over, tol);
+                worst = worse(worst, c);
+                match &mut passed {
+                    Some(list) if c == Crossing::Passed => list.push(EventFn::Gap { e, target, sign }),
+                    None if worst == Crossing::Passed => return worst,
+                    _ => {}
+                }
+            }
+        }
+        worst
     }
 
     /// Value of an event function (< 0 before the event) at (t, y).
@@ -667,19 +642,4 @@ fn time_to(dist: f64, v: f64, a: f64) -> f64 {
     } else {
         f64::INFINITY
     }
-}
-
-/// Everything a channel needs at one output instant.
-pub fn electrical_angle(sys: &System, mi: usize, theta: f64) -> f64 {
-    sys.machines[mi].params.pole_pairs * theta
-}
-
-/// Phase currents of machine `mi` from its dq currents at absolute rotor angle `theta`.
-pub fn phase_currents(sys: &System, mi: usize, ev: &MachineEval, theta: f64) -> [f64; 3] {
-    dq_to_abc(ev.i_d, ev.i_q, electrical_angle(sys, mi, theta))
-}
-
-/// Kind of an element, for channel names.
-pub fn is_coupling(sys: &System, e: usize) -> bool {
-    sys.elements[e].kind == ElementKind::Coupling
 }

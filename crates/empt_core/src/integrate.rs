@@ -18,7 +18,7 @@
 use crate::dynamics::{Crossing, Dynamics};
 use crate::error::{EmptError, IntegrationError, ModelError};
 use crate::model::{ElementKind, MachineDrive, System};
-use crate::pmsm::dq_to_abc;
+use crate::signal::dq_to_abc_sample;
 use nalgebra::{DMatrix, DVector};
 use std::collections::HashMap;
 use std::f64::consts::PI;
@@ -791,7 +791,7 @@ impl<'s> Recorder<'s> {
                     match ch {
                         Ch::Id(_) => data.push(ev.i_d),
                         Ch::Iq(_) => data.push(ev.i_q),
-                        Ch::Iabc(_) => data.extend_from_slice(&dq_to_abc(ev.i_d, ev.i_q, mach.params.pole_pairs * theta)),
+                        Ch::Iabc(_) => data.extend_from_slice(&dq_to_abc_sample(ev.i_d, ev.i_q, mach.params.pole_pairs * theta)),
                         Ch::Vdq(_) => data.extend_from_slice(&[ev.v_d, ev.v_q]),
                         Ch::Vd(_) => data.push(ev.v_d),
                         Ch::Vq(_) => data.push(ev.v_q),
@@ -941,7 +941,7 @@ pub fn simulate(sys: &System, opts: &SimOptions, progress: &mut dyn FnMut(f64) -
             limited = true;
         }
         let mut tries = 0;
-        let mut last_crossing = Crossing::Passed;
+        let mut last_crossing;
         loop {
             if h < h_min || !h.is_finite() {
                 return Err(IntegrationError::StepSizeTooSmall { t, h }.into());

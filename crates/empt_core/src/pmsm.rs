@@ -106,30 +106,6 @@ impl PmsmParams {
     }
 }
 
-/// Inverse Park (amplitude invariant): phase currents from dq at electrical angle `theta_e`.
-/// Phase order of (5.11): b lags a by 2 pi/3, c leads by 2 pi/3.
-#[must_use]
-pub fn dq_to_abc(d: f64, q: f64, theta_e: f64) -> [f64; 3] {
-    let f = |shift: f64| {
-        let (s, c) = (theta_e - shift).sin_cos();
-        d * c - q * s
-    };
-    [f(0.0), f(2.0 * PI / 3.0), f(-2.0 * PI / 3.0)]
-}
-
-/// Park transform (amplitude invariant), inverse of [`dq_to_abc`].
-#[must_use]
-pub fn abc_to_dq(abc: [f64; 3], theta_e: f64) -> (f64, f64) {
-    let mut d = 0.0;
-    let mut q = 0.0;
-    for (k, shift) in [0.0, 2.0 * PI / 3.0, -2.0 * PI / 3.0].into_iter().enumerate() {
-        let (s, c) = (theta_e - shift).sin_cos();
-        d += abc[k] * c;
-        q -= abc[k] * s;
-    }
-    (2.0 / 3.0 * d, 2.0 / 3.0 * q)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -147,13 +123,5 @@ mod tests {
         assert!((r - 16.69).abs() < 0.01, "{r}");
         let (i_d, i_q) = m.resistive_steady_currents(r, w);
         assert!((i_q + 3.534).abs() < 2e-3 && (i_d + 3.964).abs() < 2e-3, "{i_d} {i_q}");
-    }
-
-    #[test]
-    fn park_round_trip() {
-        let abc = dq_to_abc(-3.9, -3.5, 1.234);
-        let (d, q) = abc_to_dq(abc, 1.234);
-        assert!((d + 3.9).abs() < 1e-12 && (q + 3.5).abs() < 1e-12);
-        assert!((abc[0] + abc[1] + abc[2]).abs() < 1e-12);
     }
 }

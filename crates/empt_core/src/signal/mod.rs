@@ -17,7 +17,7 @@ pub mod residual;
 pub mod spectrum;
 
 pub use order::{angle_from_encoder_counts, angle_from_tacho, OrderGrid, OrderResampler};
-pub use park::{abc_to_dq, dq_to_abc};
+pub use park::{abc_to_dq, abc_to_dq_sample, dq_to_abc, dq_to_abc_sample};
 pub use residual::{Band, Component, Current, Line, ResidualConfig, ResidualParams, ResidualResult, ResonanceResidual};
 pub use spectrum::AmplitudeSpectrum;
 

@@ -11,6 +11,33 @@ use std::f64::consts::PI;
 
 const SHIFT: f64 = 2.0 * PI / 3.0;
 
+/// One sample abc -> dq at electrical angle `theta_e` (the kernel of every Park transform in
+/// empt: the simulator's phase-current channels and the detection pipeline).
+#[inline]
+#[must_use]
+pub fn abc_to_dq_sample(abc: [f64; 3], theta_e: f64) -> (f64, f64) {
+    let (sa, ca) = theta_e.sin_cos();
+    // cos/sin of th -+ 2pi/3 from the angle-sum identities: one sin_cos per sample
+    let (s3, c3) = SHIFT.sin_cos();
+    let (cb, sb) = (ca * c3 + sa * s3, sa * c3 - ca * s3);
+    let (cc, sc) = (ca * c3 - sa * s3, sa * c3 + ca * s3);
+    (
+        (2.0 / 3.0) * (abc[0] * ca + abc[1] * cb + abc[2] * cc),
+        -(2.0 / 3.0) * (abc[0] * sa + abc[1] * sb + abc[2] * sc),
+    )
+}
+
+/// One sample dq -> abc at electrical angle `theta_e`, inverse of [`abc_to_dq_sample`].
+#[inline]
+#[must_use]
+pub fn dq_to_abc_sample(d: f64, q: f64, theta_e: f64) -> [f64; 3] {
+    let (sa, ca) = theta_e.sin_cos();
+    let (s3, c3) = SHIFT.sin_cos();
+    let (cb, sb) = (ca * c3 + sa * s3, sa * c3 - ca * s3);
+    let (cc, sc) = (ca * c3 - sa * s3, sa * c3 + ca * s3);
+    [d * ca - q * sa, d * cb - q * sb, d * cc - q * sc]
+}
+
 /// abc -> dq at the electrical angles `theta_e`, written into `d` and `q`.
 ///
 /// # Errors
@@ -32,14 +59,7 @@ pub fn abc_to_dq_into(
     check_len("d", d, n)?;
     check_len("q", q, n)?;
     for i in 0..n {
-        let th = theta_e[i];
-        let (sa, ca) = th.sin_cos();
-        // cos/sin of th -+ 2pi/3 from the angle-sum identities: one sin_cos per sample.
-        let (s3, c3) = SHIFT.sin_cos();
-        let (cb, sb) = (ca * c3 + sa * s3, sa * c3 - ca * s3);
-        let (cc, sc) = (ca * c3 - sa * s3, sa * c3 + ca * s3);
-        d[i] = (2.0 / 3.0) * (a[i] * ca + b[i] * cb + c[i] * cc);
-        q[i] = -(2.0 / 3.0) * (a[i] * sa + b[i] * sb + c[i] * sc);
+        (d[i], q[i]) = abc_to_dq_sample([a[i], b[i], c[i]], theta_e[i]);
     }
     Ok(())
 }
@@ -85,10 +105,7 @@ pub fn dq_to_abc(
     check_finite("angle", theta_e)?;
     let mut out = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     for i in 0..n {
-        let th = theta_e[i];
-        out.0[i] = d[i] * th.cos() - q[i] * th.sin();
-        out.1[i] = d[i] * (th - SHIFT).cos() - q[i] * (th - SHIFT).sin();
-        out.2[i] = d[i] * (th + SHIFT).cos() - q[i] * (th + SHIFT).sin();
+        [out.0[i], out.1[i], out.2[i]] = dq_to_abc_sample(d[i], q[i], theta_e[i]);
     }
     Ok(out)
 }
