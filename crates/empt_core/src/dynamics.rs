@@ -42,8 +42,9 @@ pub struct MachineEval {
 pub struct Dynamics<'a> {
     pub sys: &'a System,
     pub modes: Modes,
-    /// current stiffness of every element (from `modes`)
-    pub kel: Vec<f64>,
+    /// current stiffness of every element (from `modes`); read with [`Self::stiffness`], set
+    /// with [`Self::set_stiffness`] so the assembled matrices follow
+    kel: Vec<f64>,
     q: Vec<f64>,
     u: Vec<f64>,
     force: Vec<f64>,
@@ -59,7 +60,92 @@ pub struct Dynamics<'a> {
     row_coef: Vec<f64>,
     /// elements with a transmission error or backlash take the general path
     plain: Vec<bool>,
+    /// the plain elements with at most `PACK` row entries; their forces on the free DOFs are
+    /// assembled into `mat` (stiffness refreshed with the modes, damping constant)
+    packed: Vec<PackedElement>,
+    mat: ForceMatrix,
+    /// elements not in `packed`
+    general: Vec<usize>,
+    /// 1 / inertia of every free DOF
+    inv_inertia: Vec<f64>,
     pub n_rhs: u64,
+}
+
+/// Row entries per packed element (meshes have 3: sun or ring, carrier, planet).
+const PACK: usize = 4;
+
+/// A plain element (force `k d + c d'`, `d = a^T q`) with at most `PACK` row entries, and for
+/// each pair of entries (a, b) the slot of `K[a][b]` in the assembled matrix (`NO_SLOT` if row a
+/// is a prescribed DOF).
+#[derive(Debug, Clone)]
+struct PackedElement {
+    element: usize,
+    coef: [f64; PACK],
+    len: usize,
+    slot: [[usize; PACK]; PACK],
+}
+
+const NO_SLOT: usize = usize::MAX;
+
+/// `K` and `C` of the packed elements, rows = free DOFs, columns = all DOFs, in CSR: the
+/// packed elements' generalised forces are `-(K q + C u)`. A planetary stage couples each planet
+/// with its sun and carrier only, so the pattern stays sparse (nnz ~ 4 per DOF) for long chains.
+#[derive(Debug, Clone, Default)]
+struct ForceMatrix {
+    start: Vec<usize>,
+    col: Vec<usize>,
+    k: Vec<f64>,
+    c: Vec<f64>,
+}
+
+impl ForceMatrix {
+    /// The pattern of the packed elements' rows; returns the matrix (values zero) and each
+    /// element's slots.
+    fn pattern(sys: &System, elements: &[usize]) -> (ForceMatrix, Vec<[[usize; PACK]; PACK]>) {
+        let nf = sys.n_free;
+        let mut cols: Vec<Vec<usize>> = vec![vec![]; nf];
+        for &e in elements {
+            for &(i, _) in &sys.elements[e].row {
+                for &(j, _) in &sys.elements[e].row {
+                    if i < nf && !cols[i].contains(&j) {
+                        cols[i].push(j);
+                    }
+                }
+            }
+        }
+        let mut m = ForceMatrix::default();
+        m.start.push(0);
+        for c in &mut cols {
+            c.sort_unstable();
+            m.col.extend_from_slice(c);
+            m.start.push(m.col.len());
+        }
+        m.k = vec![0.0; m.col.len()];
+        m.c = vec![0.0; m.col.len()];
+        let slot_of = |i: usize, j: usize| -> usize {
+            if i >= nf {
+                return NO_SLOT;
+            }
+            let (a, b) = (m.start[i], m.start[i + 1]);
+            a + m.col[a..b]
+                .binary_search(&j)
+                .expect("pattern holds every pair")
+        };
+        let slots = elements
+            .iter()
+            .map(|&e| {
+                let row = &sys.elements[e].row;
+                let mut sl = [[NO_SLOT; PACK]; PACK];
+                for (a, &(i, _)) in row.iter().enumerate() {
+                    for (b, &(j, _)) in row.iter().enumerate() {
+                        sl[a][b] = slot_of(i, j);
+                    }
+                }
+                sl
+            })
+            .collect();
+        (m, slots)
+    }
 }
 
 /// Where an event function stands at the end of a trial step.
@@ -78,7 +164,11 @@ impl<'a> Dynamics<'a> {
         let n = sys.dofs.len();
         let modes = Modes {
             seg: vec![0; sys.switches.len()],
-            contact: sys.elements.iter().map(|e| if e.half_backlash > 0.0 { 0 } else { 1 }).collect(),
+            contact: sys
+                .elements
+                .iter()
+                .map(|e| if e.half_backlash > 0.0 { 0 } else { 1 })
+                .collect(),
         };
         let mut d = Dynamics {
             sys,
@@ -95,13 +185,98 @@ impl<'a> Dynamics<'a> {
                     Some(*acc)
                 }))
                 .collect(),
-            row_dof: sys.elements.iter().flat_map(|e| e.row.iter().map(|r| r.0)).collect(),
-            row_coef: sys.elements.iter().flat_map(|e| e.row.iter().map(|r| r.1)).collect(),
-            plain: sys.elements.iter().map(|e| e.te.is_empty() && e.half_backlash == 0.0).collect(),
+            row_dof: sys
+                .elements
+                .iter()
+                .flat_map(|e| e.row.iter().map(|r| r.0))
+                .collect(),
+            row_coef: sys
+                .elements
+                .iter()
+                .flat_map(|e| e.row.iter().map(|r| r.1))
+                .collect(),
+            plain: sys
+                .elements
+                .iter()
+                .map(|e| e.te.is_empty() && e.half_backlash == 0.0)
+                .collect(),
+            packed: vec![],
+            mat: ForceMatrix::default(),
+            general: vec![],
+            inv_inertia: sys
+                .dofs
+                .iter()
+                .take(sys.n_free)
+                .map(|d| 1.0 / d.inertia)
+                .collect(),
             n_rhs: 0,
         };
+        let (packed, general): (Vec<usize>, Vec<usize>) =
+            (0..sys.elements.len()).partition(|&i| d.plain[i] && sys.elements[i].row.len() <= PACK);
+        let (mat, slots) = ForceMatrix::pattern(sys, &packed);
+        d.packed = packed
+            .iter()
+            .zip(slots)
+            .map(|(&e, slot)| {
+                let row = &sys.elements[e].row;
+                let mut coef = [0.0; PACK];
+                for (k, &(_, c)) in row.iter().enumerate() {
+                    coef[k] = c;
+                }
+                PackedElement {
+                    element: e,
+                    coef,
+                    len: row.len(),
+                    slot,
+                }
+            })
+            .collect();
+        d.general = general;
+        // the RHS loop indexes q and u by these columns unchecked
+        assert!(
+            mat.col.iter().all(|&j| j < n),
+            "element rows index the DOFs"
+        );
+        d.mat = mat;
+        for pe in &d.packed {
+            let c = sys.elements[pe.element].damping;
+            for a in 0..pe.len {
+                for b in 0..pe.len {
+                    if pe.slot[a][b] != NO_SLOT {
+                        d.mat.c[pe.slot[a][b]] += c * pe.coef[a] * pe.coef[b];
+                    }
+                }
+            }
+        }
         d.refresh_stiffness();
         d
+    }
+
+    /// Current stiffness of every element.
+    #[must_use]
+    pub fn stiffness(&self) -> &[f64] {
+        &self.kel
+    }
+
+    /// Override the element stiffnesses (linearisation at mean stiffness, say); the modes are
+    /// left as they are until the next [`Self::set_modes`].
+    pub fn set_stiffness(&mut self, kel: &[f64]) {
+        self.kel.copy_from_slice(kel);
+        self.assemble_stiffness();
+    }
+
+    fn assemble_stiffness(&mut self) {
+        self.mat.k.iter_mut().for_each(|x| *x = 0.0);
+        for pe in &self.packed {
+            let k = self.kel[pe.element];
+            for a in 0..pe.len {
+                for b in 0..pe.len {
+                    if pe.slot[a][b] != NO_SLOT {
+                        self.mat.k[pe.slot[a][b]] += k * pe.coef[a] * pe.coef[b];
+                    }
+                }
+            }
+        }
     }
 
     /// Recompute element stiffnesses from the modes.
@@ -109,20 +284,29 @@ impl<'a> Dynamics<'a> {
         for (i, e) in self.sys.elements.iter().enumerate() {
             self.kel[i] = match &e.law {
                 StiffnessLaw::Constant(k) => *k,
-                StiffnessLaw::Switched { switch, levels, faults } => {
+                StiffnessLaw::Switched {
+                    switch,
+                    levels,
+                    faults,
+                } => {
                     let seg = self.modes.seg[*switch] as usize;
                     let base = levels[seg.min(levels.len() - 1)];
                     let mut k = base;
                     for f in faults {
                         if self.modes.seg[f.switch] == 0 {
                             // the drop depends on the contact zone: double contact at above-mean levels
-                            k -= if base > e.mean_k { f.drop_double } else { f.drop_single };
+                            k -= if base > e.mean_k {
+                                f.drop_double
+                            } else {
+                                f.drop_single
+                            };
                         }
                     }
                     k.max(0.0)
                 }
             };
         }
+        self.assemble_stiffness();
     }
 
     /// Prescribed deviation (q, u, u') of a kinematically driven DOF at time t.
@@ -200,31 +384,68 @@ impl<'a> Dynamics<'a> {
         let p = &m.params;
         let w_r = p.pole_pairs * w_m;
         match &m.drive {
-            MachineDrive::TorqueSource { torque } => MachineEval { torque: *torque, ..Default::default() },
-            MachineDrive::Engine { profile, gain, delay, time_constant, kp, ki, friction, pulsation } => {
+            MachineDrive::TorqueSource { torque } => MachineEval {
+                torque: *torque,
+                ..Default::default()
+            },
+            MachineDrive::Engine {
+                profile,
+                gain,
+                delay,
+                time_constant,
+                kp,
+                ki,
+                friction,
+                pulsation,
+            } => {
                 let s = m.state;
                 let (te, z, xi) = (y[s], y[s + 1], y[s + 2]);
                 let e_w = profile.speed(t) - w_m;
                 let fuel = kp * e_w + xi; // Y, fuel index
                 let u = gain * fuel;
                 // e^{-tau s} ~ (1 - tau s/2)/(1 + tau s/2) = -1 + 2/(1 + tau s/2)
-                let (ud, dz) = if *delay > 0.0 { (2.0 * z - u, (u - z) / (0.5 * delay)) } else { (u, 0.0) };
+                let (ud, dz) = if *delay > 0.0 {
+                    (2.0 * z - u, (u - z) / (0.5 * delay))
+                } else {
+                    (u, 0.0)
+                };
                 let mut torque = te - friction * w_m;
                 let theta = self.sys.kappa[m.dof] * self.sys.profile.angle(t);
                 for h in pulsation {
                     torque += h[1] * (h[0] * theta + h[2]).cos();
                 }
                 // i_q carries the fuel index for the `fuel` channel
-                MachineEval { i_q: fuel, torque, rates: [(ud - te) / time_constant, dz, ki * e_w, 0.0, 0.0], ..Default::default() }
+                MachineEval {
+                    i_q: fuel,
+                    torque,
+                    rates: [(ud - te) / time_constant, dz, ki * e_w, 0.0, 0.0],
+                    ..Default::default()
+                }
             }
             MachineDrive::Resistive { resistance } => {
                 let (ld, lq) = (y[m.state], y[m.state + 1]);
                 let (i_d, i_q) = p.currents(ld, lq);
                 let (v_d, v_q) = (-resistance * i_d, -resistance * i_q);
                 let (dld, dlq) = p.flux_rates(ld, lq, v_d, v_q, w_r);
-                MachineEval { i_d, i_q, v_d, v_q, torque: p.torque(i_d, i_q), rates: [dld, dlq, 0.0, 0.0, 0.0] }
+                MachineEval {
+                    i_d,
+                    i_q,
+                    v_d,
+                    v_q,
+                    torque: p.torque(i_d, i_q),
+                    rates: [dld, dlq, 0.0, 0.0, 0.0],
+                }
             }
-            MachineDrive::VectorControl { profile, speed_kp, speed_ki, kp_d, ki_d, kp_q, ki_q, v_max } => {
+            MachineDrive::VectorControl {
+                profile,
+                speed_kp,
+                speed_ki,
+                kp_d,
+                ki_d,
+                kp_q,
+                ki_q,
+                v_max,
+            } => {
                 let s = m.state;
                 let (ld, lq, xw, xd, xq) = (y[s], y[s + 1], y[s + 2], y[s + 3], y[s + 4]);
                 let (i_d, i_q) = p.currents(ld, lq);
@@ -259,11 +480,29 @@ impl<'a> Dynamics<'a> {
         let sys = self.sys;
         let nf = sys.n_free;
         self.load_coordinates(t, y);
-        let phi = sys.profile.angle(t);
-        let w = sys.profile.speed(t);
-        let alpha = sys.profile.accel(t);
-        self.force.iter_mut().for_each(|f| *f = 0.0);
-        for e in 0..sys.elements.len() {
+        let (phi, w, alpha) = sys.profile.state(t);
+        self.force[nf..].iter_mut().for_each(|f| *f = 0.0);
+        {
+            let (q, u, m) = (&self.q[..], &self.u[..], &self.mat);
+            let force = &mut self.force[..nf];
+            let (start, col, mk, mc) = (&m.start[..=nf], &m.col[..], &m.k[..], &m.c[..]);
+            assert!(u.len() == q.len() && mk.len() == col.len() && mc.len() == col.len());
+            debug_assert!(col.iter().all(|&j| j < q.len()) && start[nf] == col.len());
+            for i in 0..nf {
+                let (mut f, a, b) = (0.0, start[i], start[i + 1]);
+                for s in a..b {
+                    // SAFETY: start is non-decreasing up to col.len() (built in `pattern`), every
+                    // column is < q.len() = u.len() (asserted above)
+                    unsafe {
+                        let j = *col.get_unchecked(s);
+                        f += *mk.get_unchecked(s) * *q.get_unchecked(j)
+                            + *mc.get_unchecked(s) * *u.get_unchecked(j);
+                    }
+                }
+                force[i] = -f;
+            }
+        }
+        for &e in &self.general {
             let (a, b) = (self.row_start[e], self.row_start[e + 1]);
             let f = if self.plain[e] {
                 let mut d = 0.0;
@@ -302,16 +541,34 @@ impl<'a> Dynamics<'a> {
                 ydot[m.state + k] = ev.rates[k];
             }
         }
-        for i in 0..nf {
-            ydot[i] = y[nf + i];
-            ydot[nf + i] = self.force[i] / sys.dofs[i].inertia - sys.kappa[i] * alpha;
+        ydot[..nf].copy_from_slice(&y[nf..2 * nf]);
+        let acc = &mut ydot[nf..2 * nf];
+        if alpha == 0.0 {
+            for ((a, f), m) in acc.iter_mut().zip(&self.force[..nf]).zip(&self.inv_inertia) {
+                *a = f * m;
+            }
+        } else {
+            for (((a, f), m), kap) in acc
+                .iter_mut()
+                .zip(&self.force[..nf])
+                .zip(&self.inv_inertia)
+                .zip(&sys.kappa)
+            {
+                *a = f * m - kap * alpha;
+            }
         }
     }
 
     /// Unreduced switch angle and its rate.
     #[inline]
     pub fn switch_angle(&self, s: usize, t: f64, y: &[f64]) -> (f64, f64) {
-        self.switch_angle_at(s, t, self.sys.profile.angle(t), self.sys.profile.speed(t), y)
+        self.switch_angle_at(
+            s,
+            t,
+            self.sys.profile.angle(t),
+            self.sys.profile.speed(t),
+            y,
+        )
     }
 
     /// [`Self::switch_angle`] with the nominal angle and speed at `t` given.
@@ -412,7 +669,7 @@ impl<'a> Dynamics<'a> {
     pub fn predict_event(&mut self, t: f64, y: &[f64], ydot: &[f64], h: f64) -> f64 {
         let mut best = f64::INFINITY;
         let nf = self.sys.n_free;
-        let (phi, w, alpha) = (self.sys.profile.angle(t), self.sys.profile.speed(t), self.sys.profile.accel(t));
+        let (phi, w, alpha) = self.sys.profile.state(t);
         for s in 0..self.sys.switches.len() {
             if !self.sys.switches[s].active {
                 continue;
@@ -441,7 +698,11 @@ impl<'a> Dynamics<'a> {
             self.t_next[s] = t + dt_lin;
             self.t_unc[s] = 0.05 * dt_lin;
 
-            let dt = if dt_lin < 4.0 * h { time_to(dist, r.abs(), acc * r.signum()) } else { dt_lin };
+            let dt = if dt_lin < 4.0 * h {
+                time_to(dist, r.abs(), acc * r.signum())
+            } else {
+                dt_lin
+            };
             best = best.min(dt);
         }
         for e in 0..self.sys.elements.len() {
@@ -484,7 +745,14 @@ impl<'a> Dynamics<'a> {
 
     /// One pass over every event function: the worst crossing, and (if `passed` is given) every
     /// function passed beyond tolerance. Without `passed` it stops at the first pass.
-    fn scan_step(&mut self, t0: f64, y0: &[f64], t1: f64, y1: &[f64], mut passed: Option<&mut Vec<EventFn>>) -> Crossing {
+    fn scan_step(
+        &mut self,
+        t0: f64,
+        y0: &[f64],
+        t1: f64,
+        y1: &[f64],
+        mut passed: Option<&mut Vec<EventFn>>,
+    ) -> Crossing {
         let mut worst = Crossing::None;
         let (p0, w0) = (self.sys.profile.angle(t0), self.sys.profile.speed(t0));
         let (p1, w1) = (self.sys.profile.angle(t1), self.sys.profile.speed(t1));
@@ -510,7 +778,14 @@ impl<'a> Dynamics<'a> {
                 // backwards past the previous boundary (the angle rate reversed)
                 let (back, target_b) = self.next_boundary(s, a0, -sign);
                 if -travel > back + tol {
-                    (Crossing::Passed, Some(EventFn::Angle { s, target: target_b, sign: -sign }))
+                    (
+                        Crossing::Passed,
+                        Some(EventFn::Angle {
+                            s,
+                            target: target_b,
+                            sign: -sign,
+                        }),
+                    )
                 } else {
                     (Crossing::None, None)
                 }
@@ -539,7 +814,9 @@ impl<'a> Dynamics<'a> {
                 let c = classify(over, tol);
                 worst = worse(worst, c);
                 match &mut passed {
-                    Some(list) if c == Crossing::Passed => list.push(EventFn::Gap { e, target, sign }),
+                    Some(list) if c == Crossing::Passed => {
+                        list.push(EventFn::Gap { e, target, sign })
+                    }
                     None if worst == Crossing::Passed => return worst,
                     _ => {}
                 }
@@ -570,7 +847,13 @@ impl<'a> Dynamics<'a> {
                     let k = if matches!(m.drive, MachineDrive::Engine { .. }) {
                         ["torque", "delay_state", "governor_integrator", "", ""]
                     } else {
-                        ["flux_d", "flux_q", "speed_integrator", "current_d_integrator", "current_q_integrator"]
+                        [
+                            "flux_d",
+                            "flux_q",
+                            "speed_integrator",
+                            "current_d_integrator",
+                            "current_q_integrator",
+                        ]
                     };
                     return format!("{} ({})", m.name, k[i - m.state]);
                 }
@@ -636,7 +919,11 @@ fn time_to(dist: f64, v: f64, a: f64) -> f64 {
     }
     let sq = disc.sqrt();
     // numerically stable root of a t^2/2 + v t - dist = 0
-    let t = if v >= 0.0 { 2.0 * dist / (v + sq) } else { (sq - v) / a };
+    let t = if v >= 0.0 {
+        2.0 * dist / (v + sq)
+    } else {
+        (sq - v) / a
+    };
     if t > 0.0 {
         t
     } else {

@@ -15,7 +15,7 @@
 //! boundary is redone to the root of the event function on the dense output. Within a step
 //! every element state is held constant, so each method keeps its order across events.
 
-use crate::dynamics::{Crossing, Dynamics};
+use crate::dynamics::{Crossing, Dynamics, EVENT_GROUP_TIME};
 use crate::error::{EmptError, IntegrationError, ModelError};
 use crate::model::{ElementKind, MachineDrive, System};
 use crate::signal::dq_to_abc_sample;
@@ -85,7 +85,15 @@ pub struct SimOptions {
 
 impl Default for SimOptions {
     fn default() -> Self {
-        SimOptions { duration: 1.0, fs: 50_000.0, dt: None, method: Method::Dopri5, rtol: 1e-4, channels: None, initial_deviation: vec![] }
+        SimOptions {
+            duration: 1.0,
+            fs: 50_000.0,
+            dt: None,
+            method: Method::Dopri5,
+            rtol: 1e-4,
+            channels: None,
+            initial_deviation: vec![],
+        }
     }
 }
 
@@ -218,12 +226,19 @@ pub fn initial_state(sys: &System) -> Result<Vec<f64>, ModelError> {
         .machines
         .iter()
         .enumerate()
-        .filter(|(_, m)| matches!(m.drive, MachineDrive::VectorControl { .. } | MachineDrive::Engine { .. }))
+        .filter(|(_, m)| {
+            matches!(
+                m.drive,
+                MachineDrive::VectorControl { .. } | MachineDrive::Engine { .. }
+            )
+        })
         .map(|(i, _)| i)
         .collect();
     let reference_prescribed = sys.dofs[sys.reference].prescribed.is_some();
     if vc.len() > 1 {
-        return Err(ModelError::SteadyState { message: "more than one speed-controlled machine".into() });
+        return Err(ModelError::SteadyState {
+            message: "more than one speed-controlled machine".into(),
+        });
     }
     if vc.is_empty() && !reference_prescribed && balance.abs() > 1e-9 {
         return Err(ModelError::SteadyState {
@@ -287,17 +302,31 @@ pub fn initial_state(sys: &System) -> Result<Vec<f64>, ModelError> {
     // minimum-norm solution (orthogonal to the rigid mode); contact sides found by iteration
     let mut dynm = Dynamics::new(sys);
     dynm.set_modes(0.0, &y);
-    let mut contact: Vec<i8> = sys.elements.iter().map(|e| if e.half_backlash > 0.0 { 1 } else { 1 }).collect();
+    let mut contact: Vec<i8> = sys
+        .elements
+        .iter()
+        .map(|e| if e.half_backlash > 0.0 { 1 } else { 1 })
+        .collect();
     let phi0 = sys.profile.angle(0.0);
     let mut q = DVector::zeros(nf);
     for _iter in 0..8 {
         let kel: Vec<f64> = (0..sys.elements.len())
-            .map(|e| if sys.elements[e].half_backlash > 0.0 && contact[e] == 0 { 0.0 } else { dynm.kel[e] })
+            .map(|e| {
+                if sys.elements[e].half_backlash > 0.0 && contact[e] == 0 {
+                    0.0
+                } else {
+                    dynm.stiffness()[e]
+                }
+            })
             .collect();
         let k = sys.stiffness_with(&kel);
         let mut rhs = DVector::from_iterator(nf, torque.iter().take(nf).copied());
         for (e, el) in sys.elements.iter().enumerate() {
-            let mut off: f64 = el.te.iter().map(|te| te.amplitude * (te.rate * phi0 + te.phase).sin()).sum();
+            let mut off: f64 = el
+                .te
+                .iter()
+                .map(|te| te.amplitude * (te.rate * phi0 + te.phase).sin())
+                .sum();
             if el.half_backlash > 0.0 {
                 off += contact[e] as f64 * el.half_backlash;
             }
@@ -311,14 +340,21 @@ pub fn initial_state(sys: &System) -> Result<Vec<f64>, ModelError> {
         let smax = svd.singular_values.max();
         q = svd
             .solve(&rhs, 1e-10 * smax.max(1e-300))
-            .map_err(|e| ModelError::SteadyState { message: format!("static deflection: {e}") })?;
+            .map_err(|e| ModelError::SteadyState {
+                message: format!("static deflection: {e}"),
+            })?;
         // update backlash contact sides from the deflections
         let mut changed = false;
         for (e, el) in sys.elements.iter().enumerate() {
             if el.half_backlash <= 0.0 {
                 continue;
             }
-            let d: f64 = el.row.iter().filter(|(j, _)| *j < nf).map(|&(j, c)| c * q[j]).sum();
+            let d: f64 = el
+                .row
+                .iter()
+                .filter(|(j, _)| *j < nf)
+                .map(|&(j, c)| c * q[j])
+                .sum();
             let new = if d > el.half_backlash + 1e-15 {
                 1
             } else if d < -el.half_backlash - 1e-15 {
@@ -374,7 +410,14 @@ trait Stepper {
     fn derivative(&self) -> &[f64];
     fn proposed(&self) -> f64;
     /// attempt a step of size h; Ok(true) accepted (by the error test), Ok(false) rejected
-    fn try_step(&mut self, dy: &mut Dynamics, t: f64, y: &[f64], h: f64, limited: bool) -> Result<bool, EmptError>;
+    fn try_step(
+        &mut self,
+        dy: &mut Dynamics,
+        t: f64,
+        y: &[f64],
+        h: f64,
+        limited: bool,
+    ) -> Result<bool, EmptError>;
     fn y_new(&self) -> &[f64];
     fn interpolate(&self, y: &[f64], theta: f64, out: &mut [f64]);
     fn accept(&mut self);
@@ -423,6 +466,9 @@ const D7: f64 = 69997945.0 / 29380423.0;
 
 struct Dopri5 {
     k: [Vec<f64>; 7],
+    /// dense-output coefficients of the last trial step (Hairer's rcont2..5), built by
+    /// `try_step` so each interpolation costs four multiply-adds per state
+    cont: [Vec<f64>; 4],
     tmp: Vec<f64>,
     ynew: Vec<f64>,
     h: f64,
@@ -441,6 +487,7 @@ impl Dopri5 {
     fn new(n: usize, h0: f64, hmax: f64, rtol: f64, abs: Vec<f64>, rel: Vec<f64>) -> Self {
         Dopri5 {
             k: std::array::from_fn(|_| vec![0.0; n]),
+            cont: std::array::from_fn(|_| vec![0.0; n]),
             tmp: vec![0.0; n],
             ynew: vec![0.0; n],
             h: h0,
@@ -463,38 +510,56 @@ impl Stepper for Dopri5 {
     fn proposed(&self) -> f64 {
         self.h.min(self.hmax)
     }
-    fn try_step(&mut self, dy: &mut Dynamics, t: f64, y: &[f64], h: f64, limited: bool) -> Result<bool, EmptError> {
+    fn try_step(
+        &mut self,
+        dy: &mut Dynamics,
+        t: f64,
+        y: &[f64],
+        h: f64,
+        limited: bool,
+    ) -> Result<bool, EmptError> {
         let n = y.len();
         let [k1, k2, k3, k4, k5, k6, k7] = &mut self.k;
-        let tmp = &mut self.tmp;
+        // slices of one length, so the stage loops compile without bounds checks (and vectorise)
+        let (k1, tmp, ynew) = (&mut k1[..n], &mut self.tmp[..n], &mut self.ynew[..n]);
         for i in 0..n {
             tmp[i] = y[i] + h * A21 * k1[i];
         }
         dy.rhs(t + C2 * h, tmp, k2);
+        let k2 = &k2[..n];
         for i in 0..n {
             tmp[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]);
         }
         dy.rhs(t + C3 * h, tmp, k3);
+        let k3 = &k3[..n];
         for i in 0..n {
             tmp[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
         }
         dy.rhs(t + C4 * h, tmp, k4);
+        let k4 = &k4[..n];
         for i in 0..n {
             tmp[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
         }
         dy.rhs(t + C5 * h, tmp, k5);
+        let k5 = &k5[..n];
         for i in 0..n {
-            tmp[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
+            tmp[i] =
+                y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
         }
         dy.rhs(t + h, tmp, k6);
+        let k6 = &k6[..n];
         for i in 0..n {
-            self.ynew[i] = y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
+            ynew[i] =
+                y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
         }
-        dy.rhs(t + h, &self.ynew, k7);
+        dy.rhs(t + h, ynew, k7);
+        let k7 = &k7[..n];
+        let (abs, rel) = (&self.abs[..n], &self.rel[..n]);
         let mut err = 0.0;
         for i in 0..n {
-            let e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
-            let sc = self.rtol * (self.abs[i] + self.rel[i] * y[i].abs().max(self.ynew[i].abs()));
+            let e =
+                h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+            let sc = self.rtol * (abs[i] + rel[i] * y[i].abs().max(ynew[i].abs()));
             err += (e / sc) * (e / sc);
         }
         let err = (err / n as f64).sqrt();
@@ -509,9 +574,24 @@ impl Stepper for Dopri5 {
         let fac = (0.9 * e.powf(-0.2 + 0.75 * beta) * self.err_old.powf(beta)).clamp(0.2, 5.0);
         if err <= 1.0 {
             self.h_used = h;
+            let [c2, c3, c4, c5] = &mut self.cont;
+            let (c2, c3, c4, c5) = (&mut c2[..n], &mut c3[..n], &mut c4[..n], &mut c5[..n]);
+            for i in 0..n {
+                let r2 = ynew[i] - y[i];
+                let r3 = h * k1[i] - r2;
+                c2[i] = r2;
+                c3[i] = r3;
+                c4[i] = r2 - h * k7[i] - r3;
+                c5[i] = h
+                    * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i]);
+            }
             // an event-cut step says little about the step the error allows
             if !limited || fac < 1.0 {
-                let fac = if self.last_rejected { fac.min(1.0) } else { fac };
+                let fac = if self.last_rejected {
+                    fac.min(1.0)
+                } else {
+                    fac
+                };
                 self.h = (h * fac).min(self.hmax);
             }
             self.err_old = e.max(1e-4);
@@ -528,17 +608,11 @@ impl Stepper for Dopri5 {
         &self.ynew
     }
     fn interpolate(&self, y: &[f64], th: f64, out: &mut [f64]) {
-        // Hairer's dense output of DOPRI5 (contd5)
-        let h = self.h_used;
+        // Hairer's dense output of DOPRI5 (contd5), coefficients from `try_step`
         let th1 = 1.0 - th;
-        let k = &self.k;
-        for i in 0..y.len() {
-            let r1 = y[i];
-            let r2 = self.ynew[i] - y[i];
-            let r3 = h * k[0][i] - r2;
-            let r4 = r2 - h * k[6][i] - r3;
-            let r5 = h * (D1 * k[0][i] + D3 * k[2][i] + D4 * k[3][i] + D5 * k[4][i] + D6 * k[5][i] + D7 * k[6][i]);
-            out[i] = r1 + th * (r2 + th1 * (r3 + th * (r4 + th1 * r5)));
+        let [c2, c3, c4, c5] = &self.cont;
+        for (i, o) in out.iter_mut().enumerate().take(y.len()) {
+            *o = y[i] + th * (c2[i] + th1 * (c3[i] + th * (c4[i] + th1 * c5[i])));
         }
     }
     fn accept(&mut self) {
@@ -641,14 +715,22 @@ impl Stepper for GAlpha {
     fn proposed(&self) -> f64 {
         self.h
     }
-    fn try_step(&mut self, dy: &mut Dynamics, t: f64, y: &[f64], h: f64, _limited: bool) -> Result<bool, EmptError> {
+    fn try_step(
+        &mut self,
+        dy: &mut Dynamics,
+        t: f64,
+        y: &[f64],
+        h: f64,
+        _limited: bool,
+    ) -> Result<bool, EmptError> {
         let n = y.len();
         if !self.jac_valid {
             self.jacobian(dy, t, y);
         }
         let key = (dy.modes.clone(), h.to_bits());
         if !self.cache.contains_key(&key) {
-            let m = DMatrix::<f64>::identity(n, n) * self.am - &self.jac * (self.af * self.gamma * h);
+            let m =
+                DMatrix::<f64>::identity(n, n) * self.am - &self.jac * (self.af * self.gamma * h);
             if self.cache.len() > 512 {
                 self.cache.clear();
             }
@@ -734,7 +816,11 @@ struct Recorder<'s> {
 }
 
 impl<'s> Recorder<'s> {
-    fn new(sys: &'s System, names: Option<&[String]>, n_out: usize) -> Result<Self, IntegrationError> {
+    fn new(
+        sys: &'s System,
+        names: Option<&[String]>,
+        n_out: usize,
+    ) -> Result<Self, IntegrationError> {
         let table = channel_table(sys);
         let wanted: Vec<String> = match names {
             Some(n) => n.to_vec(),
@@ -745,7 +831,10 @@ impl<'s> Recorder<'s> {
         for name in wanted {
             let Some((_, ch, _)) = table.iter().find(|c| c.0 == name) else {
                 let known: Vec<&str> = table.iter().map(|c| c.0.as_str()).collect();
-                return Err(IntegrationError::UnknownChannel { name, known: known.join(", ") });
+                return Err(IntegrationError::UnknownChannel {
+                    name,
+                    known: known.join(", "),
+                });
             };
             let width = match ch {
                 Ch::Iabc(_) => 3,
@@ -753,10 +842,20 @@ impl<'s> Recorder<'s> {
                 _ => 1,
             };
             chans.push((*ch, width));
-            out.push(Channel { name, width, data: Vec::with_capacity(n_out * width) });
+            out.push(Channel {
+                name,
+                width,
+                data: Vec::with_capacity(n_out * width),
+            });
         }
         let need_accel = chans.iter().any(|c| matches!(c.0, Ch::Accel(_)));
-        Ok(Recorder { chans, out, need_accel, sys, ydot: vec![0.0; sys.n_states] })
+        Ok(Recorder {
+            chans,
+            out,
+            need_accel,
+            sys,
+            ydot: vec![0.0; sys.n_states],
+        })
     }
 
     fn record(&mut self, dy: &mut Dynamics, t: f64, y: &[f64]) {
@@ -780,10 +879,21 @@ impl<'s> Recorder<'s> {
                 Ch::Theta(d) => data.push(sys.kappa[d] * phi + qd(d, dy).0),
                 Ch::Speed(d) => data.push(sys.kappa[d] * w + qd(d, dy).1),
                 Ch::Accel(d) => {
-                    let a = if d < nf { self.ydot[nf + d] } else { qd(d, dy).2 };
+                    let a = if d < nf {
+                        self.ydot[nf + d]
+                    } else {
+                        qd(d, dy).2
+                    };
                     data.push(a + sys.kappa[d] * sys.profile.accel(t));
                 }
-                Ch::Id(m) | Ch::Iq(m) | Ch::Iabc(m) | Ch::Vdq(m) | Ch::Vd(m) | Ch::Vq(m) | Ch::Torque(m) | Ch::Encoder(m) => {
+                Ch::Id(m)
+                | Ch::Iq(m)
+                | Ch::Iabc(m)
+                | Ch::Vdq(m)
+                | Ch::Vd(m)
+                | Ch::Vq(m)
+                | Ch::Torque(m)
+                | Ch::Encoder(m) => {
                     let mach = &sys.machines[m];
                     let (q, u, _) = qd(mach.dof, dy);
                     let theta = sys.kappa[mach.dof] * phi + q;
@@ -791,7 +901,11 @@ impl<'s> Recorder<'s> {
                     match ch {
                         Ch::Id(_) => data.push(ev.i_d),
                         Ch::Iq(_) => data.push(ev.i_q),
-                        Ch::Iabc(_) => data.extend_from_slice(&dq_to_abc_sample(ev.i_d, ev.i_q, mach.params.pole_pairs * theta)),
+                        Ch::Iabc(_) => data.extend_from_slice(&dq_to_abc_sample(
+                            ev.i_d,
+                            ev.i_q,
+                            mach.params.pole_pairs * theta,
+                        )),
                         Ch::Vdq(_) => data.extend_from_slice(&[ev.v_d, ev.v_q]),
                         Ch::Vd(_) => data.push(ev.v_d),
                         Ch::Vq(_) => data.push(ev.v_q),
@@ -802,12 +916,17 @@ impl<'s> Recorder<'s> {
                         }
                     }
                 }
-                Ch::Force(e) | Ch::Dte(e) | Ch::Stiffness(e) | Ch::Contact(e) | Ch::Twist(e) | Ch::CouplingTorque(e) => {
+                Ch::Force(e)
+                | Ch::Dte(e)
+                | Ch::Stiffness(e)
+                | Ch::Contact(e)
+                | Ch::Twist(e)
+                | Ch::CouplingTorque(e) => {
                     let (d, v) = dy.gap(e, t, y);
                     data.push(match ch {
                         Ch::Force(_) | Ch::CouplingTorque(_) => dy.element_force(e, d, v),
                         Ch::Dte(_) | Ch::Twist(_) => d,
-                        Ch::Stiffness(_) => dy.kel[e],
+                        Ch::Stiffness(_) => dy.stiffness()[e],
                         _ => dy.modes.contact[e] as f64,
                     });
                 }
@@ -823,7 +942,11 @@ impl<'s> Recorder<'s> {
 /// # Errors
 /// Invalid options, unknown channels, a diverging run (with the time and the state), a step
 /// size collapse or a Newton failure.
-pub fn simulate(sys: &System, opts: &SimOptions, progress: &mut dyn FnMut(f64) -> bool) -> Result<SimOutput, EmptError> {
+pub fn simulate(
+    sys: &System,
+    opts: &SimOptions,
+    progress: &mut dyn FnMut(f64) -> bool,
+) -> Result<SimOutput, EmptError> {
     if !(opts.duration.is_finite() && opts.duration > 0.0 && opts.duration <= 1e5) {
         return Err(IntegrationError::InvalidOption {
             field: "duration".into(),
@@ -890,7 +1013,14 @@ pub fn simulate(sys: &System, opts: &SimOptions, progress: &mut dyn FnMut(f64) -
     let mut stepper: Box<dyn Stepper> = match opts.method {
         Method::Dopri5 => {
             let hmax = opts.dt.unwrap_or(f64::INFINITY);
-            Box::new(Dopri5::new(n, (1.0 / opts.fs).min(hmax).min(1e-5), hmax, opts.rtol, abs, rel))
+            Box::new(Dopri5::new(
+                n,
+                (1.0 / opts.fs).min(hmax).min(1e-5),
+                hmax,
+                opts.rtol,
+                abs,
+                rel,
+            ))
         }
         Method::GAlpha { rho_inf } => {
             let h = opts.dt.unwrap_or((1.0 / opts.fs).min(2e-5));
@@ -911,7 +1041,9 @@ pub fn simulate(sys: &System, opts: &SimOptions, progress: &mut dyn FnMut(f64) -
     let breakpoints: Vec<f64> = {
         let mut b: Vec<f64> = sys.profile.breakpoints().to_vec();
         for m in &sys.machines {
-            if let MachineDrive::VectorControl { profile, .. } | MachineDrive::Engine { profile, .. } = &m.drive {
+            if let MachineDrive::VectorControl { profile, .. }
+            | MachineDrive::Engine { profile, .. } = &m.drive
+            {
                 b.extend_from_slice(profile.breakpoints());
             }
         }
@@ -993,7 +1125,12 @@ pub fn simulate(sys: &System, opts: &SimOptions, progress: &mut dyn FnMut(f64) -
         // divergence: non-finite state, or a speed deviation 100x the nominal speed
         for i in 0..n {
             if !y[i].is_finite() {
-                return Err(IntegrationError::Diverged { t, dof: dy.state_name(i), cause: "non-finite state".into() }.into());
+                return Err(IntegrationError::Diverged {
+                    t,
+                    dof: dy.state_name(i),
+                    cause: "non-finite state".into(),
+                }
+                .into());
             }
         }
         for i in 0..sys.n_free {
@@ -1001,7 +1138,10 @@ pub fn simulate(sys: &System, opts: &SimOptions, progress: &mut dyn FnMut(f64) -
                 return Err(IntegrationError::Diverged {
                     t,
                     dof: sys.dofs[i].name.clone(),
-                    cause: format!("speed deviation {:.3e} rad/s exceeds 100x the nominal speed", y[sys.n_free + i]),
+                    cause: format!(
+                        "speed deviation {:.3e} rad/s exceeds 100x the nominal speed",
+                        y[sys.n_free + i]
+                    ),
                 }
                 .into());
             }
@@ -1030,7 +1170,13 @@ pub fn simulate(sys: &System, opts: &SimOptions, progress: &mut dyn FnMut(f64) -
     stats.rhs = dy.n_rhs;
     stepper.stats(&mut stats);
     progress(1.0);
-    Ok(SimOutput { t: t_out, fs: opts.fs, channels: rec.out, stats, method: opts.method.name() })
+    Ok(SimOutput {
+        t: t_out,
+        fs: opts.fs,
+        channels: rec.out,
+        stats,
+        method: opts.method.name(),
+    })
 }
 
 /// Illinois (modified regula falsi) root of `f` on [a, b] with f(a) < 0 < f(b) expected.
@@ -1047,9 +1193,19 @@ where
     if fb < 0.0 {
         return None;
     }
+    // half the simultaneity window: the redone step then ends past the root by less than the
+    // event functions' landing tolerance (`EVENT_GROUP_TIME` x their rate)
+    let tol = 0.5 * EVENT_GROUP_TIME;
     let mut side = 0;
     for _ in 0..100 {
-        let c = if fb != fa { (a * fb - b * fa) / (fb - fa) } else { 0.5 * (a + b) };
+        if b - a <= tol {
+            break;
+        }
+        let c = if fb != fa {
+            (a * fb - b * fa) / (fb - fa)
+        } else {
+            0.5 * (a + b)
+        };
         let c = c.clamp(a, b);
         let fc = f(c, dy, ys);
         if fc >= 0.0 {
@@ -1059,6 +1215,11 @@ where
                 fa *= 0.5;
             }
             side = 1;
+            // the secant of a nearly linear event function lands within the tolerance: close
+            // the bracket from the other side with one probe
+            if b - a > tol && f(c - tol, dy, ys) < 0.0 {
+                break;
+            }
         } else {
             a = c;
             fa = fc;
@@ -1066,9 +1227,13 @@ where
                 fb *= 0.5;
             }
             side = -1;
-        }
-        if (b - a) <= 1e-15 * b.abs().max(1e-3) {
-            break;
+            if b - a > tol {
+                let fp = f(c + tol, dy, ys);
+                if fp >= 0.0 {
+                    b = c + tol;
+                    break;
+                }
+            }
         }
     }
     // the far side of the bracket: the event is reached at the end of the redone step

@@ -125,7 +125,9 @@ pub struct RigidSpec {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Stiffness {
-    Constant { k: f64 },
+    Constant {
+        k: f64,
+    },
     /// `k_max` over the first `contact_ratio - 1` of the cycle (two pairs in contact), `k_min`
     /// over the rest.
     Rectangular {
@@ -136,7 +138,10 @@ pub enum Stiffness {
     },
     /// Piecewise constant: `k[i]` from `phase[i]` to `phase[i+1]` (fractions of a mesh cycle,
     /// `phase[0] = 0`, increasing, below 1).
-    Table { phase: Vec<f64>, k: Vec<f64> },
+    Table {
+        phase: Vec<f64>,
+        k: Vec<f64>,
+    },
 }
 
 pub fn default_contact_ratio() -> f64 {
@@ -288,11 +293,21 @@ pub struct SpurSpec {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Profile {
-    Constant { rpm: f64 },
+    Constant {
+        rpm: f64,
+    },
     /// `from_rpm` until `start` (s), linear to `to_rpm` over `duration` (s), then constant.
-    Ramp { from_rpm: f64, to_rpm: f64, start: f64, duration: f64 },
+    Ramp {
+        from_rpm: f64,
+        to_rpm: f64,
+        start: f64,
+        duration: f64,
+    },
     /// Linear interpolation of (t, rpm), constant outside.
-    Table { t: Vec<f64>, rpm: Vec<f64> },
+    Table {
+        t: Vec<f64>,
+        rpm: Vec<f64>,
+    },
 }
 
 /// How a PMSM is driven or loaded.

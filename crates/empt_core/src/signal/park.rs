@@ -51,7 +51,11 @@ pub fn abc_to_dq_into(
     q: &mut [f64],
 ) -> Result<(), SignalError> {
     let n = theta_e.len();
-    for (name, x) in [("current[:, 0]", a), ("current[:, 1]", b), ("current[:, 2]", c)] {
+    for (name, x) in [
+        ("current[:, 0]", a),
+        ("current[:, 1]", b),
+        ("current[:, 2]", c),
+    ] {
         check_len(name, x, n)?;
         check_finite(name, x)?;
     }
@@ -126,7 +130,11 @@ pub(crate) fn park_component(
 ) -> Result<(), SignalError> {
     use crate::signal::Component;
     let n = theta_m.len();
-    for (name, x) in [("current[:, 0]", a), ("current[:, 1]", b), ("current[:, 2]", c)] {
+    for (name, x) in [
+        ("current[:, 0]", a),
+        ("current[:, 1]", b),
+        ("current[:, 2]", c),
+    ] {
         check_len(name, x, n)?;
         check_finite(name, x)?;
     }
