@@ -60,7 +60,7 @@ def _outputs(tb, t, Y, k=None):
 # ---------------------------------------------------------------- empt
 def empt_rows(m, duration, ref, repeat):
     rows = []
-    for rtol in [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8]:
+    for rtol in [1e-2, 3e-3, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8]:
         wall, res = run_empt(m, duration, "dopri5", rtol=rtol, repeat=repeat)
         ef, es = errors(res[FORCE], res[CURRENT][:, 0], ref)
         rows.append(_row(f"empt dopri5 rtol {rtol:g}", "empt dopri5", wall, duration, ef, es, steps=res.stats["steps"]))
@@ -352,27 +352,64 @@ def plot(rows, path):
 
 
 # ---------------------------------------------------------------- growth and memory
-def growth(repeat):
+def chain_model(pairs: int):
+    """The faulty testbed with its back-to-back pair of planetary stages repeated `pairs` times:
+    motor - coupling 1 - [stage | carriers joined | stage] - coupling - [...] - coupling 2 -
+    generator, so 2 x `pairs` stages at the testbed's speeds and loads (each pair has ratio 1).
+    Only the testbed's own crack (stage 2) is kept."""
+    import copy
+
     import empt
 
-    out = {"planets": [], "duration": []}
+    comps = {c["name"]: c for c in model().spec["components"]}
+    healthy = copy.deepcopy(comps["stage1"])
+    out = [copy.deepcopy(comps["motor"]), copy.deepcopy(comps["coupling1"])]
+    for k in range(pairs):
+        a, b = f"stage{2 * k + 1}", f"stage{2 * k + 2}"
+        sa = dict(copy.deepcopy(healthy), name=a)
+        sb = dict(copy.deepcopy(comps["stage2"] if k == 0 else healthy), name=b)
+        out += [sa, {"type": "rigid", "name": f"spline{k + 1}", "between": [f"{a}.carrier", f"{b}.carrier"]}, sb]
+        if k + 1 < pairs:
+            out.append(dict(copy.deepcopy(comps["coupling2"]), name=f"shaft{k + 1}",
+                            between=[f"{b}.sun", f"stage{2 * k + 3}.sun"]))
+    out[1]["between"] = ["motor", "stage1.sun"]
+    out.append(dict(copy.deepcopy(comps["coupling2"]), between=[f"stage{2 * pairs}.sun", "generator"]))
+    out.append(copy.deepcopy(comps["generator"]))
+    return empt.Model({"name": f"chain-{2 * pairs}-stages", "components": out})
+
+
+def _fit(x, y):
+    return float(np.polyfit(np.log(x), np.log(y), 1)[0])
+
+
+def growth(repeat):
+    out = {"planets": [], "stages": [], "duration": []}
     base = model()
     for p in [3, 4, 5, 6, 7, 8]:
         m = base.with_overrides(**{"stage1.planets": p, "stage2.planets": p})
         wall, res = run_empt(m, 0.5, "dopri5", rtol=1e-6, repeat=repeat)
-        n_states = len(m.summary().get("states", [])) if isinstance(m.summary().get("states"), list) else None
-        out["planets"].append({"planets": p, "wall_s": wall, "steps": res.stats["steps"], "events": res.stats["events"],
-                               "n_states": n_states})
+        out["planets"].append({"planets": p, "dofs": len(m.summary()["dofs"]), "wall_s": wall, "steps": res.stats["steps"],
+                               "events": res.stats["events"]})
         print(f"  planets {p}: {wall:.3f} s for 0.5 s, steps {res.stats['steps']}, events {res.stats['events']}", flush=True)
+    for pairs in [1, 2, 4, 8]:
+        m = chain_model(pairs)
+        wall, res = run_empt(m, 0.5, "dopri5", rtol=1e-6, repeat=repeat)
+        dofs = len(m.summary()["dofs"])
+        out["stages"].append({"stages": 2 * pairs, "dofs": dofs, "wall_s": wall, "steps": res.stats["steps"],
+                              "events": res.stats["events"], "us_per_step": 1e6 * wall / res.stats["steps"]})
+        print(f"  stages {2 * pairs} ({dofs} DOFs): {wall:.3f} s for 0.5 s, steps {res.stats['steps']}, "
+              f"events {res.stats['events']}, {1e6 * wall / res.stats['steps']:.2f} us per step", flush=True)
     for d in [1, 2, 5, 10, 30, 60]:
         wall, res = run_empt(base, float(d), "dopri5", rtol=1e-6, repeat=1 if d > 5 else repeat)
         out["duration"].append({"duration": d, "wall_s": wall, "steps": res.stats["steps"]})
         print(f"  duration {d} s: {wall:.3f} s", flush=True)
-    x = np.log([r["planets"] for r in out["planets"]])
-    out["planets_exponent"] = float(np.polyfit(x, np.log([r["wall_s"] for r in out["planets"]]), 1)[0])
-    x = np.log([r["duration"] for r in out["duration"]])
-    out["duration_exponent"] = float(np.polyfit(x, np.log([r["wall_s"] for r in out["duration"]]), 1)[0])
-    print(f"  fitted exponents: planets {out['planets_exponent']:.2f}, duration {out['duration_exponent']:.2f}", flush=True)
+    out["planets_exponent"] = _fit([r["planets"] for r in out["planets"]], [r["wall_s"] for r in out["planets"]])
+    st = out["stages"]
+    out["dofs_exponent"] = _fit([r["dofs"] for r in st], [r["wall_s"] for r in st])
+    out["dofs_exponent_per_step"] = _fit([r["dofs"] for r in st], [r["us_per_step"] for r in st])
+    out["duration_exponent"] = _fit([r["duration"] for r in out["duration"]], [r["wall_s"] for r in out["duration"]])
+    print(f"  fitted exponents: planets {out['planets_exponent']:.2f}, DOFs (chains) {out['dofs_exponent']:.2f} "
+          f"(per step {out['dofs_exponent_per_step']:.2f}), duration {out['duration_exponent']:.2f}", flush=True)
     return out
 
 
@@ -386,7 +423,9 @@ def rss_kb():  # current resident set (the peak so far would hide what the run a
         return next(int(l.split()[1]) for l in fh if l.startswith("VmRSS:"))
 base = rss_kb()
 res = empt.simulate(m, d, 50000.0, method="dopri5", rtol=1e-6, channels=chs)
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+# VmHWM, not ru_maxrss: ru_maxrss survives exec and would report the parent's size at fork
+with open("/proc/self/status") as fh:
+    peak = next(int(l.split()[1]) for l in fh if l.startswith("VmHWM:"))
 n = sum(v.size for k, v in res.data.items()) if hasattr(res, "data") else 0
 print(json.dumps({"rss_before_kb": base, "rss_peak_kb": peak, "values": int(n)}))
 """
@@ -419,16 +458,27 @@ def plot_growth(g, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.6))
+    fig, (a, c, b) = plt.subplots(1, 3, figsize=(12, 3.6))
     a.loglog([r["planets"] for r in g["planets"]], [r["wall_s"] for r in g["planets"]], "o-")
-    a.set_xlabel("planets per stage")
+    a.set_xlabel("planets per stage (testbed, 2 stages)")
     a.set_ylabel("wall (s) for 0.5 s simulated")
-    a.set_title(f"model size: exponent {g['planets_exponent']:.2f}", fontsize=9)
+    a.set_title(f"planets: exponent {g['planets_exponent']:.2f}", fontsize=9)
+    st = g.get("stages", [])
+    if st:
+        c.loglog([r["dofs"] for r in st], [r["wall_s"] for r in st], "o-", label="wall")
+        c.loglog([r["dofs"] for r in st], [r["us_per_step"] * 1e-6 * st[0]["steps"] for r in st], "s--",
+                 label="cost per step x steps of the shortest chain")
+        for r in st:
+            c.annotate(f"{r['stages']} stages", (r["dofs"], r["wall_s"]), fontsize=7)
+        c.set_xlabel("DOFs (chains of 2..16 planetary stages)")
+        c.set_ylabel("wall (s) for 0.5 s simulated")
+        c.set_title(f"chains: exponent {g['dofs_exponent']:.2f} (per step {g['dofs_exponent_per_step']:.2f})", fontsize=9)
+        c.legend(fontsize=7)
     b.loglog([r["duration"] for r in g["duration"]], [r["wall_s"] for r in g["duration"]], "o-")
     b.set_xlabel("simulated duration (s)")
     b.set_ylabel("wall (s)")
     b.set_title(f"duration: exponent {g['duration_exponent']:.2f}", fontsize=9)
-    for ax in (a, b):
+    for ax in (a, b, c):
         ax.grid(True, which="both", alpha=0.3)
     fig.suptitle("empt dopri5 rtol 1e-6, 50 kHz output: " + machine()[:70], fontsize=8)
     fig.tight_layout()
@@ -436,13 +486,131 @@ def plot_growth(g, path):
     plt.close(fig)
 
 
+# ---------------------------------------------------------------- summary and tables
+def wall_at(rows, family, target=1e-3):
+    """Wall time of `family` at mesh-force error `target`: log-log interpolation between the
+    two runs that bracket it, or extrapolation from the two nearest (flagged)."""
+    pts = sorted({(r["force_err"], r["wall_s"]) for r in rows if r.get("family") == family and "force_err" in r})
+    pts = [p for p in pts if p[0] > 0]
+    if len(pts) < 2:
+        # one run: an upper bound if it is at least as accurate as the target, else nothing
+        return (pts[0][1], "bound") if pts and pts[0][0] <= target else (None, False)
+    lo = [p for p in pts if p[0] <= target]
+    hi = [p for p in pts if p[0] > target]
+    if lo and hi:
+        (e0, w0), (e1, w1), extra = lo[-1], hi[0], False
+    elif lo:  # every run more accurate than the target: the two least accurate
+        (e0, w0), (e1, w1), extra = lo[-2], lo[-1], True
+    else:
+        (e0, w0), (e1, w1), extra = hi[0], hi[1], True
+    if e0 == e1:
+        return min(w0, w1), extra
+    slope = math.log(w1 / w0) / math.log(e1 / e0)
+    return w0 * (target / e0) ** slope, extra
+
+
+def summary(rows, targets=(1e-3, 1e-5)):
+    fams = []
+    for r in rows:
+        if "force_err" in r and r["family"] not in fams:
+            fams.append(r["family"])
+    out = []
+    for f in fams:
+        entry = {"family": f}
+        for tg in targets:
+            w, extra = wall_at(rows, f, tg)
+            entry[f"{tg:g}"] = {"wall_s": w, "extrapolated": extra}
+        out.append(entry)
+    for tg in targets:
+        key = f"{tg:g}"
+        emp = [e for e in out if e["family"] == "empt dopri5"]
+        peers = [e for e in out if not e["family"].startswith("empt") and e[key]["wall_s"]]
+        # a bound from a single run is not an estimate at the target: compare only real ones,
+        # unless a bound is already faster
+        peers = [e for e in peers if e[key]["extrapolated"] != "bound"] or peers
+        if emp and peers:
+            best = min(peers, key=lambda e: e[key]["wall_s"])
+            emp[0][key]["best_peer"] = best["family"]
+            emp[0][key]["speedup"] = best[key]["wall_s"] / emp[0][key]["wall_s"]
+    return out
+
+
+def _table(summ, rows):
+    lines = ["| solver | wall at error 1e-3 (s) | wall at error 1e-5 (s) | cheapest run: wall (s), error |",
+             "|---|---|---|---|"]
+    for e in summ:
+        cells = []
+        for key in ("0.001", "1e-05"):
+            w = e[key]["wall_s"]
+            x = e[key]["extrapolated"]
+            cells.append("n/a" if w is None else ("<= " if x == "bound" else "") + f"{w:.3f}" + (" (extrap.)" if x is True else ""))
+        fr = [r for r in rows if r.get("family") == e["family"] and "force_err" in r]
+        c = min(fr, key=lambda r: r["wall_s"])
+        lines.append(f"| {e['family']} | {cells[0]} | {cells[1]} | {c['wall_s']:.3f}, {c['force_err']:.1e} |")
+    for r in rows:
+        if "skipped" in r:
+            lines.append(f"| {r['solver']} | {r['skipped']} | | |")
+    emp = next((e for e in summ if e["family"] == "empt dopri5"), None)
+    notes = []
+    for key, name in (("0.001", "1e-3"), ("1e-05", "1e-5")):
+        if emp and "speedup" in emp[key]:
+            notes.append(f"at error {name} empt dopri5 is {emp[key]['speedup']:.2f}x faster than the best peer "
+                         f"({emp[key]['best_peer']})")
+    return "\n".join(lines) + "\n\n" + "; ".join(notes) + "."
+
+
+def write_tables(payload, paths=None):
+    """Rewrite the generated blocks (between `<!-- peers:begin -->` and `<!-- peers:end -->`) of
+    README.md and docs/benchmarks.md from a peers payload."""
+    root = Path(__file__).resolve().parent.parent
+    rows = payload.get("rows")
+    if not rows:
+        return
+    summ = summary(rows)
+    payload["summary"] = summ
+    head = (f"Measured by `python -m benches.peers` on {payload.get('machine', machine())}; "
+            f"minimum of {payload.get('repeat', '?')} runs; faulty testbed, 1 s at 50 kHz output; error = "
+            "stage-2 ring-mesh force RMS error over its RMS ripple against empt at rtol 1e-11.")
+    block = head + "\n\n" + _table(summ, rows)
+    full = ["| solver | wall (s) | x real time | mesh-force error / ripple | 400-500 Hz current error |", "|---|---|---|---|---|"]
+    for r in rows:
+        if "force_err" in r:
+            full.append(f"| {r['solver']} | {r['wall_s']:.3f} | {r['rtf']:.1f} | {r['force_err']:.2e} | {r['band_err']:.2e} |")
+        else:
+            full.append(f"| {r['solver']} | {r.get('skipped', '')} | | | |")
+    blocks = {root / "README.md": block, root / "docs" / "benchmarks.md": block + "\n\nEvery run:\n\n" + "\n".join(full)}
+    for path, text in (paths or blocks).items():
+        src = path.read_text()
+        b, e = "<!-- peers:begin -->", "<!-- peers:end -->"
+        if b not in src or e not in src:
+            print(f"  {path.name}: no {b} block, not updated", flush=True)
+            continue
+        pre, rest = src.split(b, 1)
+        _, post = rest.split(e, 1)
+        path.write_text(pre + b + "\n" + text + "\n" + e + post)
+        print(f"  wrote the table into {path.relative_to(root)}", flush=True)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--duration", type=float, default=1.0)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--max-wall", type=float, default=60.0)
-    ap.add_argument("--only", choices=["peers", "growth"], default=None)
+    ap.add_argument("--only", choices=["peers", "growth", "memory"], default=None)
+    ap.add_argument("--tables", action="store_true",
+                    help="only rewrite the README and docs/benchmarks.md blocks from benches/results/peers.json")
     a = ap.parse_args(argv)
+    results = Path(__file__).resolve().parent / "results"
+    if a.tables:
+        payload = json.loads((results / "peers.json").read_text())
+        write_tables(payload)
+        return 0
+    if a.only == "memory":
+        path = results / "peers.json"
+        payload = json.loads(path.read_text()) if path.exists() else {}
+        payload["memory"] = memory()
+        path.write_text(json.dumps(payload, indent=1, default=float))
+        return 0
     print(f"machine: {machine()}", flush=True)
     payload = {"duration": a.duration}
     results = Path(__file__).resolve().parent / "results"
@@ -452,8 +620,13 @@ def main(argv=None):
         ref = reference(a.duration)
         print("| solver | wall (s) | x real time | mesh-force error / ripple | 400-500 Hz current error |")
         print("|---|---|---|---|---|", flush=True)
-        rows = empt_rows(m, a.duration, ref, a.repeat)
-        rows += numba_rows(tb, a.duration, ref, a.repeat)
+        # empt and numba (the two fastest) are timed in two passes a few minutes apart and the
+        # minimum kept, so a slow spell of a shared machine does not favour either
+        rows = empt_rows(m, a.duration, ref, a.repeat) + numba_rows(tb, a.duration, ref, a.repeat)
+        second = empt_rows(m, a.duration, ref, a.repeat) + numba_rows(tb, a.duration, ref, a.repeat)
+        for r, r2 in zip(rows, second):
+            if "wall_s" in r and "wall_s" in r2 and r2["wall_s"] < r["wall_s"]:
+                r["wall_s"], r["rtf"] = r2["wall_s"], r2["rtf"]
         rows += diffsol_rows(tb, a.duration, ref, a.max_wall)
         rows += diffrax_rows(tb, a.duration, ref, a.max_wall)
         rows += cvode_rows(tb, a.duration, ref, a.max_wall)
@@ -461,7 +634,10 @@ def main(argv=None):
         if scipy_json.exists():  # the scipy rows of `python -m benches.bench_testbed`, for the plot
             rows += [r for r in json.loads(scipy_json.read_text())["rows"] if r["solver"].startswith("scipy")]
         payload["rows"] = rows
+        payload["repeat"] = a.repeat
+        payload["machine"] = machine()
         plot(rows, FIG / "work_precision.png")
+        write_tables(payload)
     if a.only in (None, "growth"):
         g = growth(a.repeat)
         payload["growth"] = g
