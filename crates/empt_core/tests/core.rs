@@ -493,7 +493,11 @@ fn engine_holds_speed_and_pulsation_gives_the_rigid_speed_ripple() {
 #[test]
 fn assembled_forces_match_element_stiffness_matrix() {
     use empt_core::dynamics::Dynamics;
-    let sys = common::build(&common::testbed_json(600.0, 12.1, Some(common::annulus_crack())));
+    let sys = common::build(&common::testbed_json(
+        600.0,
+        12.1,
+        Some(common::annulus_crack()),
+    ));
     let y0 = initial_state(&sys).unwrap();
     let (n, nf) = (y0.len(), sys.n_free);
     let mut dy = Dynamics::new(&sys);
@@ -511,7 +515,10 @@ fn assembled_forces_match_element_stiffness_matrix() {
                 let got = (f1[nf + i] - f0[nf + i]) / d;
                 let want = -k[(i, j)] / sys.dofs[i].inertia;
                 let scale = k[(i, i)].abs().max(k[(j, j)].abs()) / sys.dofs[i].inertia;
-                assert!((got - want).abs() <= 1e-6 * scale, "t {t}: d a_{i} / d q_{j} = {got}, K gives {want}");
+                assert!(
+                    (got - want).abs() <= 1e-6 * scale,
+                    "t {t}: d a_{i} / d q_{j} = {got}, K gives {want}"
+                );
             }
         }
     }
