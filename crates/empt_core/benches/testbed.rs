@@ -55,69 +55,21 @@ fn faulty_spec() -> ModelSpec {
 
 /// The channels a fault-detection run records: generator currents and angle, one ring mesh.
 fn detection_channels() -> Vec<String> {
-    [
-        "generator.i_abc",
-        "generator.encoder",
-        "stage2.ring_planet1.force",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect()
+    ["generator.i_abc", "generator.encoder", "stage2.ring_planet1.force"].iter().map(|s| s.to_string()).collect()
 }
 
-fn options(
-    method: Method,
-    duration: f64,
-    dt: Option<f64>,
-    rtol: f64,
-    channels: Option<Vec<String>>,
-) -> SimOptions {
-    SimOptions {
-        duration,
-        fs: 50_000.0,
-        dt,
-        method,
-        rtol,
-        channels,
-        initial_deviation: vec![],
-    }
+fn options(method: Method, duration: f64, dt: Option<f64>, rtol: f64, channels: Option<Vec<String>>) -> SimOptions {
+    SimOptions { duration, fs: 50_000.0, dt, method, rtol, channels, initial_deviation: vec![] }
 }
 
 fn whole_runs(cr: &mut Criterion) {
     let sys = System::build(&faulty_spec()).expect("model builds");
     let runs: Vec<(&str, SimOptions)> = vec![
-        (
-            "dopri5_rtol1e-6_default_channels",
-            options(Method::Dopri5, 1.0, None, 1e-6, None),
-        ),
-        (
-            "dopri5_rtol1e-6",
-            options(Method::Dopri5, 1.0, None, 1e-6, Some(detection_channels())),
-        ),
-        (
-            "dopri5_rtol1e-4",
-            options(Method::Dopri5, 1.0, None, 1e-4, Some(detection_channels())),
-        ),
-        (
-            "galpha_dt20us",
-            options(
-                Method::GAlpha { rho_inf: 0.9 },
-                1.0,
-                Some(2e-5),
-                1e-6,
-                Some(detection_channels()),
-            ),
-        ),
-        (
-            "galpha_dt5us",
-            options(
-                Method::GAlpha { rho_inf: 0.9 },
-                1.0,
-                Some(5e-6),
-                1e-6,
-                Some(detection_channels()),
-            ),
-        ),
+        ("dopri5_rtol1e-6_default_channels", options(Method::Dopri5, 1.0, None, 1e-6, None)),
+        ("dopri5_rtol1e-6", options(Method::Dopri5, 1.0, None, 1e-6, Some(detection_channels()))),
+        ("dopri5_rtol1e-4", options(Method::Dopri5, 1.0, None, 1e-4, Some(detection_channels()))),
+        ("galpha_dt20us", options(Method::GAlpha { rho_inf: 0.9 }, 1.0, Some(2e-5), 1e-6, Some(detection_channels()))),
+        ("galpha_dt5us", options(Method::GAlpha { rho_inf: 0.9 }, 1.0, Some(5e-6), 1e-6, Some(detection_channels()))),
     ];
     let mut g = cr.benchmark_group("testbed_1s_50kHz");
     g.sample_size(10);
@@ -133,14 +85,7 @@ fn whole_runs(cr: &mut Criterion) {
         );
         g.throughput(Throughput::Elements(st.steps));
         g.bench_function(*name, |b| {
-            b.iter(|| {
-                black_box(
-                    simulate(&sys, opts, &mut |_| true)
-                        .expect("run succeeds")
-                        .stats
-                        .steps,
-                )
-            })
+            b.iter(|| black_box(simulate(&sys, opts, &mut |_| true).expect("run succeeds").stats.steps))
         });
     }
     g.finish();
@@ -197,27 +142,9 @@ fn kernels(cr: &mut Criterion) {
             &[0.2],
             &[3.0 / 40.0, 9.0 / 40.0],
             &[44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0],
-            &[
-                19372.0 / 6561.0,
-                -25360.0 / 2187.0,
-                64448.0 / 6561.0,
-                -212.0 / 729.0,
-            ],
-            &[
-                9017.0 / 3168.0,
-                -355.0 / 33.0,
-                46732.0 / 5247.0,
-                49.0 / 176.0,
-                -5103.0 / 18656.0,
-            ],
-            &[
-                35.0 / 384.0,
-                0.0,
-                500.0 / 1113.0,
-                125.0 / 192.0,
-                -2187.0 / 6784.0,
-                11.0 / 84.0,
-            ],
+            &[19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0],
+            &[9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0],
+            &[35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0],
         ];
         g.bench_function("dopri5_step_rhs_work", |b| {
             b.iter(|| {
@@ -240,17 +167,10 @@ fn kernels(cr: &mut Criterion) {
     // one step of the real driver: a 1 ms run (about 50 steps and a few events) per iteration;
     // divide by the printed step count. Includes initial_state (benched below) and recording.
     {
-        for (name, method, dt) in [
-            ("dopri5", Method::Dopri5, None),
-            ("galpha", Method::GAlpha { rho_inf: 0.9 }, Some(2e-5)),
-        ] {
-            let opts = options(
-                method,
-                1e-3,
-                dt,
-                1e-6,
-                Some(vec!["stage2.ring_planet1.force".into()]),
-            );
+        for (name, method, dt) in
+            [("dopri5", Method::Dopri5, None), ("galpha", Method::GAlpha { rho_inf: 0.9 }, Some(2e-5))]
+        {
+            let opts = options(method, 1e-3, dt, 1e-6, Some(vec!["stage2.ring_planet1.force".into()]));
             let out = simulate(&sys, &opts, &mut |_| true).expect("run succeeds");
             eprintln!(
                 "{name}_1ms: steps {} events {} located {} rhs {}",
@@ -258,14 +178,7 @@ fn kernels(cr: &mut Criterion) {
             );
             g.throughput(Throughput::Elements(out.stats.steps));
             g.bench_function(format!("{name}_run_1ms"), |b| {
-                b.iter(|| {
-                    black_box(
-                        simulate(&sys, &opts, &mut |_| true)
-                            .expect("run")
-                            .stats
-                            .steps,
-                    )
-                })
+                b.iter(|| black_box(simulate(&sys, &opts, &mut |_| true).expect("run").stats.steps))
             });
         }
         g.throughput(Throughput::Elements(1));
@@ -279,9 +192,7 @@ fn kernels(cr: &mut Criterion) {
         let mut yd = vec![0.0; n];
         dy.rhs(t, &ys, &mut yd);
         let t_ev = dy.predict_event(t, &ys, &yd, 1e-5);
-        g.bench_function("predict_event", |b| {
-            b.iter(|| black_box(dy.predict_event(black_box(t), &ys, &yd, 1e-5)))
-        });
+        g.bench_function("predict_event", |b| b.iter(|| black_box(dy.predict_event(black_box(t), &ys, &yd, 1e-5))));
         // a trial step 2 us long passes the switch 1 us ahead
         let h = 2e-6;
         let t1 = t + h;
@@ -317,9 +228,7 @@ fn kernels(cr: &mut Criterion) {
     g.bench_function("assembly_System_build", |b| {
         b.iter(|| black_box(System::build(black_box(&spec)).expect("builds").n_states))
     });
-    g.bench_function("initial_state", |b| {
-        b.iter(|| black_box(initial_state(black_box(&sys)).expect("steady")[0]))
-    });
+    g.bench_function("initial_state", |b| b.iter(|| black_box(initial_state(black_box(&sys)).expect("steady")[0])));
     g.finish();
 }
 

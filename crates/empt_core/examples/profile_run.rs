@@ -14,19 +14,14 @@ use empt_core::spec::ModelSpec;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
-    let path = args
-        .get(1)
-        .ok_or("usage: profile_run MODEL.json [DURATION [RTOL]] | MODEL.json --eig")?;
+    let path = args.get(1).ok_or("usage: profile_run MODEL.json [DURATION [RTOL]] | MODEL.json --eig")?;
     let sys = System::build(&ModelSpec::from_json(&std::fs::read_to_string(path)?)?)?;
     if args.get(2).map(String::as_str) == Some("--eig") {
         return eigenvalues(&sys);
     }
     let duration: f64 = args.get(2).map_or(Ok(1.0), |s| s.parse())?;
     let rtol: f64 = args.get(3).map_or(Ok(1e-3), |s| s.parse())?;
-    let channels = ["stage2.ring_planet1.force", "generator.i_abc"]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
+    let channels = ["stage2.ring_planet1.force", "generator.i_abc"].iter().map(|s| s.to_string()).collect();
     let opts = SimOptions {
         duration,
         fs: 50_000.0,
@@ -59,17 +54,10 @@ fn eigenvalues(sys: &System) -> Result<(), Box<dyn std::error::Error>> {
             jac[(r, c)] = (f[r] - f0[r]) / h;
         }
     }
-    let mut ev: Vec<_> = jac
-        .complex_eigenvalues()
-        .iter()
-        .map(|z| (z.norm(), z.re, z.im))
-        .collect();
+    let mut ev: Vec<_> = jac.complex_eigenvalues().iter().map(|z| (z.norm(), z.re, z.im)).collect();
     ev.sort_by(|a, b| b.0.total_cmp(&a.0));
     for (norm, re, im) in ev.iter().take(8) {
-        println!(
-            "|lambda| {norm:.0} 1/s (re {re:.1}, im {im:.1}): DOPRI5 step limit ~ {:.1} us",
-            3.3e6 / norm
-        );
+        println!("|lambda| {norm:.0} 1/s (re {re:.1}, im {im:.1}): DOPRI5 step limit ~ {:.1} us", 3.3e6 / norm);
     }
     Ok(())
 }

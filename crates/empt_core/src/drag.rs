@@ -78,25 +78,10 @@ impl Lubricant {
 
     pub fn validate(&self, field: &str) -> Result<(), ModelError> {
         check_positive(&format!("{field}.viscosity_40c"), self.viscosity_40c)?;
-        check_range(
-            &format!("{field}.viscosity_100c"),
-            self.viscosity_100c,
-            f64::MIN_POSITIVE,
-            self.viscosity_40c,
-        )?;
+        check_range(&format!("{field}.viscosity_100c"), self.viscosity_100c, f64::MIN_POSITIVE, self.viscosity_40c)?;
         check_positive(&format!("{field}.density_15c"), self.density_15c)?;
-        check_range(
-            &format!("{field}.expansion_coefficient"),
-            self.expansion_coefficient,
-            0.0,
-            2e-3,
-        )?;
-        check_range(
-            &format!("{field}.temperature"),
-            self.temperature,
-            -40.0,
-            200.0,
-        )?;
+        check_range(&format!("{field}.expansion_coefficient"), self.expansion_coefficient, 0.0, 2e-3)?;
+        check_range(&format!("{field}.temperature"), self.temperature, -40.0, 200.0)?;
         if let Some(nu) = self.viscosity {
             check_positive(&format!("{field}.viscosity"), nu)?;
         }
@@ -269,8 +254,7 @@ impl ChurningGear {
     /// Immersion depth h (m).
     #[must_use]
     pub fn immersion_depth(&self) -> f64 {
-        self.immersion_depth
-            .unwrap_or(self.immersed_fraction * 2.0 * self.pitch_radius)
+        self.immersion_depth.unwrap_or(self.immersed_fraction * 2.0 * self.pitch_radius)
     }
 
     /// Churning magnitude at speed `a > 0` (rad/s), N.m.
@@ -284,11 +268,7 @@ impl ChurningGear {
         // (4.3) with Re = w r^2 / nu, Fr = w^2 r / g
         let re = a * r * r / nu;
         let fr = a * a * r / GRAVITY;
-        let c_m = 1.36
-            * (h / d).powf(0.45)
-            * (self.oil_volume / d.powi(3)).powf(0.1)
-            * re.powf(-0.21)
-            * fr.powf(-0.6);
+        let c_m = 1.36 * (h / d).powf(0.45) * (self.oil_volume / d.powi(3)).powf(0.1) * re.powf(-0.21) * fr.powf(-0.6);
         0.5 * self.oil.density() * a * a * r.powi(3) * s_m * c_m // (4.2)
     }
 
@@ -340,10 +320,7 @@ impl DragModel {
     pub fn torque(&self, w: f64) -> f64 {
         match self {
             DragModel::Viscous { coefficient } => coefficient * w,
-            DragModel::Coulomb {
-                torque,
-                smoothing_speed,
-            } => odd_with_ramp(w, *smoothing_speed, |_| *torque),
+            DragModel::Coulomb { torque, smoothing_speed } => odd_with_ramp(w, *smoothing_speed, |_| *torque),
             DragModel::Palmgren(p) => odd_with_ramp(w, p.smoothing_speed, |a| p.magnitude(a)),
             DragModel::Churning(c) => odd_with_ramp(w, c.smoothing_speed, |a| c.magnitude(a)),
         }
@@ -367,10 +344,7 @@ impl DragModel {
             DragModel::Viscous { coefficient } => {
                 check_nonneg(&format!("{field}.coefficient"), *coefficient)?;
             }
-            DragModel::Coulomb {
-                torque,
-                smoothing_speed,
-            } => {
+            DragModel::Coulomb { torque, smoothing_speed } => {
                 check_nonneg(&format!("{field}.torque"), *torque)?;
                 check_positive(&format!("{field}.smoothing_speed"), *smoothing_speed)?;
             }
@@ -398,8 +372,5 @@ pub fn drag_curve(models: &[DragModel], speeds: &[f64]) -> Result<Vec<Vec<f64>>,
     for (i, m) in models.iter().enumerate() {
         m.validate(&format!("models[{i}]"))?;
     }
-    Ok(models
-        .iter()
-        .map(|m| speeds.iter().map(|&w| m.torque(w)).collect())
-        .collect())
+    Ok(models.iter().map(|m| speeds.iter().map(|&w| m.torque(w)).collect()).collect())
 }

@@ -127,9 +127,7 @@ impl ForceMatrix {
                 return NO_SLOT;
             }
             let (a, b) = (m.start[i], m.start[i + 1]);
-            a + m.col[a..b]
-                .binary_search(&j)
-                .expect("pattern holds every pair")
+            a + m.col[a..b].binary_search(&j).expect("pattern holds every pair")
         };
         let slots = elements
             .iter()
@@ -164,11 +162,7 @@ impl<'a> Dynamics<'a> {
         let n = sys.dofs.len();
         let modes = Modes {
             seg: vec![0; sys.switches.len()],
-            contact: sys
-                .elements
-                .iter()
-                .map(|e| if e.half_backlash > 0.0 { 0 } else { 1 })
-                .collect(),
+            contact: sys.elements.iter().map(|e| if e.half_backlash > 0.0 { 0 } else { 1 }).collect(),
         };
         let mut d = Dynamics {
             sys,
@@ -185,30 +179,13 @@ impl<'a> Dynamics<'a> {
                     Some(*acc)
                 }))
                 .collect(),
-            row_dof: sys
-                .elements
-                .iter()
-                .flat_map(|e| e.row.iter().map(|r| r.0))
-                .collect(),
-            row_coef: sys
-                .elements
-                .iter()
-                .flat_map(|e| e.row.iter().map(|r| r.1))
-                .collect(),
-            plain: sys
-                .elements
-                .iter()
-                .map(|e| e.te.is_empty() && e.half_backlash == 0.0)
-                .collect(),
+            row_dof: sys.elements.iter().flat_map(|e| e.row.iter().map(|r| r.0)).collect(),
+            row_coef: sys.elements.iter().flat_map(|e| e.row.iter().map(|r| r.1)).collect(),
+            plain: sys.elements.iter().map(|e| e.te.is_empty() && e.half_backlash == 0.0).collect(),
             packed: vec![],
             mat: ForceMatrix::default(),
             general: vec![],
-            inv_inertia: sys
-                .dofs
-                .iter()
-                .take(sys.n_free)
-                .map(|d| 1.0 / d.inertia)
-                .collect(),
+            inv_inertia: sys.dofs.iter().take(sys.n_free).map(|d| 1.0 / d.inertia).collect(),
             n_rhs: 0,
         };
         let (packed, general): (Vec<usize>, Vec<usize>) =
@@ -223,20 +200,12 @@ impl<'a> Dynamics<'a> {
                 for (k, &(_, c)) in row.iter().enumerate() {
                     coef[k] = c;
                 }
-                PackedElement {
-                    element: e,
-                    coef,
-                    len: row.len(),
-                    slot,
-                }
+                PackedElement { element: e, coef, len: row.len(), slot }
             })
             .collect();
         d.general = general;
         // the RHS loop indexes q and u by these columns unchecked
-        assert!(
-            mat.col.iter().all(|&j| j < n),
-            "element rows index the DOFs"
-        );
+        assert!(mat.col.iter().all(|&j| j < n), "element rows index the DOFs");
         d.mat = mat;
         for pe in &d.packed {
             let c = sys.elements[pe.element].damping;
@@ -284,22 +253,14 @@ impl<'a> Dynamics<'a> {
         for (i, e) in self.sys.elements.iter().enumerate() {
             self.kel[i] = match &e.law {
                 StiffnessLaw::Constant(k) => *k,
-                StiffnessLaw::Switched {
-                    switch,
-                    levels,
-                    faults,
-                } => {
+                StiffnessLaw::Switched { switch, levels, faults } => {
                     let seg = self.modes.seg[*switch] as usize;
                     let base = levels[seg.min(levels.len() - 1)];
                     let mut k = base;
                     for f in faults {
                         if self.modes.seg[f.switch] == 0 {
                             // the drop depends on the contact zone: double contact at above-mean levels
-                            k -= if base > e.mean_k {
-                                f.drop_double
-                            } else {
-                                f.drop_single
-                            };
+                            k -= if base > e.mean_k { f.drop_double } else { f.drop_single };
                         }
                     }
                     k.max(0.0)
@@ -384,31 +345,15 @@ impl<'a> Dynamics<'a> {
         let p = &m.params;
         let w_r = p.pole_pairs * w_m;
         match &m.drive {
-            MachineDrive::TorqueSource { torque } => MachineEval {
-                torque: *torque,
-                ..Default::default()
-            },
-            MachineDrive::Engine {
-                profile,
-                gain,
-                delay,
-                time_constant,
-                kp,
-                ki,
-                friction,
-                pulsation,
-            } => {
+            MachineDrive::TorqueSource { torque } => MachineEval { torque: *torque, ..Default::default() },
+            MachineDrive::Engine { profile, gain, delay, time_constant, kp, ki, friction, pulsation } => {
                 let s = m.state;
                 let (te, z, xi) = (y[s], y[s + 1], y[s + 2]);
                 let e_w = profile.speed(t) - w_m;
                 let fuel = kp * e_w + xi; // Y, fuel index
                 let u = gain * fuel;
                 // e^{-tau s} ~ (1 - tau s/2)/(1 + tau s/2) = -1 + 2/(1 + tau s/2)
-                let (ud, dz) = if *delay > 0.0 {
-                    (2.0 * z - u, (u - z) / (0.5 * delay))
-                } else {
-                    (u, 0.0)
-                };
+                let (ud, dz) = if *delay > 0.0 { (2.0 * z - u, (u - z) / (0.5 * delay)) } else { (u, 0.0) };
                 let mut torque = te - friction * w_m;
                 let theta = self.sys.kappa[m.dof] * self.sys.profile.angle(t);
                 for h in pulsation {
@@ -427,25 +372,9 @@ impl<'a> Dynamics<'a> {
                 let (i_d, i_q) = p.currents(ld, lq);
                 let (v_d, v_q) = (-resistance * i_d, -resistance * i_q);
                 let (dld, dlq) = p.flux_rates(ld, lq, v_d, v_q, w_r);
-                MachineEval {
-                    i_d,
-                    i_q,
-                    v_d,
-                    v_q,
-                    torque: p.torque(i_d, i_q),
-                    rates: [dld, dlq, 0.0, 0.0, 0.0],
-                }
+                MachineEval { i_d, i_q, v_d, v_q, torque: p.torque(i_d, i_q), rates: [dld, dlq, 0.0, 0.0, 0.0] }
             }
-            MachineDrive::VectorControl {
-                profile,
-                speed_kp,
-                speed_ki,
-                kp_d,
-                ki_d,
-                kp_q,
-                ki_q,
-                v_max,
-            } => {
+            MachineDrive::VectorControl { profile, speed_kp, speed_ki, kp_d, ki_d, kp_q, ki_q, v_max } => {
                 let s = m.state;
                 let (ld, lq, xw, xd, xq) = (y[s], y[s + 1], y[s + 2], y[s + 3], y[s + 4]);
                 let (i_d, i_q) = p.currents(ld, lq);
@@ -495,8 +424,7 @@ impl<'a> Dynamics<'a> {
                     // column is < q.len() = u.len() (asserted above)
                     unsafe {
                         let j = *col.get_unchecked(s);
-                        f += *mk.get_unchecked(s) * *q.get_unchecked(j)
-                            + *mc.get_unchecked(s) * *u.get_unchecked(j);
+                        f += *mk.get_unchecked(s) * *q.get_unchecked(j) + *mc.get_unchecked(s) * *u.get_unchecked(j);
                     }
                 }
                 force[i] = -f;
@@ -548,12 +476,7 @@ impl<'a> Dynamics<'a> {
                 *a = f * m;
             }
         } else {
-            for (((a, f), m), kap) in acc
-                .iter_mut()
-                .zip(&self.force[..nf])
-                .zip(&self.inv_inertia)
-                .zip(&sys.kappa)
-            {
+            for (((a, f), m), kap) in acc.iter_mut().zip(&self.force[..nf]).zip(&self.inv_inertia).zip(&sys.kappa) {
                 *a = f * m - kap * alpha;
             }
         }
@@ -562,13 +485,7 @@ impl<'a> Dynamics<'a> {
     /// Unreduced switch angle and its rate.
     #[inline]
     pub fn switch_angle(&self, s: usize, t: f64, y: &[f64]) -> (f64, f64) {
-        self.switch_angle_at(
-            s,
-            t,
-            self.sys.profile.angle(t),
-            self.sys.profile.speed(t),
-            y,
-        )
+        self.switch_angle_at(s, t, self.sys.profile.angle(t), self.sys.profile.speed(t), y)
     }
 
     /// [`Self::switch_angle`] with the nominal angle and speed at `t` given.
@@ -698,11 +615,7 @@ impl<'a> Dynamics<'a> {
             self.t_next[s] = t + dt_lin;
             self.t_unc[s] = 0.05 * dt_lin;
 
-            let dt = if dt_lin < 4.0 * h {
-                time_to(dist, r.abs(), acc * r.signum())
-            } else {
-                dt_lin
-            };
+            let dt = if dt_lin < 4.0 * h { time_to(dist, r.abs(), acc * r.signum()) } else { dt_lin };
             best = best.min(dt);
         }
         for e in 0..self.sys.elements.len() {
@@ -778,14 +691,7 @@ impl<'a> Dynamics<'a> {
                 // backwards past the previous boundary (the angle rate reversed)
                 let (back, target_b) = self.next_boundary(s, a0, -sign);
                 if -travel > back + tol {
-                    (
-                        Crossing::Passed,
-                        Some(EventFn::Angle {
-                            s,
-                            target: target_b,
-                            sign: -sign,
-                        }),
-                    )
+                    (Crossing::Passed, Some(EventFn::Angle { s, target: target_b, sign: -sign }))
                 } else {
                     (Crossing::None, None)
                 }
@@ -814,9 +720,7 @@ impl<'a> Dynamics<'a> {
                 let c = classify(over, tol);
                 worst = worse(worst, c);
                 match &mut passed {
-                    Some(list) if c == Crossing::Passed => {
-                        list.push(EventFn::Gap { e, target, sign })
-                    }
+                    Some(list) if c == Crossing::Passed => list.push(EventFn::Gap { e, target, sign }),
                     None if worst == Crossing::Passed => return worst,
                     _ => {}
                 }
@@ -847,13 +751,7 @@ impl<'a> Dynamics<'a> {
                     let k = if matches!(m.drive, MachineDrive::Engine { .. }) {
                         ["torque", "delay_state", "governor_integrator", "", ""]
                     } else {
-                        [
-                            "flux_d",
-                            "flux_q",
-                            "speed_integrator",
-                            "current_d_integrator",
-                            "current_q_integrator",
-                        ]
+                        ["flux_d", "flux_q", "speed_integrator", "current_d_integrator", "current_q_integrator"]
                     };
                     return format!("{} ({})", m.name, k[i - m.state]);
                 }
@@ -919,11 +817,7 @@ fn time_to(dist: f64, v: f64, a: f64) -> f64 {
     }
     let sq = disc.sqrt();
     // numerically stable root of a t^2/2 + v t - dist = 0
-    let t = if v >= 0.0 {
-        2.0 * dist / (v + sq)
-    } else {
-        (sq - v) / a
-    };
+    let t = if v >= 0.0 { 2.0 * dist / (v + sq) } else { (sq - v) / a };
     if t > 0.0 {
         t
     } else {

@@ -10,31 +10,16 @@ use thiserror::Error;
 pub enum ModelError {
     /// A parameter is outside its allowed range (or not finite).
     #[error("invalid parameter `{field}` = {value}: allowed {allowed}")]
-    InvalidParameter {
-        field: String,
-        value: f64,
-        allowed: String,
-    },
+    InvalidParameter { field: String, value: f64, allowed: String },
     /// The description could not be parsed (unknown key, missing field, wrong type).
     #[error("invalid model description at `{field}`: {message}")]
     Parse { field: String, message: String },
     /// A connection names a component or port that does not exist.
     #[error("unknown component or port `{name}` in `{field}`; known ports: {known}")]
-    UnknownComponent {
-        field: String,
-        name: String,
-        known: String,
-    },
+    UnknownComponent { field: String, name: String, known: String },
     /// Tooth counts that cannot form a planetary stage.
-    #[error(
-        "impossible tooth counts in `{field}`: ring {ring} != sun {sun} + 2 x planet {planet}"
-    )]
-    ToothCounts {
-        field: String,
-        sun: u32,
-        planet: u32,
-        ring: u32,
-    },
+    #[error("impossible tooth counts in `{field}`: ring {ring} != sun {sun} + 2 x planet {planet}")]
+    ToothCounts { field: String, sun: u32, planet: u32, ring: u32 },
     /// The element graph does not have exactly one rigid-body mode.
     #[error("the power-train must be one connected chain with one rigid-body mode; found {modes} (check `{field}`)")]
     Connectivity { field: String, modes: usize },
@@ -53,11 +38,7 @@ pub enum IntegrationError {
     #[error("Newton iteration failed to converge at t = {t} s (step {h:e} s)")]
     NewtonFailed { t: f64, h: f64 },
     #[error("invalid option `{field}` = {value}: allowed {allowed}")]
-    InvalidOption {
-        field: String,
-        value: String,
-        allowed: String,
-    },
+    InvalidOption { field: String, value: String, allowed: String },
     #[error("unknown output channel `{name}`; available: {known}")]
     UnknownChannel { name: String, known: String },
     #[error("simulation cancelled at t = {t} s")]
@@ -68,21 +49,13 @@ pub enum IntegrationError {
 #[derive(Debug, Clone, Error, PartialEq)]
 pub enum SignalError {
     #[error("`{field}` has length {found}, expected {expected}")]
-    WrongLength {
-        field: String,
-        expected: usize,
-        found: usize,
-    },
+    WrongLength { field: String, expected: usize, found: usize },
     #[error("`{field}` contains a non-finite value at index {index}")]
     NonFinite { field: String, index: usize },
     #[error("`{field}` is not monotonic at index {index}")]
     NonMonotonic { field: String, index: usize },
     #[error("invalid parameter `{field}` = {value}: allowed {allowed}")]
-    InvalidParameter {
-        field: String,
-        value: f64,
-        allowed: String,
-    },
+    InvalidParameter { field: String, value: f64, allowed: String },
 }
 
 /// The crate's error type.
@@ -103,11 +76,7 @@ pub(crate) fn check_range(field: &str, value: f64, lo: f64, hi: f64) -> Result<f
     if value.is_finite() && value >= lo && value <= hi {
         Ok(value)
     } else {
-        Err(ModelError::InvalidParameter {
-            field: field.to_string(),
-            value,
-            allowed: describe_range(lo, hi, false),
-        })
+        Err(ModelError::InvalidParameter { field: field.to_string(), value, allowed: describe_range(lo, hi, false) })
     }
 }
 
@@ -117,11 +86,7 @@ pub(crate) fn check_positive(field: &str, value: f64) -> Result<f64, ModelError>
     if value.is_finite() && value > 0.0 {
         Ok(value)
     } else {
-        Err(ModelError::InvalidParameter {
-            field: field.to_string(),
-            value,
-            allowed: "finite and > 0".into(),
-        })
+        Err(ModelError::InvalidParameter { field: field.to_string(), value, allowed: "finite and > 0".into() })
     }
 }
 

@@ -125,11 +125,7 @@ pub fn bearing_frequencies(
     let d = check_positive("ball_diameter", ball_d)?;
     let pd = check_positive("pitch_diameter", pitch_d)?;
     if d >= pd {
-        return Err(invalid(
-            "ball_diameter",
-            d,
-            format!("< pitch_diameter = {pd}"),
-        ));
+        return Err(invalid("ball_diameter", d, format!("< pitch_diameter = {pd}")));
     }
     if !(contact_angle.is_finite() && (0.0..std::f64::consts::FRAC_PI_2).contains(&contact_angle)) {
         return Err(invalid("contact_angle", contact_angle, "in [0, pi/2) rad"));

@@ -226,19 +226,12 @@ pub fn initial_state(sys: &System) -> Result<Vec<f64>, ModelError> {
         .machines
         .iter()
         .enumerate()
-        .filter(|(_, m)| {
-            matches!(
-                m.drive,
-                MachineDrive::VectorControl { .. } | MachineDrive::Engine { .. }
-            )
-        })
+        .filter(|(_, m)| matches!(m.drive, MachineDrive::VectorControl { .. } | MachineDrive::Engine { .. }))
         .map(|(i, _)| i)
         .collect();
     let reference_prescribed = sys.dofs[sys.reference].prescribed.is_some();
     if vc.len() > 1 {
-        return Err(ModelError::SteadyState {
-            message: "more than one speed-controlled machine".into(),
-        });
+        return Err(ModelError::SteadyState { message: "more than one speed-controlled machine".into() });
     }
     if vc.is_empty() && !reference_prescribed && balance.abs() > 1e-9 {
         return Err(ModelError::SteadyState {
@@ -302,31 +295,17 @@ pub fn initial_state(sys: &System) -> Result<Vec<f64>, ModelError> {
     // minimum-norm solution (orthogonal to the rigid mode); contact sides found by iteration
     let mut dynm = Dynamics::new(sys);
     dynm.set_modes(0.0, &y);
-    let mut contact: Vec<i8> = sys
-        .elements
-        .iter()
-        .map(|e| if e.half_backlash > 0.0 { 1 } else { 1 })
-        .collect();
+    let mut contact: Vec<i8> = sys.elements.iter().map(|e| if e.half_backlash > 0.0 { 1 } else { 1 }).collect();
     let phi0 = sys.profile.angle(0.0);
     let mut q = DVector::zeros(nf);
     for _iter in 0..8 {
         let kel: Vec<f64> = (0..sys.elements.len())
-            .map(|e| {
-                if sys.elements[e].half_backlash > 0.0 && contact[e] == 0 {
-                    0.0
-                } else {
-                    dynm.stiffness()[e]
-                }
-            })
+            .map(|e| if sys.elements[e].half_backlash > 0.0 && contact[e] == 0 { 0.0 } else { dynm.stiffness()[e] })
             .collect();
         let k = sys.stiffness_with(&kel);
         let mut rhs = DVector::from_iterator(nf, torque.iter().take(nf).copied());
         for (e, el) in sys.elements.iter().enumerate() {
-            let mut off: f64 = el
-                .te
-                .iter()
-                .map(|te| te.amplitude * (te.rate * phi0 + te.phase).sin())
-                .sum();
+            let mut off: f64 = el.te.iter().map(|te| te.amplitude * (te.rate * phi0 + te.phase).sin()).sum();
             if el.half_backlash > 0.0 {
                 off += contact[e] as f64 * el.half_backlash;
             }
@@ -340,21 +319,14 @@ pub fn initial_state(sys: &System) -> Result<Vec<f64>, ModelError> {
         let smax = svd.singular_values.max();
         q = svd
             .solve(&rhs, 1e-10 * smax.max(1e-300))
-            .map_err(|e| ModelError::SteadyState {
-                message: format!("static deflection: {e}"),
-            })?;
+            .map_err(|e| ModelError::SteadyState { message: format!("static deflection: {e}") })?;
         // update backlash contact sides from the deflections
         let mut changed = false;
         for (e, el) in sys.elements.iter().enumerate() {
             if el.half_backlash <= 0.0 {
                 continue;
             }
-            let d: f64 = el
-                .row
-                .iter()
-                .filter(|(j, _)| *j < nf)
-                .map(|&(j, c)| c * q[j])
-                .sum();
+            let d: f64 = el.row.iter().filter(|(j, _)| *j < nf).map(|&(j, c)| c * q[j]).sum();
             let new = if d > el.half_backlash + 1e-15 {
                 1
             } else if d < -el.half_backlash - 1e-15 {
@@ -410,14 +382,7 @@ trait Stepper {
     fn derivative(&self) -> &[f64];
     fn proposed(&self) -> f64;
     /// attempt a step of size h; Ok(true) accepted (by the error test), Ok(false) rejected
-    fn try_step(
-        &mut self,
-        dy: &mut Dynamics,
-        t: f64,
-        y: &[f64],
-        h: f64,
-        limited: bool,
-    ) -> Result<bool, EmptError>;
+    fn try_step(&mut self, dy: &mut Dynamics, t: f64, y: &[f64], h: f64, limited: bool) -> Result<bool, EmptError>;
     fn y_new(&self) -> &[f64];
     fn interpolate(&self, y: &[f64], theta: f64, out: &mut [f64]);
     fn accept(&mut self);
@@ -510,14 +475,7 @@ impl Stepper for Dopri5 {
     fn proposed(&self) -> f64 {
         self.h.min(self.hmax)
     }
-    fn try_step(
-        &mut self,
-        dy: &mut Dynamics,
-        t: f64,
-        y: &[f64],
-        h: f64,
-        limited: bool,
-    ) -> Result<bool, EmptError> {
+    fn try_step(&mut self, dy: &mut Dynamics, t: f64, y: &[f64], h: f64, limited: bool) -> Result<bool, EmptError> {
         let n = y.len();
         let [k1, k2, k3, k4, k5, k6, k7] = &mut self.k;
         // slices of one length, so the stage loops compile without bounds checks (and vectorise)
@@ -543,22 +501,19 @@ impl Stepper for Dopri5 {
         dy.rhs(t + C5 * h, tmp, k5);
         let k5 = &k5[..n];
         for i in 0..n {
-            tmp[i] =
-                y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
+            tmp[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
         }
         dy.rhs(t + h, tmp, k6);
         let k6 = &k6[..n];
         for i in 0..n {
-            ynew[i] =
-                y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
+            ynew[i] = y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
         }
         dy.rhs(t + h, ynew, k7);
         let k7 = &k7[..n];
         let (abs, rel) = (&self.abs[..n], &self.rel[..n]);
         let mut err = 0.0;
         for i in 0..n {
-            let e =
-                h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+            let e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
             let sc = self.rtol * (abs[i] + rel[i] * y[i].abs().max(ynew[i].abs()));
             err += (e / sc) * (e / sc);
         }
@@ -582,16 +537,11 @@ impl Stepper for Dopri5 {
                 c2[i] = r2;
                 c3[i] = r3;
                 c4[i] = r2 - h * k7[i] - r3;
-                c5[i] = h
-                    * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i]);
+                c5[i] = h * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i]);
             }
             // an event-cut step says little about the step the error allows
             if !limited || fac < 1.0 {
-                let fac = if self.last_rejected {
-                    fac.min(1.0)
-                } else {
-                    fac
-                };
+                let fac = if self.last_rejected { fac.min(1.0) } else { fac };
                 self.h = (h * fac).min(self.hmax);
             }
             self.err_old = e.max(1e-4);
@@ -715,22 +665,14 @@ impl Stepper for GAlpha {
     fn proposed(&self) -> f64 {
         self.h
     }
-    fn try_step(
-        &mut self,
-        dy: &mut Dynamics,
-        t: f64,
-        y: &[f64],
-        h: f64,
-        _limited: bool,
-    ) -> Result<bool, EmptError> {
+    fn try_step(&mut self, dy: &mut Dynamics, t: f64, y: &[f64], h: f64, _limited: bool) -> Result<bool, EmptError> {
         let n = y.len();
         if !self.jac_valid {
             self.jacobian(dy, t, y);
         }
         let key = (dy.modes.clone(), h.to_bits());
         if !self.cache.contains_key(&key) {
-            let m =
-                DMatrix::<f64>::identity(n, n) * self.am - &self.jac * (self.af * self.gamma * h);
+            let m = DMatrix::<f64>::identity(n, n) * self.am - &self.jac * (self.af * self.gamma * h);
             if self.cache.len() > 512 {
                 self.cache.clear();
             }
@@ -816,11 +758,7 @@ struct Recorder<'s> {
 }
 
 impl<'s> Recorder<'s> {
-    fn new(
-        sys: &'s System,
-        names: Option<&[String]>,
-        n_out: usize,
-    ) -> Result<Self, IntegrationError> {
+    fn new(sys: &'s System, names: Option<&[String]>, n_out: usize) -> Result<Self, IntegrationError> {
         let table = channel_table(sys);
         let wanted: Vec<String> = match names {
             Some(n) => n.to_vec(),
@@ -831,10 +769,7 @@ impl<'s> Recorder<'s> {
         for name in wanted {
             let Some((_, ch, _)) = table.iter().find(|c| c.0 == name) else {
                 let known: Vec<&str> = table.iter().map(|c| c.0.as_str()).collect();
-                return Err(IntegrationError::UnknownChannel {
-                    name,
-                    known: known.join(", "),
-                });
+                return Err(IntegrationError::UnknownChannel { name, known: known.join(", ") });
             };
             let width = match ch {
                 Ch::Iabc(_) => 3,
@@ -842,20 +777,10 @@ impl<'s> Recorder<'s> {
                 _ => 1,
             };
             chans.push((*ch, width));
-            out.push(Channel {
-                name,
-                width,
-                data: Vec::with_capacity(n_out * width),
-            });
+            out.push(Channel { name, width, data: Vec::with_capacity(n_out * width) });
         }
         let need_accel = chans.iter().any(|c| matches!(c.0, Ch::Accel(_)));
-        Ok(Recorder {
-            chans,
-            out,
-            need_accel,
-            sys,
-            ydot: vec![0.0; sys.n_states],
-        })
+        Ok(Recorder { chans, out, need_accel, sys, ydot: vec![0.0; sys.n_states] })
     }
 
     fn record(&mut self, dy: &mut Dynamics, t: f64, y: &[f64]) {
@@ -879,11 +804,7 @@ impl<'s> Recorder<'s> {
                 Ch::Theta(d) => data.push(sys.kappa[d] * phi + qd(d, dy).0),
                 Ch::Speed(d) => data.push(sys.kappa[d] * w + qd(d, dy).1),
                 Ch::Accel(d) => {
-                    let a = if d < nf {
-                        self.ydot[nf + d]
-                    } else {
-                        qd(d, dy).2
-                    };
+                    let a = if d < nf { self.ydot[nf + d] } else { qd(d, dy).2 };
                     data.push(a + sys.kappa[d] * sys.profile.accel(t));
                 }
                 Ch::Id(m)
@@ -901,11 +822,9 @@ impl<'s> Recorder<'s> {
                     match ch {
                         Ch::Id(_) => data.push(ev.i_d),
                         Ch::Iq(_) => data.push(ev.i_q),
-                        Ch::Iabc(_) => data.extend_from_slice(&dq_to_abc_sample(
-                            ev.i_d,
-                            ev.i_q,
-                            mach.params.pole_pairs * theta,
-                        )),
+                        Ch::Iabc(_) => {
+                            data.extend_from_slice(&dq_to_abc_sample(ev.i_d, ev.i_q, mach.params.pole_pairs * theta))
+                        }
                         Ch::Vdq(_) => data.extend_from_slice(&[ev.v_d, ev.v_q]),
                         Ch::Vd(_) => data.push(ev.v_d),
                         Ch::Vq(_) => data.push(ev.v_q),
@@ -1013,14 +932,7 @@ pub fn simulate(
     let mut stepper: Box<dyn Stepper> = match opts.method {
         Method::Dopri5 => {
             let hmax = opts.dt.unwrap_or(f64::INFINITY);
-            Box::new(Dopri5::new(
-                n,
-                (1.0 / opts.fs).min(hmax).min(1e-5),
-                hmax,
-                opts.rtol,
-                abs,
-                rel,
-            ))
+            Box::new(Dopri5::new(n, (1.0 / opts.fs).min(hmax).min(1e-5), hmax, opts.rtol, abs, rel))
         }
         Method::GAlpha { rho_inf } => {
             let h = opts.dt.unwrap_or((1.0 / opts.fs).min(2e-5));
@@ -1041,9 +953,7 @@ pub fn simulate(
     let breakpoints: Vec<f64> = {
         let mut b: Vec<f64> = sys.profile.breakpoints().to_vec();
         for m in &sys.machines {
-            if let MachineDrive::VectorControl { profile, .. }
-            | MachineDrive::Engine { profile, .. } = &m.drive
-            {
+            if let MachineDrive::VectorControl { profile, .. } | MachineDrive::Engine { profile, .. } = &m.drive {
                 b.extend_from_slice(profile.breakpoints());
             }
         }
@@ -1052,9 +962,8 @@ pub fn simulate(
     };
     let mut next_progress = 0.01;
     let h_min = 1e-14;
-    let speed_limit: Vec<f64> = (0..sys.n_free)
-        .map(|i| 100.0 * (sys.kappa[i].abs() * sys.profile.initial_speed().abs() + 10.0))
-        .collect();
+    let speed_limit: Vec<f64> =
+        (0..sys.n_free).map(|i| 100.0 * (sys.kappa[i].abs() * sys.profile.initial_speed().abs() + 10.0)).collect();
     loop {
         let remaining = opts.duration - t;
         if remaining <= 1e-12 * opts.duration.max(1.0) {
@@ -1125,12 +1034,9 @@ pub fn simulate(
         // divergence: non-finite state, or a speed deviation 100x the nominal speed
         for i in 0..n {
             if !y[i].is_finite() {
-                return Err(IntegrationError::Diverged {
-                    t,
-                    dof: dy.state_name(i),
-                    cause: "non-finite state".into(),
-                }
-                .into());
+                return Err(
+                    IntegrationError::Diverged { t, dof: dy.state_name(i), cause: "non-finite state".into() }.into()
+                );
             }
         }
         for i in 0..sys.n_free {
@@ -1138,10 +1044,7 @@ pub fn simulate(
                 return Err(IntegrationError::Diverged {
                     t,
                     dof: sys.dofs[i].name.clone(),
-                    cause: format!(
-                        "speed deviation {:.3e} rad/s exceeds 100x the nominal speed",
-                        y[sys.n_free + i]
-                    ),
+                    cause: format!("speed deviation {:.3e} rad/s exceeds 100x the nominal speed", y[sys.n_free + i]),
                 }
                 .into());
             }
@@ -1170,13 +1073,7 @@ pub fn simulate(
     stats.rhs = dy.n_rhs;
     stepper.stats(&mut stats);
     progress(1.0);
-    Ok(SimOutput {
-        t: t_out,
-        fs: opts.fs,
-        channels: rec.out,
-        stats,
-        method: opts.method.name(),
-    })
+    Ok(SimOutput { t: t_out, fs: opts.fs, channels: rec.out, stats, method: opts.method.name() })
 }
 
 /// Illinois (modified regula falsi) root of `f` on [a, b] with f(a) < 0 < f(b) expected.
@@ -1201,11 +1098,7 @@ where
         if b - a <= tol {
             break;
         }
-        let c = if fb != fa {
-            (a * fb - b * fa) / (fb - fa)
-        } else {
-            0.5 * (a + b)
-        };
+        let c = if fb != fa { (a * fb - b * fa) / (fb - fa) } else { 0.5 * (a + b) };
         let c = c.clamp(a, b);
         let fc = f(c, dy, ys);
         if fc >= 0.0 {

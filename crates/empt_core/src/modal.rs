@@ -48,21 +48,12 @@ pub fn modes(sys: &System) -> Result<ModalResult, EmptError> {
     let eig = SymmetricEigen::new(a);
     let mut order: Vec<usize> = (0..n).collect();
     order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
-    let lmax = eig
-        .eigenvalues
-        .iter()
-        .cloned()
-        .fold(0.0, f64::max)
-        .max(1e-300);
+    let lmax = eig.eigenvalues.iter().cloned().fold(0.0, f64::max).max(1e-300);
     let mut freqs = vec![];
     let mut shapes = DMatrix::zeros(n, n);
     for (c, &i) in order.iter().enumerate() {
         let lam = eig.eigenvalues[i];
-        let lam = if lam.abs() < 1e-12 * lmax {
-            0.0
-        } else {
-            lam.max(0.0)
-        };
+        let lam = if lam.abs() < 1e-12 * lmax { 0.0 } else { lam.max(0.0) };
         freqs.push(lam.sqrt() / (2.0 * PI));
         let mut v = eig.eigenvectors.column(i).component_mul(&minv_sqrt);
         // sign: largest component positive, for reproducible shapes
@@ -77,12 +68,7 @@ pub fn modes(sys: &System) -> Result<ModalResult, EmptError> {
     for c in 0..n {
         let mut tot = 0.0;
         for (e, el) in sys.elements.iter().enumerate() {
-            let d: f64 = el
-                .row
-                .iter()
-                .filter(|(j, _)| *j < n)
-                .map(|&(j, a)| a * shapes[(j, c)])
-                .sum();
+            let d: f64 = el.row.iter().filter(|(j, _)| *j < n).map(|&(j, a)| a * shapes[(j, c)]).sum();
             strain[(e, c)] = el.mean_k * d * d;
             tot += strain[(e, c)];
         }
@@ -92,9 +78,7 @@ pub fn modes(sys: &System) -> Result<ModalResult, EmptError> {
             }
         }
     }
-    let labels = (0..n)
-        .map(|c| label(sys, &shapes, &strain, c, freqs[c], lmax.sqrt() / (2.0 * PI)))
-        .collect();
+    let labels = (0..n).map(|c| label(sys, &shapes, &strain, c, freqs[c], lmax.sqrt() / (2.0 * PI))).collect();
     Ok(ModalResult {
         frequencies_hz: freqs,
         shapes,
@@ -105,44 +89,19 @@ pub fn modes(sys: &System) -> Result<ModalResult, EmptError> {
     })
 }
 
-fn label(
-    sys: &System,
-    shapes: &DMatrix<f64>,
-    strain: &DMatrix<f64>,
-    c: usize,
-    f: f64,
-    fmax: f64,
-) -> String {
+fn label(sys: &System, shapes: &DMatrix<f64>, strain: &DMatrix<f64>, c: usize, f: f64, fmax: f64) -> String {
     if f <= 1e-7 * fmax.max(1e-300) {
         return "rigid".into();
     }
     let n = sys.n_free;
-    let ke: Vec<f64> = (0..n)
-        .map(|i| sys.dofs[i].inertia * shapes[(i, c)].powi(2))
-        .collect();
+    let ke: Vec<f64> = (0..n).map(|i| sys.dofs[i].inertia * shapes[(i, c)].powi(2)).collect();
     let tot: f64 = ke.iter().sum();
-    let planetary: Vec<_> = sys
-        .stages
-        .iter()
-        .filter(|s| s.kind == "planetary")
-        .collect();
-    let planet_energy: f64 = planetary
-        .iter()
-        .flat_map(|s| s.planets.iter())
-        .filter(|&&p| p < n)
-        .map(|&p| ke[p])
-        .sum();
+    let planetary: Vec<_> = sys.stages.iter().filter(|s| s.kind == "planetary").collect();
+    let planet_energy: f64 = planetary.iter().flat_map(|s| s.planets.iter()).filter(|&&p| p < n).map(|&p| ke[p]).sum();
     if tot > 0.0 && planet_energy > 0.999 * tot {
         let stages: Vec<&str> = planetary
             .iter()
-            .filter(|s| {
-                s.planets
-                    .iter()
-                    .filter(|&&p| p < n)
-                    .map(|&p| ke[p])
-                    .sum::<f64>()
-                    > 1e-3 * tot
-            })
+            .filter(|s| s.planets.iter().filter(|&&p| p < n).map(|&p| ke[p]).sum::<f64>() > 1e-3 * tot)
             .map(|s| s.name.as_str())
             .collect();
         return format!("planet mode ({})", stages.join(", "));
@@ -168,11 +127,7 @@ fn label(
             None => groups.push((g, strain[(e, c)])),
         }
     }
-    let best = groups
-        .iter()
-        .max_by(|a, b| a.1.total_cmp(&b.1))
-        .map(|x| x.0.clone())
-        .unwrap_or_default();
+    let best = groups.iter().max_by(|a, b| a.1.total_cmp(&b.1)).map(|x| x.0.clone()).unwrap_or_default();
     format!("rotational: {best}")
 }
 
@@ -198,23 +153,16 @@ pub struct TwoMass {
 /// # Errors
 /// [`ModelError::UnknownComponent`] for a coupling that does not exist.
 pub fn two_mass(sys: &System, coupling: Option<&str>) -> Result<TwoMass, ModelError> {
-    let couplings: Vec<usize> = (0..sys.elements.len())
-        .filter(|&e| sys.elements[e].kind == ElementKind::Coupling)
-        .collect();
+    let couplings: Vec<usize> =
+        (0..sys.elements.len()).filter(|&e| sys.elements[e].kind == ElementKind::Coupling).collect();
     let pick = match coupling {
-        Some(name) => couplings
-            .iter()
-            .copied()
-            .find(|&e| sys.elements[e].name == name)
-            .ok_or_else(|| ModelError::UnknownComponent {
+        Some(name) => couplings.iter().copied().find(|&e| sys.elements[e].name == name).ok_or_else(|| {
+            ModelError::UnknownComponent {
                 field: "coupling".into(),
                 name: name.into(),
-                known: couplings
-                    .iter()
-                    .map(|&e| sys.elements[e].name.clone())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            })?,
+                known: couplings.iter().map(|&e| sys.elements[e].name.clone()).collect::<Vec<_>>().join(", "),
+            }
+        })?,
         None => {
             let gen_dofs: Vec<usize> = sys
                 .machines
@@ -225,12 +173,7 @@ pub fn two_mass(sys: &System, coupling: Option<&str>) -> Result<TwoMass, ModelEr
             couplings
                 .iter()
                 .copied()
-                .find(|&e| {
-                    sys.elements[e]
-                        .row
-                        .iter()
-                        .any(|(d, _)| gen_dofs.contains(d))
-                })
+                .find(|&e| sys.elements[e].row.iter().any(|(d, _)| gen_dofs.contains(d)))
                 .or(couplings.last().copied())
                 .ok_or_else(|| ModelError::UnknownComponent {
                     field: "coupling".into(),
@@ -268,21 +211,13 @@ pub fn two_mass(sys: &System, coupling: Option<&str>) -> Result<TwoMass, ModelEr
             .sum()
     };
     // the load side is the one holding a resistively loaded machine (else the second port)
-    let gen_side_b = sys
-        .machines
-        .iter()
-        .any(|m| matches!(m.drive, MachineDrive::Resistive { .. }) && side(b).contains(&m.dof));
+    let gen_side_b =
+        sys.machines.iter().any(|m| matches!(m.drive, MachineDrive::Resistive { .. }) && side(b).contains(&m.dof));
     let (gear, load) = if gen_side_b { (a, b) } else { (b, a) };
     let j_eq = reflect(&side(gear), gear);
     let j_l = reflect(&side(load), load);
     let k = el.mean_k;
-    Ok(TwoMass {
-        coupling: el.name.clone(),
-        j_eq,
-        j_l,
-        k,
-        f_n_hz: (k * (1.0 / j_eq + 1.0 / j_l)).sqrt() / (2.0 * PI),
-    })
+    Ok(TwoMass { coupling: el.name.clone(), j_eq, j_l, k, f_n_hz: (k * (1.0 / j_eq + 1.0 / j_l)).sqrt() / (2.0 * PI) })
 }
 
 /// G1 (5.8): load rotor angle over gearbox torque, at frequencies (Hz).
@@ -303,31 +238,16 @@ pub fn g1(tm: &TwoMass, freqs_hz: &[f64]) -> Vec<Complex<f64>> {
 ///
 /// # Errors
 /// [`ModelError::UnknownComponent`] if `machine` is not a PMSM of the model.
-pub fn g2(
-    sys: &System,
-    machine: &str,
-    xi: f64,
-    freqs_hz: &[f64],
-) -> Result<Vec<Complex<f64>>, ModelError> {
-    let m = sys
-        .machines
-        .iter()
-        .find(|m| m.name == machine)
-        .ok_or_else(|| ModelError::UnknownComponent {
-            field: "machine".into(),
-            name: machine.into(),
-            known: sys
-                .machines
-                .iter()
-                .map(|m| m.name.clone())
-                .collect::<Vec<_>>()
-                .join(", "),
-        })?;
+pub fn g2(sys: &System, machine: &str, xi: f64, freqs_hz: &[f64]) -> Result<Vec<Complex<f64>>, ModelError> {
+    let m = sys.machines.iter().find(|m| m.name == machine).ok_or_else(|| ModelError::UnknownComponent {
+        field: "machine".into(),
+        name: machine.into(),
+        known: sys.machines.iter().map(|m| m.name.clone()).collect::<Vec<_>>().join(", "),
+    })?;
     let p = &m.params;
     let la = (p.ld + p.lq - 2.0 * m.leakage) / 3.0; // (5.13a)
     let lb = (p.ld - p.lq) / 3.0; // (5.13b)
-    let l = Complex::new(m.leakage + 1.5 * la, 0.0)
-        - Complex::from_polar(1.5 * lb, 2.0 * (xi + PI / 2.0));
+    let l = Complex::new(m.leakage + 1.5 * la, 0.0) - Complex::from_polar(1.5 * lb, 2.0 * (xi + PI / 2.0));
     Ok(freqs_hz
         .iter()
         .map(|f| {
@@ -415,19 +335,11 @@ pub fn frf(sys: &System, input_port: &str, freqs_hz: &[f64]) -> Result<Frf, Empt
         for i in 0..n {
             mtx[(i, i)] += Complex::new(0.0, 2.0 * PI * f);
         }
-        let x = mtx
-            .lu()
-            .solve(&bc)
-            .unwrap_or_else(|| DVector::from_element(n, Complex::new(f64::NAN, f64::NAN)));
+        let x = mtx.lu().solve(&bc).unwrap_or_else(|| DVector::from_element(n, Complex::new(f64::NAN, f64::NAN)));
         for (o, r) in c_rows.iter().enumerate() {
             let v: Complex<f64> = r.iter().zip(x.iter()).map(|(ci, xi)| xi * *ci).sum();
             values[o].push(v);
         }
     }
-    Ok(Frf {
-        freqs_hz: freqs_hz.to_vec(),
-        input: input_port.into(),
-        outputs,
-        values,
-    })
+    Ok(Frf { freqs_hz: freqs_hz.to_vec(), input: input_port.into(), outputs, values })
 }

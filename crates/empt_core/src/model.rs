@@ -251,14 +251,11 @@ impl Builder {
         x
     }
     fn port(&self, field: &str, name: &str) -> Result<usize, ModelError> {
-        self.ports
-            .get(name)
-            .copied()
-            .ok_or_else(|| ModelError::UnknownComponent {
-                field: field.to_string(),
-                name: name.to_string(),
-                known: self.ports.keys().cloned().collect::<Vec<_>>().join(", "),
-            })
+        self.ports.get(name).copied().ok_or_else(|| ModelError::UnknownComponent {
+            field: field.to_string(),
+            name: name.to_string(),
+            known: self.ports.keys().cloned().collect::<Vec<_>>().join(", "),
+        })
     }
 }
 
@@ -285,11 +282,7 @@ fn mesh_levels(st: &Stiffness, field: &str) -> Result<(Vec<f64>, Vec<f64>, f64),
             check_nonneg(&format!("{field}.k"), *k)?;
             Ok((vec![0.0], vec![*k], 1.0))
         }
-        Stiffness::Rectangular {
-            k_min,
-            k_max,
-            contact_ratio,
-        } => {
+        Stiffness::Rectangular { k_min, k_max, contact_ratio } => {
             check_nonneg(&format!("{field}.k_min"), *k_min)?;
             check_range(&format!("{field}.k_max"), *k_max, *k_min, f64::INFINITY)?;
             check_range(&format!("{field}.contact_ratio"), *contact_ratio, 1.0, 2.0)?;
@@ -330,11 +323,7 @@ fn mesh_levels(st: &Stiffness, field: &str) -> Result<(Vec<f64>, Vec<f64>, f64),
 fn mean_level(breaks: &[f64], levels: &[f64]) -> f64 {
     let mut s = 0.0;
     for i in 0..levels.len() {
-        let end = if i + 1 < breaks.len() {
-            breaks[i + 1]
-        } else {
-            TWO_PI
-        };
+        let end = if i + 1 < breaks.len() { breaks[i + 1] } else { TWO_PI };
         s += levels[i] * (end - breaks[i]);
     }
     s / TWO_PI
@@ -343,35 +332,15 @@ fn mean_level(breaks: &[f64], levels: &[f64]) -> f64 {
 /// Validate a mesh description; returns (breakpoints, levels, contact ratio).
 fn check_mesh(m: &MeshSpec, field: &str) -> Result<(Vec<f64>, Vec<f64>, f64), ModelError> {
     let r = mesh_levels(&m.stiffness, &format!("{field}.stiffness"))?;
-    check_range(
-        &format!("{field}.damping_ratio"),
-        m.damping_ratio,
-        0.0,
-        10.0,
-    )?;
+    check_range(&format!("{field}.damping_ratio"), m.damping_ratio, 0.0, 10.0)?;
     if let Some(c) = m.damping {
         check_nonneg(&format!("{field}.damping"), c)?;
     }
     check_range(&format!("{field}.half_backlash"), m.half_backlash, 0.0, 0.1)?;
     for (i, te) in m.transmission_error.iter().enumerate() {
-        check_range(
-            &format!("{field}.transmission_error[{i}].amplitude"),
-            te.amplitude,
-            -1e-2,
-            1e-2,
-        )?;
-        check_range(
-            &format!("{field}.transmission_error[{i}].harmonic"),
-            te.harmonic,
-            -1e4,
-            1e4,
-        )?;
-        check_range(
-            &format!("{field}.transmission_error[{i}].phase"),
-            te.phase,
-            -1e6,
-            1e6,
-        )?;
+        check_range(&format!("{field}.transmission_error[{i}].amplitude"), te.amplitude, -1e-2, 1e-2)?;
+        check_range(&format!("{field}.transmission_error[{i}].harmonic"), te.harmonic, -1e4, 1e4)?;
+        check_range(&format!("{field}.transmission_error[{i}].phase"), te.phase, -1e6, 1e6)?;
     }
     Ok(r)
 }
@@ -394,13 +363,8 @@ impl System {
     /// A [`ModelError`] naming the offending field for any invalid parameter, unknown port,
     /// impossible tooth counts or disconnected train.
     pub fn build(spec: &ModelSpec) -> Result<System, ModelError> {
-        let mut b = Builder {
-            ports: BTreeMap::new(),
-            inertia: vec![],
-            node_names: vec![],
-            parent: vec![],
-            prescribed: vec![],
-        };
+        let mut b =
+            Builder { ports: BTreeMap::new(), inertia: vec![], node_names: vec![], parent: vec![], prescribed: vec![] };
         let mut raw_el: Vec<RawElement> = vec![];
         let mut raw_sw: Vec<RawSwitch> = vec![];
         let mut machines_raw: Vec<(usize, &PmsmSpec, String)> = vec![];
@@ -416,10 +380,7 @@ impl System {
         for (ci, c) in spec.components.iter().enumerate() {
             let f = format!("components[{ci}]");
             if c.name().is_empty() {
-                return Err(ModelError::Parse {
-                    field: format!("{f}.name"),
-                    message: "empty name".into(),
-                });
+                return Err(ModelError::Parse { field: format!("{f}.name"), message: "empty name".into() });
             }
             if !names.insert(c.name().to_string()) {
                 return Err(ModelError::Parse {
@@ -451,10 +412,7 @@ impl System {
                     machines_raw.push((n, s, f.clone()));
                     if let Drive::VectorControl { speed, .. } = &s.drive {
                         if reference.is_none() {
-                            reference = Some((
-                                n,
-                                SpeedProfile::from_spec(speed, &format!("{f}.drive.speed"))?,
-                            ));
+                            reference = Some((n, SpeedProfile::from_spec(speed, &format!("{f}.drive.speed"))?));
                         }
                     }
                 }
@@ -463,18 +421,14 @@ impl System {
                     let n = b.node(s.name.clone(), s.inertia);
                     engines_raw.push((n, s, f.clone()));
                     if reference.is_none() {
-                        reference =
-                            Some((n, SpeedProfile::from_spec(&s.speed, &format!("{f}.speed"))?));
+                        reference = Some((n, SpeedProfile::from_spec(&s.speed, &format!("{f}.speed"))?));
                     }
                 }
                 Component::SpeedSource(s) => {
                     let n = b.node(s.name.clone(), 0.0);
                     check_range(&format!("{f}.fluctuation"), s.fluctuation, -1e4, 1e4)?;
                     check_positive(&format!("{f}.fluctuation_order"), s.fluctuation_order)?;
-                    b.prescribed[n] = Some(Prescribed {
-                        amplitude: s.fluctuation,
-                        order: s.fluctuation_order,
-                    });
+                    b.prescribed[n] = Some(Prescribed { amplitude: s.fluctuation, order: s.fluctuation_order });
                     let p = SpeedProfile::from_spec(&s.speed, &format!("{f}.speed"))?;
                     // a speed source always defines the nominal rotation
                     reference = Some((n, p));
@@ -500,10 +454,8 @@ impl System {
                         });
                     }
                     let rbs = check_positive(&format!("{f}.base_radius_sun"), s.base_radius_sun)?;
-                    let rbp =
-                        check_positive(&format!("{f}.base_radius_planet"), s.base_radius_planet)?;
-                    let rbc =
-                        check_positive(&format!("{f}.base_radius_carrier"), s.base_radius_carrier)?;
+                    let rbp = check_positive(&format!("{f}.base_radius_planet"), s.base_radius_planet)?;
+                    let rbc = check_positive(&format!("{f}.base_radius_carrier"), s.base_radius_carrier)?;
                     let js = check_positive(&format!("{f}.inertia_sun"), s.inertia_sun)?;
                     let jp = check_positive(&format!("{f}.inertia_planet"), s.inertia_planet)?;
                     let jc = check_positive(&format!("{f}.inertia_carrier"), s.inertia_carrier)?;
@@ -521,12 +473,7 @@ impl System {
                                 });
                             }
                             for (i, &x) in a.iter().enumerate() {
-                                check_range(
-                                    &format!("{f}.planet_angles[{i}]"),
-                                    x,
-                                    -TWO_PI,
-                                    TWO_PI,
-                                )?;
+                                check_range(&format!("{f}.planet_angles[{i}]"), x, -TWO_PI, TWO_PI)?;
                             }
                             a.clone()
                         }
@@ -534,13 +481,9 @@ impl System {
                     };
                     let sun = b.node(format!("{}.sun", s.name), js);
                     // (3.3a): the carrier carries the planets' mass at the carrier base radius
-                    let carrier = b.node(
-                        format!("{}.carrier", s.name),
-                        jc + p as f64 * mp * rbc * rbc,
-                    );
-                    let planets: Vec<usize> = (0..p)
-                        .map(|i| b.node(format!("{}.planet{}", s.name, i + 1), jp))
-                        .collect();
+                    let carrier = b.node(format!("{}.carrier", s.name), jc + p as f64 * mp * rbc * rbc);
+                    let planets: Vec<usize> =
+                        (0..p).map(|i| b.node(format!("{}.planet{}", s.name, i + 1), jp)).collect();
                     let gamma = TWO_PI * s.sun_ring_phase;
                     let mut fault_rates = vec![];
                     for i in 0..p as usize {
@@ -613,16 +556,11 @@ impl System {
                                 });
                             }
                             for (on_sun, shift) in targets {
-                                let (mesh_sw, eps) = if on_sun {
-                                    (&raw_sw[sw_sun], seps)
-                                } else {
-                                    (&raw_sw[sw_ring], reps)
-                                };
+                                let (mesh_sw, eps) =
+                                    if on_sun { (&raw_sw[sw_sun], seps) } else { (&raw_sw[sw_ring], reps) };
                                 let coef: Vec<(usize, f64)> =
                                     mesh_sw.coef.iter().map(|&(n, c)| (n, c / teeth)).collect();
-                                let offset = mesh_sw.sw.offset / teeth
-                                    - TWO_PI * fault.tooth as f64 / teeth
-                                    - shift;
+                                let offset = mesh_sw.sw.offset / teeth - TWO_PI * fault.tooth as f64 / teeth - shift;
                                 let idx = raw_sw.len();
                                 raw_sw.push(RawSwitch {
                                     sw: Switch {
@@ -630,19 +568,12 @@ impl System {
                                         coef: vec![],
                                         kappa_coef: 0.0,
                                         offset,
-                                        breakpoints: vec![
-                                            0.0,
-                                            (TWO_PI * eps / teeth).min(TWO_PI * 0.999),
-                                        ],
+                                        breakpoints: vec![0.0, (TWO_PI * eps / teeth).min(TWO_PI * 0.999)],
                                         active: false,
                                     },
                                     coef,
                                 });
-                                let fd = FaultDrop {
-                                    switch: idx,
-                                    drop_single: ds,
-                                    drop_double: dd,
-                                };
+                                let fd = FaultDrop { switch: idx, drop_single: ds, drop_double: dd };
                                 if on_sun {
                                     sun_faults.push(fd)
                                 } else {
@@ -662,20 +593,11 @@ impl System {
                             } else {
                                 vec![(planets[i], -rbp), (carrier, -rbc)]
                             };
-                            let name = format!(
-                                "{}.{}_planet{}",
-                                s.name,
-                                if is_sun { "sun" } else { "ring" },
-                                i + 1
-                            );
+                            let name = format!("{}.{}_planet{}", s.name, if is_sun { "sun" } else { "ring" }, i + 1);
                             let law = if levels.len() == 1 && faults.is_empty() {
                                 StiffnessLaw::Constant(levels[0])
                             } else {
-                                StiffnessLaw::Switched {
-                                    switch: swi,
-                                    levels: levels.clone(),
-                                    faults,
-                                }
+                                StiffnessLaw::Switched { switch: swi, levels: levels.clone(), faults }
                             };
                             raw_el.push(RawElement {
                                 el: Element {
@@ -688,10 +610,7 @@ impl System {
                                     damping_in_gap: mesh.damping_in_gap,
                                     te: te_terms(
                                         mesh,
-                                        &format!(
-                                            "{f}.{}",
-                                            if is_sun { "sun_mesh" } else { "ring_mesh" }
-                                        ),
+                                        &format!("{f}.{}", if is_sun { "sun_mesh" } else { "ring_mesh" }),
                                         &[
                                             ("sun", vec![(sun, 1.0), (carrier, -1.0)]),
                                             ("planet", vec![(planets[i], 1.0), (carrier, -1.0)]),
@@ -702,11 +621,7 @@ impl System {
                                     component: s.name.clone(),
                                 },
                                 row,
-                                zeta: if mesh.damping.is_some() {
-                                    None
-                                } else {
-                                    Some(mesh.damping_ratio)
-                                },
+                                zeta: if mesh.damping.is_some() { None } else { Some(mesh.damping_ratio) },
                                 zeta_mass: None,
                             });
                         }
@@ -724,10 +639,8 @@ impl System {
                 Component::Spur(s) => {
                     let np = check_teeth(&format!("{f}.teeth_pinion"), s.teeth_pinion)?;
                     let nw = check_teeth(&format!("{f}.teeth_wheel"), s.teeth_wheel)?;
-                    let rbp =
-                        check_positive(&format!("{f}.base_radius_pinion"), s.base_radius_pinion)?;
-                    let rbw =
-                        check_positive(&format!("{f}.base_radius_wheel"), s.base_radius_wheel)?;
+                    let rbp = check_positive(&format!("{f}.base_radius_pinion"), s.base_radius_pinion)?;
+                    let rbw = check_positive(&format!("{f}.base_radius_wheel"), s.base_radius_wheel)?;
                     let jp = check_positive(&format!("{f}.inertia_pinion"), s.inertia_pinion)?;
                     let jw = check_positive(&format!("{f}.inertia_wheel"), s.inertia_wheel)?;
                     check_range(&format!("{f}.phase"), s.phase, -1e3, 1e3)?;
@@ -776,28 +689,19 @@ impl System {
                                 name: format!("{}.fault{}", s.name, fi),
                                 coef: vec![],
                                 kappa_coef: 0.0,
-                                offset: TWO_PI * s.phase / teeth
-                                    - TWO_PI * fault.tooth as f64 / teeth,
+                                offset: TWO_PI * s.phase / teeth - TWO_PI * fault.tooth as f64 / teeth,
                                 breakpoints: vec![0.0, (TWO_PI * eps / teeth).min(TWO_PI * 0.999)],
                                 active: false,
                             },
                             coef: vec![(pin, np / teeth)],
                         });
-                        faults.push(FaultDrop {
-                            switch: idx,
-                            drop_single: ds,
-                            drop_double: dd,
-                        });
+                        faults.push(FaultDrop { switch: idx, drop_single: ds, drop_double: dd });
                         fault_rates.push((fault.gear.clone(), teeth));
                     }
                     let law = if lv.len() == 1 && faults.is_empty() {
                         StiffnessLaw::Constant(lv[0])
                     } else {
-                        StiffnessLaw::Switched {
-                            switch: sw,
-                            levels: lv.clone(),
-                            faults,
-                        }
+                        StiffnessLaw::Switched { switch: sw, levels: lv.clone(), faults }
                     };
                     raw_el.push(RawElement {
                         el: Element {
@@ -817,11 +721,7 @@ impl System {
                             component: s.name.clone(),
                         },
                         row: vec![(pin, rbp), (wh, -rbw)],
-                        zeta: if s.mesh.damping.is_some() {
-                            None
-                        } else {
-                            Some(s.mesh.damping_ratio)
-                        },
+                        zeta: if s.mesh.damping.is_some() { None } else { Some(s.mesh.damping_ratio) },
                         zeta_mass: Some((wh, rbw)),
                     });
                     stages_raw.push((
@@ -858,20 +758,9 @@ impl System {
                     let k = match (&s.stiffness, &s.shaft) {
                         (Some(k), None) => check_nonneg(&format!("{f}.stiffness"), *k)?,
                         (None, Some(g)) => {
-                            let gm = check_positive(
-                                &format!("{f}.shaft.shear_modulus"),
-                                g.shear_modulus,
-                            )?;
-                            let d_o = check_positive(
-                                &format!("{f}.shaft.outer_diameter"),
-                                g.outer_diameter,
-                            )?;
-                            let d_i = check_range(
-                                &format!("{f}.shaft.inner_diameter"),
-                                g.inner_diameter,
-                                0.0,
-                                d_o,
-                            )?;
+                            let gm = check_positive(&format!("{f}.shaft.shear_modulus"), g.shear_modulus)?;
+                            let d_o = check_positive(&format!("{f}.shaft.outer_diameter"), g.outer_diameter)?;
+                            let d_i = check_range(&format!("{f}.shaft.inner_diameter"), g.inner_diameter, 0.0, d_o)?;
                             let l = check_positive(&format!("{f}.shaft.length"), g.length)?;
                             // (2.4), hollow (5.5)
                             PI * gm * (d_o.powi(4) - d_i.powi(4)) / (32.0 * l)
@@ -905,11 +794,7 @@ impl System {
                             component: s.name.clone(),
                         },
                         row: vec![(a, 1.0), (bb, -1.0)],
-                        zeta: if s.damping.is_some() {
-                            None
-                        } else {
-                            Some(s.damping_ratio)
-                        },
+                        zeta: if s.damping.is_some() { None } else { Some(s.damping_ratio) },
                         zeta_mass: None,
                     });
                 }
@@ -955,14 +840,8 @@ impl System {
                 roots.push(root_of[i]);
             }
         }
-        let is_prescribed = |r: usize, b: &Builder| {
-            (0..n_nodes).any(|i| root_of[i] == r && b.prescribed[i].is_some())
-        };
-        let mut order: Vec<usize> = roots
-            .iter()
-            .copied()
-            .filter(|&r| !is_prescribed(r, &b))
-            .collect();
+        let is_prescribed = |r: usize, b: &Builder| (0..n_nodes).any(|i| root_of[i] == r && b.prescribed[i].is_some());
+        let mut order: Vec<usize> = roots.iter().copied().filter(|&r| !is_prescribed(r, &b)).collect();
         let n_free = order.len();
         order.extend(roots.iter().copied().filter(|&r| is_prescribed(r, &b)));
         let mut dof_of_node = vec![0; n_nodes];
@@ -1002,11 +881,7 @@ impl System {
             out.retain(|e| e.1 != 0.0);
             out
         };
-        let ports: BTreeMap<String, usize> = b
-            .ports
-            .iter()
-            .map(|(k, &v)| (k.clone(), dof_of_node[v]))
-            .collect();
+        let ports: BTreeMap<String, usize> = b.ports.iter().map(|(k, &v)| (k.clone(), dof_of_node[v])).collect();
         let mut elements = vec![];
         for re in raw_el {
             let mut el = re.el;
@@ -1056,35 +931,25 @@ impl System {
             }
         }
         let svd = a.svd(false, true);
-        let vt = svd.v_t.as_ref().ok_or_else(|| ModelError::Connectivity {
-            field: "components".into(),
-            modes: 0,
-        })?;
+        let vt = svd.v_t.as_ref().ok_or_else(|| ModelError::Connectivity { field: "components".into(), modes: 0 })?;
         let smax = svd.singular_values.iter().cloned().fold(0.0, f64::max);
-        let null: Vec<usize> = (0..n)
-            .filter(|&j| svd.singular_values[j] <= 1e-9 * smax.max(1e-300))
-            .collect();
+        let null: Vec<usize> = (0..n).filter(|&j| svd.singular_values[j] <= 1e-9 * smax.max(1e-300)).collect();
         if null.len() != 1 {
-            return Err(ModelError::Connectivity {
-                field: "components".into(),
-                modes: null.len(),
-            });
+            return Err(ModelError::Connectivity { field: "components".into(), modes: null.len() });
         }
         let (ref_dof, profile) = match reference {
             Some((node, p)) => (dof_of_node[node], p),
             None => {
                 return Err(ModelError::Parse {
                     field: "reference".into(),
-                    message: "no speed is defined: give a vector-controlled motor, a speed source, or `reference`".into(),
+                    message: "no speed is defined: give a vector-controlled motor, a speed source, or `reference`"
+                        .into(),
                 })
             }
         };
         let kv: DVector<f64> = vt.row(null[0]).transpose();
         if kv[ref_dof].abs() < 1e-12 {
-            return Err(ModelError::Connectivity {
-                field: "reference".into(),
-                modes: 1,
-            });
+            return Err(ModelError::Connectivity { field: "reference".into(), modes: 1 });
         }
         let mut kappa: Vec<f64> = kv.iter().map(|x| x / kv[ref_dof]).collect();
         // clean rounding of exact kinematic ratios (e.g. 0.25 from 0.24999999999999997)
@@ -1095,12 +960,7 @@ impl System {
             }
         }
         for el in &elements {
-            if let StiffnessLaw::Switched {
-                switch,
-                levels,
-                faults,
-            } = &el.law
-            {
+            if let StiffnessLaw::Switched { switch, levels, faults } = &el.law {
                 if levels.len() > 1 {
                     switches[*switch].active = true;
                 }
@@ -1127,12 +987,7 @@ impl System {
         let mut machines = vec![];
         let mut state = 2 * n_free;
         let w0 = profile.initial_speed();
-        let j_rigid: f64 = dofs
-            .iter()
-            .take(n_free)
-            .enumerate()
-            .map(|(d, x)| x.inertia * kappa[d] * kappa[d])
-            .sum();
+        let j_rigid: f64 = dofs.iter().take(n_free).enumerate().map(|(d, x)| x.inertia * kappa[d] * kappa[d]).sum();
         for (node, s, f) in machines_raw {
             let dof = dof_of_node[node];
             check_range(&format!("{f}.pole_pairs"), s.pole_pairs as f64, 1.0, 1000.0)?;
@@ -1143,12 +998,7 @@ impl System {
                 lq: check_positive(&format!("{f}.lq"), s.lq)?,
                 flux: check_positive(&format!("{f}.flux_linkage"), s.flux_linkage)?,
             };
-            let leakage = check_range(
-                &format!("{f}.leakage_inductance"),
-                s.leakage_inductance,
-                0.0,
-                s.ld.min(s.lq),
-            )?;
+            let leakage = check_range(&format!("{f}.leakage_inductance"), s.leakage_inductance, 0.0, s.ld.min(s.lq))?;
             if s.encoder_ppr == 0 {
                 return Err(ModelError::InvalidParameter {
                     field: format!("{f}.encoder_ppr"),
@@ -1157,14 +1007,7 @@ impl System {
                 });
             }
             let drive = match &s.drive {
-                Drive::VectorControl {
-                    speed,
-                    speed_kp,
-                    speed_ki,
-                    current_kp,
-                    current_ki,
-                    v_max,
-                } => {
+                Drive::VectorControl { speed, speed_kp, speed_ki, current_kp, current_ki, v_max } => {
                     let prof = SpeedProfile::from_spec(speed, &format!("{f}.drive.speed"))?;
                     // defaults: current loops at 2 pi 500 rad/s with pole-zero cancellation;
                     // speed loop at 2 pi 5 rad/s on the rigid-train inertia seen by the motor
@@ -1186,10 +1029,8 @@ impl System {
                     check_nonneg(&format!("{f}.drive.speed_ki"), ki_w)?;
                     check_nonneg(&format!("{f}.drive.current_kp"), kp_d)?;
                     check_nonneg(&format!("{f}.drive.current_ki"), ki_d)?;
-                    let vmax = check_positive(
-                        &format!("{f}.drive.v_max"),
-                        v_max.unwrap_or(380.0 * (2.0f64 / 3.0).sqrt()),
-                    )?;
+                    let vmax =
+                        check_positive(&format!("{f}.drive.v_max"), v_max.unwrap_or(380.0 * (2.0f64 / 3.0).sqrt()))?;
                     MachineDrive::VectorControl {
                         profile: prof,
                         speed_kp: kp_w,
@@ -1207,16 +1048,10 @@ impl System {
                         None => f64::NAN, // balanced below
                     },
                 },
-                Drive::ResistiveLoad {
-                    resistance,
-                    torque,
-                    power,
-                } => {
+                Drive::ResistiveLoad { resistance, torque, power } => {
                     let w = w0 * kappa[dof];
                     let r = match (resistance, torque, power) {
-                        (Some(r), None, None) => {
-                            check_positive(&format!("{f}.drive.resistance"), *r)?
-                        }
+                        (Some(r), None, None) => check_positive(&format!("{f}.drive.resistance"), *r)?,
                         (None, Some(t), None) => {
                             let t = check_positive(&format!("{f}.drive.torque"), *t)?;
                             params.resistance_for_torque(t, w)?
@@ -1233,35 +1068,21 @@ impl System {
                         _ => {
                             return Err(ModelError::Parse {
                                 field: format!("{f}.drive"),
-                                message: "give exactly one of `resistance`, `torque`, `power`"
-                                    .into(),
+                                message: "give exactly one of `resistance`, `torque`, `power`".into(),
                             })
                         }
                     };
                     MachineDrive::Resistive { resistance: r }
                 }
             };
-            let m = Machine {
-                name: s.name.clone(),
-                dof,
-                params,
-                drive,
-                leakage,
-                encoder_ppr: s.encoder_ppr,
-                state,
-            };
+            let m = Machine { name: s.name.clone(), dof, params, drive, leakage, encoder_ppr: s.encoder_ppr, state };
             state += m.n_states();
             machines.push(m);
         }
         for (node, s, f) in engines_raw {
             let dof = dof_of_node[node];
             let gain = check_positive(&format!("{f}.gain"), s.gain)?;
-            let dk = check_range(
-                &format!("{f}.gain_deviation"),
-                s.gain_deviation,
-                -0.99,
-                10.0,
-            )?;
+            let dk = check_range(&format!("{f}.gain_deviation"), s.gain_deviation, -0.99, 10.0)?;
             let delay = check_range(&format!("{f}.delay"), s.delay, 0.0, 10.0)?;
             let tau_e = check_positive(&format!("{f}.time_constant"), s.time_constant)?;
             let friction = check_nonneg(&format!("{f}.friction"), s.friction)?;
@@ -1282,13 +1103,7 @@ impl System {
             let m = Machine {
                 name: s.name.clone(),
                 dof,
-                params: PmsmParams {
-                    pole_pairs: 1.0,
-                    rs: 0.0,
-                    ld: 1.0,
-                    lq: 1.0,
-                    flux: 1.0,
-                },
+                params: PmsmParams { pole_pairs: 1.0, rs: 0.0, ld: 1.0, lq: 1.0, flux: 1.0 },
                 drive: MachineDrive::Engine {
                     profile: prof,
                     gain: g,
@@ -1307,38 +1122,21 @@ impl System {
             machines.push(m);
         }
         if dofs.iter().take(n_free).count() == 0 {
-            return Err(ModelError::Parse {
-                field: "components".into(),
-                message: "no free DOF".into(),
-            });
+            return Err(ModelError::Parse { field: "components".into(), message: "no free DOF".into() });
         }
         let torques = torques_raw
             .into_iter()
-            .map(|(name, n, mean, harmonics)| TorqueInput {
-                name,
-                dof: dof_of_node[n],
-                mean,
-                harmonics,
-            })
+            .map(|(name, n, mean, harmonics)| TorqueInput { name, dof: dof_of_node[n], mean, harmonics })
             .collect();
-        let drags = drags_raw
-            .into_iter()
-            .map(|(name, n, model)| DragInput {
-                name,
-                dof: dof_of_node[n],
-                model,
-            })
-            .collect();
+        let drags =
+            drags_raw.into_iter().map(|(name, n, model)| DragInput { name, dof: dof_of_node[n], model }).collect();
         let stages = stages_raw
             .into_iter()
             .map(|(name, sun, carrier, planets, teeth, fr, p)| {
                 let (s_d, c_d) = (dof_of_node[sun], dof_of_node[carrier]);
                 let is_spur = teeth.2 == 0;
-                let mesh_rate = if is_spur {
-                    teeth.0 as f64 * kappa[s_d].abs()
-                } else {
-                    teeth.2 as f64 * kappa[c_d].abs()
-                };
+                let mesh_rate =
+                    if is_spur { teeth.0 as f64 * kappa[s_d].abs() } else { teeth.2 as f64 * kappa[c_d].abs() };
                 let fault_rates = fr
                     .into_iter()
                     .map(|(g, teeth_g)| {
@@ -1398,9 +1196,7 @@ impl System {
             return Ok(());
         }
         if open.len() > 1 {
-            return Err(ModelError::SteadyState {
-                message: "more than one torque source to balance".into(),
-            });
+            return Err(ModelError::SteadyState { message: "more than one torque source to balance".into() });
         }
         let mut tmp = self.clone();
         if let MachineDrive::TorqueSource { torque } = &mut tmp.machines[open[0]].drive {
@@ -1423,9 +1219,7 @@ impl System {
         for m in &self.machines {
             let w = w0 * self.kappa[m.dof];
             let t = match m.drive {
-                MachineDrive::Resistive { resistance } => {
-                    m.params.resistive_steady_torque(resistance, w)
-                }
+                MachineDrive::Resistive { resistance } => m.params.resistive_steady_torque(resistance, w),
                 MachineDrive::TorqueSource { torque } => torque,
                 MachineDrive::VectorControl { .. } | MachineDrive::Engine { .. } => 0.0,
             };
@@ -1442,23 +1236,17 @@ impl System {
 
     /// Index of a DOF by port name.
     pub fn port(&self, name: &str, field: &str) -> Result<usize, ModelError> {
-        self.ports
-            .get(name)
-            .copied()
-            .ok_or_else(|| ModelError::UnknownComponent {
-                field: field.to_string(),
-                name: name.to_string(),
-                known: self.ports.keys().cloned().collect::<Vec<_>>().join(", "),
-            })
+        self.ports.get(name).copied().ok_or_else(|| ModelError::UnknownComponent {
+            field: field.to_string(),
+            name: name.to_string(),
+            known: self.ports.keys().cloned().collect::<Vec<_>>().join(", "),
+        })
     }
 
     /// Diagonal mass matrix of the free DOFs.
     #[must_use]
     pub fn mass(&self) -> DVector<f64> {
-        DVector::from_iterator(
-            self.n_free,
-            self.dofs.iter().take(self.n_free).map(|d| d.inertia),
-        )
+        DVector::from_iterator(self.n_free, self.dofs.iter().take(self.n_free).map(|d| d.inertia))
     }
 
     /// Stiffness matrix of the free DOFs with each element at its mean stiffness (prescribed
@@ -1500,10 +1288,7 @@ impl System {
     #[must_use]
     pub fn mesh_frequencies_hz(&self) -> Vec<(String, f64)> {
         let w = self.profile.initial_speed().abs();
-        self.stages
-            .iter()
-            .map(|s| (s.name.clone(), s.mesh_rate * w / TWO_PI))
-            .collect()
+        self.stages.iter().map(|s| (s.name.clone(), s.mesh_rate * w / TWO_PI)).collect()
     }
 
     /// Tooth-fault frequencies (Hz) of every gear of every stage at the initial nominal speed:
@@ -1564,11 +1349,7 @@ pub enum TeRotation {
 }
 
 /// Transmission-error terms of a mesh; `roles` maps rotation names to angles of raw nodes.
-fn te_terms(
-    m: &MeshSpec,
-    field: &str,
-    roles: &[(&str, Vec<(usize, f64)>)],
-) -> Result<Vec<TeTerm>, ModelError> {
+fn te_terms(m: &MeshSpec, field: &str, roles: &[(&str, Vec<(usize, f64)>)]) -> Result<Vec<TeTerm>, ModelError> {
     m.transmission_error
         .iter()
         .enumerate()
@@ -1579,28 +1360,15 @@ fn te_terms(
                 match roles.iter().find(|r| r.0 == t.rotation) {
                     Some(r) => (TeRotation::Gear, r.1.clone()),
                     None => {
-                        let allowed: Vec<&str> = std::iter::once("mesh")
-                            .chain(roles.iter().map(|r| r.0))
-                            .collect();
+                        let allowed: Vec<&str> = std::iter::once("mesh").chain(roles.iter().map(|r| r.0)).collect();
                         return Err(ModelError::Parse {
                             field: format!("{field}.transmission_error[{i}].rotation"),
-                            message: format!(
-                                "unknown rotation `{}`; allowed: {}",
-                                t.rotation,
-                                allowed.join(", ")
-                            ),
+                            message: format!("unknown rotation `{}`; allowed: {}", t.rotation, allowed.join(", ")),
                         });
                     }
                 }
             };
-            Ok(TeTerm {
-                amplitude: t.amplitude,
-                harmonic: t.harmonic,
-                rotation,
-                angle,
-                rate: 0.0,
-                phase: t.phase,
-            })
+            Ok(TeTerm { amplitude: t.amplitude, harmonic: t.harmonic, rotation, angle, rate: 0.0, phase: t.phase })
         })
         .collect()
 }
@@ -1608,12 +1376,7 @@ fn te_terms(
 fn resolve_te_rate(t: &TeTerm, mesh_rate: f64, kappa: &[f64]) -> f64 {
     let rot = match t.rotation {
         TeRotation::Mesh => mesh_rate.abs(),
-        TeRotation::Gear => t
-            .angle
-            .iter()
-            .map(|&(d, c)| c * kappa[d])
-            .sum::<f64>()
-            .abs(),
+        TeRotation::Gear => t.angle.iter().map(|&(d, c)| c * kappa[d]).sum::<f64>().abs(),
     };
     t.harmonic * rot
 }

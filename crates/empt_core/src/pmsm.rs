@@ -34,14 +34,7 @@ impl PmsmParams {
 
     /// Flux derivatives (5.1) for dq voltages and electrical speed `w_r`.
     #[must_use]
-    pub fn flux_rates(
-        &self,
-        lambda_d: f64,
-        lambda_q: f64,
-        v_d: f64,
-        v_q: f64,
-        w_r: f64,
-    ) -> (f64, f64) {
+    pub fn flux_rates(&self, lambda_d: f64, lambda_q: f64, v_d: f64, v_q: f64, w_r: f64) -> (f64, f64) {
         let dld = v_d - self.rs * (lambda_d - self.flux) / self.ld + w_r * lambda_q;
         let dlq = v_q - self.rs * lambda_q / self.lq - w_r * lambda_d;
         (dld, dlq)
@@ -118,13 +111,7 @@ mod tests {
     use super::*;
 
     fn testbed() -> PmsmParams {
-        PmsmParams {
-            pole_pairs: 2.0,
-            rs: 1.28,
-            ld: 0.039,
-            lq: 0.1604,
-            flux: 0.66,
-        }
+        PmsmParams { pole_pairs: 2.0, rs: 1.28, ld: 0.039, lq: 0.1604, flux: 0.66 }
     }
 
     #[test]
@@ -135,9 +122,6 @@ mod tests {
         let r = m.resistance_for_torque(12.1, w).unwrap();
         assert!((r - 16.69).abs() < 0.01, "{r}");
         let (i_d, i_q) = m.resistive_steady_currents(r, w);
-        assert!(
-            (i_q + 3.534).abs() < 2e-3 && (i_d + 3.964).abs() < 2e-3,
-            "{i_d} {i_q}"
-        );
+        assert!((i_q + 3.534).abs() < 2e-3 && (i_d + 3.964).abs() < 2e-3, "{i_d} {i_q}");
     }
 }

@@ -22,11 +22,7 @@ pub struct SpeedProfile {
 
 impl SpeedProfile {
     pub fn constant(w: f64) -> Self {
-        Self {
-            t: vec![0.0],
-            w: vec![w],
-            phi: vec![0.0],
-        }
+        Self { t: vec![0.0], w: vec![w], phi: vec![0.0] }
     }
 
     /// Build from the description; `field` is the path used in errors.
@@ -36,20 +32,12 @@ impl SpeedProfile {
                 check_range(&format!("{field}.rpm"), *rpm, -1e6, 1e6)?;
                 (vec![0.0], vec![rpm * RPM])
             }
-            Profile::Ramp {
-                from_rpm,
-                to_rpm,
-                start,
-                duration,
-            } => {
+            Profile::Ramp { from_rpm, to_rpm, start, duration } => {
                 check_range(&format!("{field}.from_rpm"), *from_rpm, -1e6, 1e6)?;
                 check_range(&format!("{field}.to_rpm"), *to_rpm, -1e6, 1e6)?;
                 check_nonneg(&format!("{field}.start"), *start)?;
                 check_positive(&format!("{field}.duration"), *duration)?;
-                (
-                    vec![*start, start + duration],
-                    vec![from_rpm * RPM, to_rpm * RPM],
-                )
+                (vec![*start, start + duration], vec![from_rpm * RPM, to_rpm * RPM])
             }
             Profile::Table { t, rpm } => {
                 if t.is_empty() || t.len() != rpm.len() {
@@ -108,11 +96,7 @@ impl SpeedProfile {
             return (self.phi[i] + self.w[i] * dt, self.w[i], 0.0);
         }
         let a = (self.w[i + 1] - self.w[i]) / (self.t[i + 1] - self.t[i]);
-        (
-            self.phi[i] + self.w[i] * dt + 0.5 * a * dt * dt,
-            self.w[i] + a * dt,
-            a,
-        )
+        (self.phi[i] + self.w[i] * dt + 0.5 * a * dt * dt, self.w[i] + a * dt, a)
     }
 
     /// Nominal speed (rad/s).
@@ -175,12 +159,7 @@ mod tests {
     #[test]
     fn ramp_angle_is_integral_of_speed() {
         let p = SpeedProfile::from_spec(
-            &Profile::Ramp {
-                from_rpm: 300.0,
-                to_rpm: 2400.0,
-                start: 1.0,
-                duration: 2.0,
-            },
+            &Profile::Ramp { from_rpm: 300.0, to_rpm: 2400.0, start: 1.0, duration: 2.0 },
             "speed",
         )
         .unwrap();

@@ -28,9 +28,7 @@
 
 use crate::drag::DragModel;
 use crate::error::{check_nonneg, check_positive, check_range, EmptError, ModelError, SignalError};
-use crate::spec::{
-    Component, CouplingSpec, ModelSpec, Profile, SpeedSourceSpec, SpurSpec, Stiffness,
-};
+use crate::spec::{Component, CouplingSpec, ModelSpec, Profile, SpeedSourceSpec, SpurSpec, Stiffness};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
@@ -131,11 +129,7 @@ pub struct RattleCheck {
 pub fn rattle_check(critical: f64, pinion_deceleration: f64) -> Result<RattleCheck> {
     check_nonneg("critical_deceleration", critical)?;
     check_nonneg("pinion_deceleration", pinion_deceleration)?;
-    let verdict = if pinion_deceleration > critical {
-        Verdict::Rattle
-    } else {
-        Verdict::NoRattle
-    };
+    let verdict = if pinion_deceleration > critical { Verdict::Rattle } else { Verdict::NoRattle };
     Ok(RattleCheck {
         critical_deceleration: critical,
         pinion_deceleration,
@@ -149,12 +143,7 @@ pub fn rattle_check(critical: f64, pinion_deceleration: f64) -> Result<RattleChe
 ///
 /// # Errors
 /// `InvalidParameter` for non-positive `k`, `J` or negative `c`, `W`.
-pub fn clutch_transmissibility(
-    stiffness: f64,
-    damping: f64,
-    inertia: f64,
-    frequency: f64,
-) -> Result<f64> {
+pub fn clutch_transmissibility(stiffness: f64, damping: f64, inertia: f64, frequency: f64) -> Result<f64> {
     check_positive("clutch.stiffness", stiffness)?;
     check_nonneg("clutch.damping", damping)?;
     check_positive("clutch.inertia", inertia)?;
@@ -189,9 +178,7 @@ pub fn damping_function(zeta: f64, formula: RmsFormula) -> Result<f64> {
         return Ok(0.5);
     }
     Ok(match formula {
-        RmsFormula::Thesis => {
-            (1.0 - (-2.0 * PI * zeta).exp()) * (1.0 + 4.0 * zeta.powi(4)) / (4.0 * PI * zeta)
-        }
+        RmsFormula::Thesis => (1.0 - (-2.0 * PI * zeta).exp()) * (1.0 + 4.0 * zeta.powi(4)) / (4.0 * PI * zeta),
         RmsFormula::Exact => {
             // a(phi) = e^{-s phi} [p sin phi + q cos phi], phi = w_d tau in [0, pi],
             // s = zeta / sqrt(1 - zeta^2), p = (1 - 2 zeta^2)/sqrt(1 - zeta^2), q = 2 zeta;
@@ -201,8 +188,7 @@ pub fn damping_function(zeta: f64, formula: RmsFormula) -> Result<f64> {
             let p = (1.0 - 2.0 * zeta * zeta) / r;
             let q = 2.0 * zeta;
             let e = 1.0 - (-2.0 * PI * s).exp();
-            e / (4.0 * s * (s * s + 1.0)) * (p * p + q * q * (2.0 * s * s + 1.0) + 2.0 * p * q * s)
-                / PI
+            e / (4.0 * s * (s * s + 1.0)) * (p * p + q * q * (2.0 * s * s + 1.0) + 2.0 * p * q * s) / PI
         }
     })
 }
@@ -338,13 +324,7 @@ impl ImpactOscillator {
     /// `InvalidParameter` for bad parameters.
     pub fn single_dof(p: &MeshImpact, impact_speed: f64) -> Result<Self> {
         p.validate()?;
-        Self::new(
-            p.wheel_inertia / p.base_radius_wheel.powi(2),
-            p.mesh_stiffness,
-            p.mesh_damping(),
-            impact_speed,
-            0.0,
-        )
+        Self::new(p.wheel_inertia / p.base_radius_wheel.powi(2), p.mesh_stiffness, p.mesh_damping(), impact_speed, 0.0)
     }
 
     /// Two free gears: `m = 1 / (r_bp^2 / I_p + r_bw^2 / I_w)`.
@@ -366,46 +346,18 @@ impl ImpactOscillator {
         check_positive("base_radius_pinion", r_bp)?;
         check_positive("inertia_wheel", i_w)?;
         check_positive("base_radius_wheel", r_bw)?;
-        Self::new(
-            1.0 / (r_bp * r_bp / i_p + r_bw * r_bw / i_w),
-            stiffness,
-            damping,
-            impact_speed,
-            free_acceleration,
-        )
+        Self::new(1.0 / (r_bp * r_bp / i_p + r_bw * r_bw / i_w), stiffness, damping, impact_speed, free_acceleration)
     }
 
     /// # Errors
     /// `InvalidParameter` for bad parameters or an overdamped contact.
-    pub fn new(
-        mass: f64,
-        stiffness: f64,
-        damping: f64,
-        impact_speed: f64,
-        free_acceleration: f64,
-    ) -> Result<Self> {
+    pub fn new(mass: f64, stiffness: f64, damping: f64, impact_speed: f64, free_acceleration: f64) -> Result<Self> {
         check_positive("mass", mass)?;
         check_positive("stiffness", stiffness)?;
         check_nonneg("damping", damping)?;
-        check_range(
-            "impact_speed",
-            impact_speed,
-            f64::NEG_INFINITY,
-            f64::INFINITY,
-        )?;
-        check_range(
-            "free_acceleration",
-            free_acceleration,
-            f64::NEG_INFINITY,
-            f64::INFINITY,
-        )?;
-        let s = ImpactOscillator {
-            mass,
-            stiffness,
-            damping,
-            impact_speed,
-            free_acceleration,
-        };
+        check_range("impact_speed", impact_speed, f64::NEG_INFINITY, f64::INFINITY)?;
+        check_range("free_acceleration", free_acceleration, f64::NEG_INFINITY, f64::INFINITY)?;
+        let s = ImpactOscillator { mass, stiffness, damping, impact_speed, free_acceleration };
         check_range("damping_ratio", s.damping_ratio(), 0.0, 1.0 - 1e-9)?;
         Ok(s)
     }
@@ -437,12 +389,7 @@ impl ImpactOscillator {
         let penetration = es + ex * (a * cs + b * sn);
         let rate = ex * ((b * wd - sigma * a) * cs - (a * wd + sigma * b) * sn);
         let force = self.stiffness * penetration + self.damping * rate;
-        ImpactState {
-            penetration,
-            rate,
-            acceleration: self.free_acceleration - force / self.mass,
-            force,
-        }
+        ImpactState { penetration, rate, acceleration: self.free_acceleration - force / self.mass, force }
     }
 
     /// First time after contact where the contact force returns to zero (a unilateral contact
@@ -531,43 +478,21 @@ fn contact_state(xi: f64, b: f64) -> i8 {
 
 fn check_series(t: &[f64], x: &[f64], name: &str) -> Result<()> {
     if x.len() != t.len() {
-        return Err(SignalError::WrongLength {
-            field: name.into(),
-            expected: t.len(),
-            found: x.len(),
-        }
-        .into());
+        return Err(SignalError::WrongLength { field: name.into(), expected: t.len(), found: x.len() }.into());
     }
     if t.len() < 2 {
-        return Err(SignalError::WrongLength {
-            field: "t".into(),
-            expected: 2,
-            found: t.len(),
-        }
-        .into());
+        return Err(SignalError::WrongLength { field: "t".into(), expected: 2, found: t.len() }.into());
     }
     for (i, v) in t.iter().enumerate() {
         if !v.is_finite() {
-            return Err(SignalError::NonFinite {
-                field: "t".into(),
-                index: i,
-            }
-            .into());
+            return Err(SignalError::NonFinite { field: "t".into(), index: i }.into());
         }
         if i > 0 && *v <= t[i - 1] {
-            return Err(SignalError::NonMonotonic {
-                field: "t".into(),
-                index: i,
-            }
-            .into());
+            return Err(SignalError::NonMonotonic { field: "t".into(), index: i }.into());
         }
     }
     if let Some(i) = x.iter().position(|v| !v.is_finite()) {
-        return Err(SignalError::NonFinite {
-            field: name.into(),
-            index: i,
-        }
-        .into());
+        return Err(SignalError::NonFinite { field: name.into(), index: i }.into());
     }
     Ok(())
 }
@@ -586,11 +511,7 @@ fn crossing(t0: f64, y0: f64, t1: f64, y1: f64, level: f64) -> f64 {
 /// # Errors
 /// `InvalidParameter` for a negative `b`; `WrongLength`, `NonFinite`, `NonMonotonic` for bad
 /// arrays.
-pub fn contact_intervals(
-    t: &[f64],
-    xi: &[f64],
-    half_backlash: f64,
-) -> Result<Vec<ContactInterval>> {
+pub fn contact_intervals(t: &[f64], xi: &[f64], half_backlash: f64) -> Result<Vec<ContactInterval>> {
     check_nonneg("half_backlash", half_backlash)?;
     check_series(t, xi, "xi")?;
     let b = half_backlash;
@@ -635,9 +556,7 @@ pub fn contact_intervals(
 /// Classify the impacts (contacts that begin) at or after `t_start`.
 #[must_use]
 pub fn classify(intervals: &[ContactInterval], t_start: f64) -> ImpactClass {
-    let impacts = intervals
-        .iter()
-        .filter(|c| c.entered && c.t_enter >= t_start);
+    let impacts = intervals.iter().filter(|c| c.entered && c.t_enter >= t_start);
     let (mut front, mut back) = (false, false);
     for c in impacts {
         if c.flank > 0 {
@@ -671,11 +590,7 @@ pub struct ImpactGroup {
 ///
 /// # Errors
 /// `InvalidParameter` for a negative `min_flight`.
-pub fn impact_groups(
-    intervals: &[ContactInterval],
-    t_start: f64,
-    min_flight: f64,
-) -> Result<Vec<ImpactGroup>> {
+pub fn impact_groups(intervals: &[ContactInterval], t_start: f64, min_flight: f64) -> Result<Vec<ImpactGroup>> {
     check_nonneg("min_flight", min_flight)?;
     let mut groups: Vec<ImpactGroup> = Vec::new();
     let mut prev: Option<&ContactInterval> = None;
@@ -691,12 +606,7 @@ pub fn impact_groups(
                     g.contacts += 1;
                 }
                 _ if !is_first => {} // a bounce of a group that began before t_start
-                _ => groups.push(ImpactGroup {
-                    flank: c.flank,
-                    first: *c,
-                    t_end: c.t_exit,
-                    contacts: 1,
-                }),
+                _ => groups.push(ImpactGroup { flank: c.flank, first: *c, t_end: c.t_exit, contacts: 1 }),
             }
         }
         prev = Some(c);
@@ -785,21 +695,12 @@ pub fn rattle_statistics(
     }
     let intervals = contact_intervals(t, xi, half_backlash)?;
     let class = classify(&intervals, t_start);
-    let counted = intervals
-        .iter()
-        .filter(|c| c.entered && c.t_enter >= t_start);
+    let counted = intervals.iter().filter(|c| c.entered && c.t_enter >= t_start);
     let impacts_front = counted.clone().filter(|c| c.flank > 0).count();
     let impacts_back = counted.filter(|c| c.flank < 0).count();
     let groups = impact_groups(&intervals, t_start, min_flight)?;
-    let first: Vec<(f64, f64)> = groups
-        .iter()
-        .map(|g| {
-            (
-                g.first.t_enter,
-                g.first.t_exit.min(g.first.t_enter + max_window),
-            )
-        })
-        .collect();
+    let first: Vec<(f64, f64)> =
+        groups.iter().map(|g| (g.first.t_enter, g.first.t_exit.min(g.first.t_enter + max_window))).collect();
     let whole: Vec<(f64, f64)> = groups.iter().map(|g| (g.first.t_enter, g.t_end)).collect();
     let rms = |w: &[(f64, f64)]| {
         if w.is_empty() {
@@ -848,22 +749,13 @@ pub struct RattleRig {
 
 fn unknown(field: &str, name: &str, spec: &ModelSpec) -> EmptError {
     let known: Vec<&str> = spec.components.iter().map(Component::name).collect();
-    ModelError::UnknownComponent {
-        field: field.into(),
-        name: name.into(),
-        known: known.join(", "),
-    }
-    .into()
+    ModelError::UnknownComponent { field: field.into(), name: name.into(), known: known.join(", ") }.into()
 }
 
 fn mean_stiffness(s: &Stiffness) -> f64 {
     match s {
         Stiffness::Constant { k } => *k,
-        Stiffness::Rectangular {
-            k_min,
-            k_max,
-            contact_ratio,
-        } => k_min + (contact_ratio - 1.0) * (k_max - k_min),
+        Stiffness::Rectangular { k_min, k_max, contact_ratio } => k_min + (contact_ratio - 1.0) * (k_max - k_min),
         Stiffness::Table { phase, k } => {
             let mut sum = 0.0;
             for i in 0..k.len().min(phase.len()) {
@@ -882,23 +774,10 @@ impl RattleRig {
     /// `UnknownComponent` when the spur pair or speed source is missing, `Parse` for a
     /// non-constant speed profile, `InvalidParameter` for bad values.
     pub fn from_spec(spec: &ModelSpec, gears: Option<&str>) -> Result<Self> {
-        let spurs: Vec<&SpurSpec> = spec
-            .components
-            .iter()
-            .filter_map(|c| {
-                if let Component::Spur(s) = c {
-                    Some(s)
-                } else {
-                    None
-                }
-            })
-            .collect();
+        let spurs: Vec<&SpurSpec> =
+            spec.components.iter().filter_map(|c| if let Component::Spur(s) = c { Some(s) } else { None }).collect();
         let spur = match gears {
-            Some(g) => spurs
-                .iter()
-                .find(|s| s.name == g)
-                .copied()
-                .ok_or_else(|| unknown("gears", g, spec))?,
+            Some(g) => spurs.iter().find(|s| s.name == g).copied().ok_or_else(|| unknown("gears", g, spec))?,
             None if spurs.len() == 1 => spurs[0],
             None => return Err(unknown("gears", "<one spur pair>", spec)),
         };
@@ -907,13 +786,7 @@ impl RattleRig {
         let sources: Vec<&SpeedSourceSpec> = spec
             .components
             .iter()
-            .filter_map(|c| {
-                if let Component::SpeedSource(s) = c {
-                    Some(s)
-                } else {
-                    None
-                }
-            })
+            .filter_map(|c| if let Component::SpeedSource(s) = c { Some(s) } else { None })
             .collect();
         let clutch_of = |src: &str| -> Option<&CouplingSpec> {
             spec.components.iter().find_map(|c| match c {
@@ -949,8 +822,7 @@ impl RattleRig {
                 let k = match (c.stiffness, &c.shaft) {
                     (Some(k), _) => k,
                     (None, Some(g)) => {
-                        PI * g.shear_modulus * (g.outer_diameter.powi(4) - g.inner_diameter.powi(4))
-                            / (32.0 * g.length)
+                        PI * g.shear_modulus * (g.outer_diameter.powi(4) - g.inner_diameter.powi(4)) / (32.0 * g.length)
                     }
                     (None, None) => {
                         return Err(ModelError::Parse {
@@ -962,27 +834,18 @@ impl RattleRig {
                 };
                 check_positive(&format!("{}.stiffness", c.name), k)?;
                 // (2.5) with the source side infinite: c = 2 xi sqrt(k J_pinion)
-                let damping = c
-                    .damping
-                    .unwrap_or(2.0 * c.damping_ratio * (k * (i_p + c.inertia / 2.0)).sqrt());
+                let damping = c.damping.unwrap_or(2.0 * c.damping_ratio * (k * (i_p + c.inertia / 2.0)).sqrt());
                 Some((k, damping, c.inertia))
             }
         };
         let k_g = mean_stiffness(&spur.mesh.stiffness);
-        let (r_bp, r_bw, i_w) = (
-            spur.base_radius_pinion,
-            spur.base_radius_wheel,
-            spur.inertia_wheel,
-        );
+        let (r_bp, r_bw, i_w) = (spur.base_radius_pinion, spur.base_radius_wheel, spur.inertia_wheel);
         check_positive(&format!("{}.base_radius_pinion", spur.name), r_bp)?;
         check_positive(&format!("{}.base_radius_wheel", spur.name), r_bw)?;
         check_positive(&format!("{}.inertia_pinion", spur.name), i_p)?;
         check_positive(&format!("{}.inertia_wheel", spur.name), i_w)?;
         check_positive(&format!("{}.mesh.stiffness", spur.name), k_g)?;
-        check_nonneg(
-            &format!("{}.mesh.half_backlash", spur.name),
-            spur.mesh.half_backlash,
-        )?;
+        check_nonneg(&format!("{}.mesh.half_backlash", spur.name), spur.mesh.half_backlash)?;
         let c_g = match spur.mesh.damping {
             Some(c) => check_nonneg(&format!("{}.mesh.damping", spur.name), c)?,
             None => {
@@ -1001,10 +864,7 @@ impl RattleRig {
             }
         }
         check_nonneg(&format!("{}.fluctuation", source.name), source.fluctuation)?;
-        check_nonneg(
-            &format!("{}.fluctuation_order", source.name),
-            source.fluctuation_order,
-        )?;
+        check_nonneg(&format!("{}.fluctuation_order", source.name), source.fluctuation_order)?;
         Ok(RattleRig {
             gears: spur.name.clone(),
             base_radius_pinion: r_bp,
@@ -1046,8 +906,7 @@ impl RattleRig {
     /// Thesis damping factor `c_g r_bw / (2 sqrt(k_g I_w))`.
     #[must_use]
     pub fn zeta(&self) -> f64 {
-        self.mesh_damping * self.base_radius_wheel
-            / (2.0 * (self.mesh_stiffness * self.inertia_wheel).sqrt())
+        self.mesh_damping * self.base_radius_wheel / (2.0 * (self.mesh_stiffness * self.inertia_wheel).sqrt())
     }
 
     #[must_use]
@@ -1087,9 +946,7 @@ impl RattleRig {
     #[must_use]
     pub fn clutch_mode_frequency(&self) -> Option<f64> {
         let ratio = self.base_radius_pinion / self.base_radius_wheel;
-        self.clutch.map(|(k, _, ic)| {
-            (k / (self.inertia_pinion + ic / 2.0 + self.inertia_wheel * ratio * ratio)).sqrt()
-        })
+        self.clutch.map(|(k, _, ic)| (k / (self.inertia_pinion + ic / 2.0 + self.inertia_wheel * ratio * ratio)).sqrt())
     }
 
     /// Critical pinion deceleration (4.8) with the drag at the mean wheel speed.
@@ -1110,10 +967,8 @@ impl RattleRig {
     /// # Errors
     /// `InvalidParameter` for bad parameters.
     pub fn pinion_deceleration(&self) -> Result<f64> {
-        Ok(
-            fluctuation_deceleration(self.mean_speed, self.fluctuation, self.fluctuation_order)?
-                * self.transmissibility()?,
-        )
+        Ok(fluctuation_deceleration(self.mean_speed, self.fluctuation, self.fluctuation_order)?
+            * self.transmissibility()?)
     }
 
     /// (4.8) verdict.

@@ -41,22 +41,9 @@ fn planet_modes_closed_form_and_multiplicity() {
     // w^2 = (kbar_sp + kbar_ap) r_bp^2 / J_p, kbar = k_min + (eps-1)(k_max-k_min)
     let kbar = 1.4e8 + 0.6 * (2e8 - 1.4e8);
     let f_planet = (2.0 * kbar * 25.87e-3f64.powi(2) / 2.25e-4).sqrt() / (2.0 * PI);
-    let n_close = m
-        .frequencies_hz
-        .iter()
-        .filter(|f| ((*f - f_planet) / f_planet).abs() < 1e-9)
-        .count();
-    assert_eq!(
-        n_close,
-        2 * (4 - 1),
-        "two stages x (P-1) planet modes at {f_planet} Hz: {:?}",
-        m.frequencies_hz
-    );
-    let labelled = m
-        .labels
-        .iter()
-        .filter(|l| l.starts_with("planet mode"))
-        .count();
+    let n_close = m.frequencies_hz.iter().filter(|f| ((*f - f_planet) / f_planet).abs() < 1e-9).count();
+    assert_eq!(n_close, 2 * (4 - 1), "two stages x (P-1) planet modes at {f_planet} Hz: {:?}", m.frequencies_hz);
+    let labelled = m.labels.iter().filter(|l| l.starts_with("planet mode")).count();
     assert_eq!(labelled, 6, "{:?}", m.labels);
 }
 
@@ -73,11 +60,7 @@ fn planet_mode_multiplicity_for_other_planet_counts() {
         let m = modal::modes(&sys).unwrap();
         let kbar = 1.76e8;
         let f_planet = (2.0 * kbar * 25.87e-3f64.powi(2) / 2.25e-4).sqrt() / (2.0 * PI);
-        let n_close = m
-            .frequencies_hz
-            .iter()
-            .filter(|f| ((*f - f_planet) / f_planet).abs() < 1e-9)
-            .count();
+        let n_close = m.frequencies_hz.iter().filter(|f| ((*f - f_planet) / f_planet).abs() < 1e-9).count();
         assert_eq!(n_close, 2 * (p as usize - 1));
     }
 }
@@ -118,10 +101,8 @@ fn two_mass_reduction_matches_5_6_and_5_9() {
     assert_eq!(tm.coupling, "coupling2");
     // (5.6) by hand: J_s1 + J_s2 + 2 J_p P/4 + 2 (J_c + P M_p r_bc^2)/16
     let (js, jp, jc, mp, rbc) = (2.25e-4, 2.25e-4, 1.32e-2, 0.576, 51.74e-3);
-    let j_eq = (js + 8.7e-4 / 2.0)
-        + (js + 8.8e-3 / 2.0)
-        + 2.0 * jp * 4.0 / 4.0
-        + 2.0 * (jc + 4.0 * mp * rbc * rbc) / 16.0;
+    let j_eq =
+        (js + 8.7e-4 / 2.0) + (js + 8.8e-3 / 2.0) + 2.0 * jp * 4.0 / 4.0 + 2.0 * (jc + 4.0 * mp * rbc * rbc) / 16.0;
     let j_l = 0.013 + 8.8e-3 / 2.0;
     assert!((tm.j_eq - j_eq).abs() < 1e-12, "{} vs {}", tm.j_eq, j_eq);
     assert!((tm.j_l - j_l).abs() < 1e-15);
@@ -140,29 +121,16 @@ fn two_inertia_frequency_and_free_response() {
     // the implicit midpoint rule (galpha, rho_inf = 1) rotates by exactly 2 atan(w h / 2) a step
     let th0 = 1e-3;
     let h = 2e-6;
-    for (method, wd, tol) in [
-        (Method::Dopri5, w, 1e-5),
-        (
-            Method::GAlpha { rho_inf: 1.0 },
-            2.0 / h * (w * h / 2.0).atan(),
-            1e-8,
-        ),
-    ] {
+    for (method, wd, tol) in
+        [(Method::Dopri5, w, 1e-5), (Method::GAlpha { rho_inf: 1.0 }, 2.0 / h * (w * h / 2.0).atan(), 1e-8)]
+    {
         let mut o = opts(0.05, 20000.0, method, &["shaft.twist"]);
-        o.initial_deviation = vec![
-            ("a".into(), th0 * j2 / (j1 + j2), 0.0),
-            ("b".into(), -th0 * j1 / (j1 + j2), 0.0),
-        ];
+        o.initial_deviation = vec![("a".into(), th0 * j2 / (j1 + j2), 0.0), ("b".into(), -th0 * j1 / (j1 + j2), 0.0)];
         o.rtol = 1e-9;
         o.dt = Some(h);
         let out = simulate(&sys, &o, &mut |_| true).unwrap();
         let tw = ch(&out, "shaft.twist");
-        let err = out
-            .t
-            .iter()
-            .zip(tw)
-            .map(|(t, x)| (x - th0 * (wd * t).cos()).abs())
-            .fold(0.0, f64::max);
+        let err = out.t.iter().zip(tw).map(|(t, x)| (x - th0 * (wd * t).cos()).abs()).fold(0.0, f64::max);
         assert!(err < tol * th0, "{method:?}: {err}");
     }
 }
@@ -190,18 +158,8 @@ fn energy(sys: &System, out: &empt_core::integrate::SimOutput, k: usize) -> f64 
         e += 0.5 * d.inertia * w * w;
     }
     for el in &sys.elements {
-        let d = out
-            .get(&format!(
-                "{}.{}",
-                el.name,
-                if el.name.contains('.') {
-                    "dte"
-                } else {
-                    "twist"
-                }
-            ))
-            .unwrap()
-            .data[k];
+        let d =
+            out.get(&format!("{}.{}", el.name, if el.name.contains('.') { "dte" } else { "twist" })).unwrap().data[k];
         e += 0.5 * el.mean_k * d * d;
     }
     e
@@ -210,26 +168,11 @@ fn energy(sys: &System, out: &empt_core::integrate::SimOutput, k: usize) -> f64 
 #[test]
 fn energy_is_conserved_without_damping() {
     let sys = common::build(&undamped_stage());
-    let mut names: Vec<String> = sys
-        .dofs
-        .iter()
-        .map(|d| format!("{}.speed", d.name))
-        .collect();
+    let mut names: Vec<String> = sys.dofs.iter().map(|d| format!("{}.speed", d.name)).collect();
     for el in &sys.elements {
-        names.push(format!(
-            "{}.{}",
-            el.name,
-            if el.name.contains('.') {
-                "dte"
-            } else {
-                "twist"
-            }
-        ));
+        names.push(format!("{}.{}", el.name, if el.name.contains('.') { "dte" } else { "twist" }));
     }
-    for (method, tol) in [
-        (Method::GAlpha { rho_inf: 1.0 }, 1e-9),
-        (Method::Dopri5, 1e-6),
-    ] {
+    for (method, tol) in [(Method::GAlpha { rho_inf: 1.0 }, 1e-9), (Method::Dopri5, 1e-6)] {
         let o = SimOptions {
             duration: 0.05,
             fs: 10000.0,
@@ -237,47 +180,30 @@ fn energy_is_conserved_without_damping() {
             rtol: 1e-9,
             dt: Some(5e-6),
             channels: Some(names.clone()),
-            initial_deviation: vec![
-                ("drive".into(), 1e-3, 0.0),
-                ("st.planet1".into(), 2e-5, 0.0),
-            ],
+            initial_deviation: vec![("drive".into(), 1e-3, 0.0), ("st.planet1".into(), 2e-5, 0.0)],
         };
         let out = simulate(&sys, &o, &mut |_| true).unwrap();
         let e0 = energy(&sys, &out, 0);
-        let drift = (0..out.t.len())
-            .map(|k| (energy(&sys, &out, k) - e0).abs())
-            .fold(0.0, f64::max)
-            / e0;
+        let drift = (0..out.t.len()).map(|k| (energy(&sys, &out, k) - e0).abs()).fold(0.0, f64::max) / e0;
         assert!(drift < tol, "{method:?}: relative energy drift {drift}");
     }
 }
 
 /// Error of the faulty testbed's ring-mesh force at the end of a short run vs a fine reference.
 fn testbed_error(method: Method, dt: f64, reference: &[f64]) -> f64 {
-    let sys = common::build(&common::testbed_json(
-        600.0,
-        12.1,
-        Some(common::annulus_crack()),
-    ));
+    let sys = common::build(&common::testbed_json(600.0, 12.1, Some(common::annulus_crack())));
     let names = ["stage2.ring_planet1.force", "generator.speed"];
     let mut o = opts(0.03, 1000.0, method, &names);
     o.dt = Some(dt);
     o.rtol = 1.0e-1; // error control off: dt fixes the step
     let out = simulate(&sys, &o, &mut |_| true).unwrap();
     let f = ch(&out, names[0]);
-    f.iter()
-        .zip(reference)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max)
+    f.iter().zip(reference).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max)
 }
 
 #[test]
 fn both_methods_converge_at_their_order_on_the_testbed() {
-    let sys = common::build(&common::testbed_json(
-        600.0,
-        12.1,
-        Some(common::annulus_crack()),
-    ));
+    let sys = common::build(&common::testbed_json(600.0, 12.1, Some(common::annulus_crack())));
     let names = ["stage2.ring_planet1.force", "generator.speed"];
     let mut o = opts(0.03, 1000.0, Method::Dopri5, &names);
     o.rtol = 1e-12;
@@ -288,10 +214,7 @@ fn both_methods_converge_at_their_order_on_the_testbed() {
     let e1 = testbed_error(Method::GAlpha { rho_inf: 0.9 }, 8e-6, &r);
     let e2 = testbed_error(Method::GAlpha { rho_inf: 0.9 }, 4e-6, &r);
     let order = (e1 / e2).log2();
-    assert!(
-        (order - 2.0).abs() < 0.3,
-        "galpha order {order} ({e1} -> {e2})"
-    );
+    assert!((order - 2.0).abs() < 0.3, "galpha order {order} ({e1} -> {e2})");
     // Dormand-Prince: fifth order (events located; dense output only between samples)
     let e1 = testbed_error(Method::Dopri5, 40e-6, &r);
     let e2 = testbed_error(Method::Dopri5, 20e-6, &r);
@@ -306,19 +229,11 @@ fn condition_one_steady_state() {
     let y = initial_state(&sys).unwrap();
     let g = sys.machines.iter().find(|m| m.name == "generator").unwrap();
     let (i_d, i_q) = g.params.currents(y[g.state], y[g.state + 1]);
-    assert!(
-        (i_q + 3.534).abs() < 2e-3 && (i_d + 3.964).abs() < 2e-3,
-        "{i_d} {i_q}"
-    );
+    assert!((i_q + 3.534).abs() < 2e-3 && (i_d + 3.964).abs() < 2e-3, "{i_d} {i_q}");
     // the run stays there: mean torque and speed over 0.5 s
     let out = simulate(
         &sys,
-        &opts(
-            0.5,
-            5000.0,
-            Method::Dopri5,
-            &["generator.torque", "generator.speed", "motor.torque"],
-        ),
+        &opts(0.5, 5000.0, Method::Dopri5, &["generator.torque", "generator.speed", "motor.torque"]),
         &mut |_| true,
     )
     .unwrap();
@@ -331,32 +246,17 @@ fn condition_one_steady_state() {
 #[test]
 fn methods_agree_on_the_cracked_testbed() {
     // a second method as the independent value: galpha at a fine step vs dopri5 at tight tolerance
-    let sys = common::build(&common::testbed_json(
-        600.0,
-        12.1,
-        Some(common::annulus_crack()),
-    ));
+    let sys = common::build(&common::testbed_json(600.0, 12.1, Some(common::annulus_crack())));
     let names = ["stage2.ring_planet1.force"];
     let mut a = opts(0.2, 5000.0, Method::Dopri5, &names);
     a.rtol = 1e-8;
     let mut b = opts(0.2, 5000.0, Method::GAlpha { rho_inf: 1.0 }, &names);
     b.dt = Some(2e-6);
-    let (ra, rb) = (
-        simulate(&sys, &a, &mut |_| true).unwrap(),
-        simulate(&sys, &b, &mut |_| true).unwrap(),
-    );
+    let (ra, rb) = (simulate(&sys, &a, &mut |_| true).unwrap(), simulate(&sys, &b, &mut |_| true).unwrap());
     let (fa, fb) = (ch(&ra, names[0]), ch(&rb, names[0]));
-    let ripple =
-        fa.iter().cloned().fold(f64::MIN, f64::max) - fa.iter().cloned().fold(f64::MAX, f64::min);
-    let err = fa
-        .iter()
-        .zip(fb)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max);
-    assert!(
-        err < 2e-3 * ripple,
-        "max difference {err} N vs ripple {ripple} N"
-    );
+    let ripple = fa.iter().cloned().fold(f64::MIN, f64::max) - fa.iter().cloned().fold(f64::MAX, f64::min);
+    let err = fa.iter().zip(fb).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    assert!(err < 2e-3 * ripple, "max difference {err} N vs ripple {ripple} N");
 }
 
 fn expect_invalid(v: Value, field_part: &str) {
@@ -365,10 +265,7 @@ fn expect_invalid(v: Value, field_part: &str) {
         .and_then(|s| System::build(&s).map_err(EmptError::from));
     let err = res.expect_err("must be rejected");
     let text = err.to_string();
-    assert!(
-        text.contains(field_part),
-        "error `{text}` should name `{field_part}`"
-    );
+    assert!(text.contains(field_part), "error `{text}` should name `{field_part}`");
 }
 
 #[test]
@@ -383,10 +280,7 @@ fn invalid_inputs_raise_typed_errors_naming_the_field() {
     let mut v = base.clone();
     v["components"][2]["teeth_ring"] = json!(85);
     let s = ModelSpec::from_json(&v.to_string()).unwrap();
-    assert!(matches!(
-        System::build(&s),
-        Err(ModelError::ToothCounts { .. })
-    ));
+    assert!(matches!(System::build(&s), Err(ModelError::ToothCounts { .. })));
     let mut v = base.clone();
     v["components"][1]["between"] = json!(["motor", "stage9.sun"]);
     let s = ModelSpec::from_json(&v.to_string()).unwrap();
@@ -420,16 +314,9 @@ fn divergence_names_time_and_dof() {
     let mut o = opts(5.0, 1000.0, Method::Dopri5, &["shaft.twist"]);
     o.initial_deviation = vec![("a".into(), 1e-3, 0.0)];
     match simulate(&sys, &o, &mut |_| true) {
-        Err(EmptError::Integration(empt_core::error::IntegrationError::Diverged {
-            t,
-            dof,
-            ..
-        })) => {
+        Err(EmptError::Integration(empt_core::error::IntegrationError::Diverged { t, dof, .. })) => {
             assert!(t > 0.0 && t < 5.0);
-            assert!(
-                dof == "a" || dof == "b" || dof.contains("a (") || dof.contains("b ("),
-                "{dof}"
-            );
+            assert!(dof == "a" || dof == "b" || dof.contains("a (") || dof.contains("b ("), "{dof}");
         }
         other => panic!("{:?}", other.map(|o| o.stats)),
     }
@@ -451,24 +338,11 @@ fn engine_holds_speed_and_pulsation_gives_the_rigid_speed_ripple() {
     let w = 800.0 * PI / 30.0;
     // steady state: the engine produces the drag c w, speed at the command
     let sys = common::build(&engine_rig(0.0));
-    let out = simulate(
-        &sys,
-        &opts(
-            0.5,
-            2000.0,
-            Method::Dopri5,
-            &["engine.torque", "load.speed"],
-        ),
-        &mut |_| true,
-    )
-    .unwrap();
+    let out =
+        simulate(&sys, &opts(0.5, 2000.0, Method::Dopri5, &["engine.torque", "load.speed"]), &mut |_| true).unwrap();
     let last = out.t.len() - 1;
     assert!((ch(&out, "engine.torque")[last] - 0.05 * w).abs() < 1e-6 * 0.05 * w);
-    assert!(
-        (ch(&out, "load.speed")[last] - w).abs() < 1e-6 * w,
-        "{}",
-        ch(&out, "load.speed")[last] - w
-    );
+    assert!((ch(&out, "load.speed")[last] - w).abs() < 1e-6 * w, "{}", ch(&out, "load.speed")[last] - w);
     // firing pulsation A cos(3 theta) on a (nearly) rigid train (shaft mode 1.8 kHz vs 40 Hz):
     // speed ripple A / (J_total 3 w)
     let a = 50.0;
@@ -477,13 +351,9 @@ fn engine_holds_speed_and_pulsation_gives_the_rigid_speed_ripple() {
     o.rtol = 1e-7;
     let out = simulate(&sys, &o, &mut |_| true).unwrap();
     let v = &ch(&out, "load.speed")[10000..];
-    let ripple = 0.5
-        * (v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min));
+    let ripple = 0.5 * (v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min));
     let expect = a / (0.04 * 3.0 * w);
-    assert!(
-        (ripple / expect - 1.0).abs() < 0.01,
-        "ripple {ripple} vs {expect}"
-    );
+    assert!((ripple / expect - 1.0).abs() < 0.01, "ripple {ripple} vs {expect}");
 }
 
 /// The RHS's assembled (CSR) mesh and coupling forces against the element-by-element stiffness
@@ -493,11 +363,7 @@ fn engine_holds_speed_and_pulsation_gives_the_rigid_speed_ripple() {
 #[test]
 fn assembled_forces_match_element_stiffness_matrix() {
     use empt_core::dynamics::Dynamics;
-    let sys = common::build(&common::testbed_json(
-        600.0,
-        12.1,
-        Some(common::annulus_crack()),
-    ));
+    let sys = common::build(&common::testbed_json(600.0, 12.1, Some(common::annulus_crack())));
     let y0 = initial_state(&sys).unwrap();
     let (n, nf) = (y0.len(), sys.n_free);
     let mut dy = Dynamics::new(&sys);
@@ -515,10 +381,7 @@ fn assembled_forces_match_element_stiffness_matrix() {
                 let got = (f1[nf + i] - f0[nf + i]) / d;
                 let want = -k[(i, j)] / sys.dofs[i].inertia;
                 let scale = k[(i, i)].abs().max(k[(j, j)].abs()) / sys.dofs[i].inertia;
-                assert!(
-                    (got - want).abs() <= 1e-6 * scale,
-                    "t {t}: d a_{i} / d q_{j} = {got}, K gives {want}"
-                );
+                assert!((got - want).abs() <= 1e-6 * scale, "t {t}: d a_{i} / d q_{j} = {got}, K gives {want}");
             }
         }
     }

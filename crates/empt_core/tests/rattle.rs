@@ -2,9 +2,7 @@
 //! impact statistics, each against an independent value (hand arithmetic in the comments, or
 //! an independent RK4 integration of the same ODE).
 
-use empt_core::drag::{
-    immersed_area, walther_viscosity, ChurningGear, DragModel, Lubricant, PalmgrenBearing,
-};
+use empt_core::drag::{immersed_area, walther_viscosity, ChurningGear, DragModel, Lubricant, PalmgrenBearing};
 use empt_core::error::{EmptError, ModelError, SignalError};
 use empt_core::rattle::*;
 use std::f64::consts::PI;
@@ -23,10 +21,7 @@ fn field_of(e: EmptError) -> String {
 const RPM800: f64 = 800.0 * PI / 30.0; // 83.7758 rad/s
 
 fn oil_20cst() -> Lubricant {
-    Lubricant {
-        viscosity: Some(20e-6),
-        ..Lubricant::default()
-    }
+    Lubricant { viscosity: Some(20e-6), ..Lubricant::default() }
 }
 
 // ------------------------------------------------------------------ lubricant
@@ -34,11 +29,7 @@ fn oil_20cst() -> Lubricant {
 #[test]
 fn walther_passes_through_its_catalogue_points() {
     assert!(close(walther_viscosity(68e-6, 8.7e-6, 40.0), 68e-6, 1e-12));
-    assert!(close(
-        walther_viscosity(68e-6, 8.7e-6, 100.0),
-        8.7e-6,
-        1e-12
-    ));
+    assert!(close(walther_viscosity(68e-6, 8.7e-6, 100.0), 8.7e-6, 1e-12));
 }
 
 #[test]
@@ -61,26 +52,16 @@ fn density_at_70c() {
 
 #[test]
 fn palmgren_two_6206_at_800rpm() {
-    let m = DragModel::Palmgren(PalmgrenBearing {
-        oil: oil_20cst(),
-        ..Default::default()
-    });
+    let m = DragModel::Palmgren(PalmgrenBearing { oil: oil_20cst(), ..Default::default() });
     // nu n = 20 x 800 = 16000 >= 2000: M0 = 1e-7 x 2 x 16000^(2/3) (634.96) x 46^3 (97336)
     // = 12.3609 N.mm; f1 = 0.0005 (10/11200)^0.55 = 1.0517e-5, M1 = f1 x 10 x 46 = 0.004838
     // N.mm; two bearings: 2 x 12.3657 N.mm = 0.0247315 N.m
-    assert!(
-        close(m.torque(RPM800), 0.0247315, 1e-5),
-        "{}",
-        m.torque(RPM800)
-    );
+    assert!(close(m.torque(RPM800), 0.0247315, 1e-5), "{}", m.torque(RPM800));
 }
 
 #[test]
 fn palmgren_low_speed_branch() {
-    let m = DragModel::Palmgren(PalmgrenBearing {
-        oil: oil_20cst(),
-        ..Default::default()
-    });
+    let m = DragModel::Palmgren(PalmgrenBearing { oil: oil_20cst(), ..Default::default() });
     // 1 rad/s = 9.549 rpm, nu n = 191 < 2000: M0 = 1e-7 x 2 x 2000^(2/3) (158.74) x 97336
     // = 3.0902 N.mm, + M1 0.004838 -> x2 = 6.1901e-3 N.m
     assert!(close(m.torque(1.0), 6.19013e-3, 1e-5));
@@ -91,10 +72,7 @@ fn drag_opposes_rotation_and_is_continuous_through_rest() {
     for m in [
         DragModel::default_palmgren(),
         DragModel::default_churning(),
-        DragModel::Coulomb {
-            torque: 0.1,
-            smoothing_speed: 0.1,
-        },
+        DragModel::Coulomb { torque: 0.1, smoothing_speed: 0.1 },
     ] {
         for w in [0.5, 10.0, 83.0, 300.0] {
             assert!(m.torque(w) > 0.0);
@@ -109,9 +87,7 @@ fn drag_opposes_rotation_and_is_continuous_through_rest() {
 
 #[test]
 fn viscous_derivative_is_its_coefficient() {
-    let m = DragModel::Viscous {
-        coefficient: 2.5e-4,
-    };
+    let m = DragModel::Viscous { coefficient: 2.5e-4 };
     assert_eq!(m.dtorque(3.0), 2.5e-4);
     assert!(close(m.torque(4.0), 1e-3, 1e-15));
 }
@@ -125,91 +101,52 @@ fn wetted_area_of_the_rig_wheel() {
     // = 1.73892e-3 (rim) -> 5.70229e-3 m^2
     assert!(close(immersed_area(0.05, 0.015, 0.03), 5.70229e-3, 1e-5));
     // half immersed: two half discs + half the rim: pi r^2 + pi r b
-    assert!(close(
-        immersed_area(0.05, 0.015, 0.05),
-        PI * 0.0025 + PI * 0.05 * 0.015,
-        1e-12
-    ));
+    assert!(close(immersed_area(0.05, 0.015, 0.05), PI * 0.0025 + PI * 0.05 * 0.015, 1e-12));
 }
 
 #[test]
 fn churning_of_the_rig_wheel_at_800rpm() {
-    let m = DragModel::Churning(ChurningGear {
-        oil: oil_20cst(),
-        ..Default::default()
-    });
+    let m = DragModel::Churning(ChurningGear { oil: oil_20cst(), ..Default::default() });
     // rho = 849.024, w = 83.7758: 0.5 rho w^2 r^3 = 0.5 x 849.024 x 7018.39 x 1.25e-4 = 372.43;
     // Re = w r^2 / nu = 10472.0, Fr = w^2 r / g = 35.784;
     // C_m = 1.36 x 0.3^0.45 (0.58172) x 1 x 10472^-0.21 (0.143059) x 35.784^-0.6 (0.116956)
     // = 0.0132369; T = 372.43 x 5.70229e-3 x 0.0132369 = 0.0281133 N.m
-    assert!(
-        close(m.torque(RPM800), 0.0281133, 1e-5),
-        "{}",
-        m.torque(RPM800)
-    );
+    assert!(close(m.torque(RPM800), 0.0281133, 1e-5), "{}", m.torque(RPM800));
 }
 
 #[test]
 fn churning_grows_as_w_to_the_0_59() {
     // T ~ w^2 Re^-0.21 Fr^-0.6 ~ w^(2 - 0.21 - 1.2) = w^0.59
     let m = DragModel::default_churning();
-    assert!(close(
-        m.torque(200.0) / m.torque(100.0),
-        2f64.powf(0.59),
-        1e-12
-    ));
+    assert!(close(m.torque(200.0) / m.torque(100.0), 2f64.powf(0.59), 1e-12));
 }
 
 #[test]
 fn bearing_and_churning_are_comparable_at_idle() {
     // thesis Fig 4.8a: "comparable under idling conditions"
-    let (b, c) = (
-        DragModel::default_palmgren().torque(RPM800),
-        DragModel::default_churning().torque(RPM800),
-    );
+    let (b, c) = (DragModel::default_palmgren().torque(RPM800), DragModel::default_churning().torque(RPM800));
     assert!(b / c > 0.5 && b / c < 2.0, "{b} {c}");
 }
 
 #[test]
 fn drag_parameters_are_validated() {
-    let bad = DragModel::Churning(ChurningGear {
-        immersion_depth: Some(-1e-3),
-        ..Default::default()
-    });
-    assert_eq!(
-        field_of(bad.validate("wheel_drag.model").unwrap_err().into()),
-        "wheel_drag.model.immersion_depth"
-    );
+    let bad = DragModel::Churning(ChurningGear { immersion_depth: Some(-1e-3), ..Default::default() });
+    assert_eq!(field_of(bad.validate("wheel_drag.model").unwrap_err().into()), "wheel_drag.model.immersion_depth");
+    let bad = DragModel::Palmgren(PalmgrenBearing { mean_diameter: 0.0, ..Default::default() });
+    assert_eq!(field_of(bad.validate("d").unwrap_err().into()), "d.mean_diameter");
     let bad = DragModel::Palmgren(PalmgrenBearing {
-        mean_diameter: 0.0,
+        oil: Lubricant { viscosity_100c: 90e-6, ..Lubricant::default() },
         ..Default::default()
     });
-    assert_eq!(
-        field_of(bad.validate("d").unwrap_err().into()),
-        "d.mean_diameter"
-    );
-    let bad = DragModel::Palmgren(PalmgrenBearing {
-        oil: Lubricant {
-            viscosity_100c: 90e-6,
-            ..Lubricant::default()
-        },
-        ..Default::default()
-    });
-    assert_eq!(
-        field_of(bad.validate("d").unwrap_err().into()),
-        "d.oil.viscosity_100c"
-    );
+    assert_eq!(field_of(bad.validate("d").unwrap_err().into()), "d.oil.viscosity_100c");
 }
 
 #[test]
 fn drag_kinds_deserialise_with_defaults() {
     let m: DragModel = serde_json::from_str(r#"{"kind":"palmgren"}"#).unwrap();
     assert_eq!(m, DragModel::default_palmgren());
-    let m: DragModel =
-        serde_json::from_str(r#"{"kind":"churning","oil":{"temperature":40}}"#).unwrap();
-    let DragModel::Churning(ChurningGear { oil, .. }) = &m else {
-        panic!()
-    };
+    let m: DragModel = serde_json::from_str(r#"{"kind":"churning","oil":{"temperature":40}}"#).unwrap();
+    let DragModel::Churning(ChurningGear { oil, .. }) = &m else { panic!() };
     assert!(close(oil.kinematic_viscosity(), 68e-6, 1e-12));
     assert!(serde_json::from_str::<DragModel>(r#"{"kind":"churning","depth":0.1}"#).is_err());
 }
@@ -219,17 +156,9 @@ fn drag_kinds_deserialise_with_defaults() {
 #[test]
 fn critical_deceleration_hand_values() {
     // equal radii: 0.0531 / 1.16e-3 = 45.7759 rad/s^2
-    assert!(close(
-        critical_deceleration(0.047, 0.047, 1.16e-3, 0.0531).unwrap(),
-        45.7759,
-        1e-5
-    ));
+    assert!(close(critical_deceleration(0.047, 0.047, 1.16e-3, 0.0531).unwrap(), 45.7759, 1e-5));
     // r_bw = 2 r_bp: twice that
-    assert!(close(
-        critical_deceleration(0.03, 0.06, 1.16e-3, 0.0531).unwrap(),
-        91.5517,
-        1e-5
-    ));
+    assert!(close(critical_deceleration(0.03, 0.06, 1.16e-3, 0.0531).unwrap(), 91.5517, 1e-5));
 }
 
 #[test]
@@ -238,23 +167,14 @@ fn verdict_from_the_fluctuation() {
     let a = fluctuation_deceleration(83.78, 12.57, 3.0).unwrap();
     assert!(close(a, 3159.3438, 1e-9));
     assert_eq!(rattle_check(45.78, a).unwrap().verdict, Verdict::Rattle);
-    assert_eq!(
-        rattle_check(45.78, 40.0).unwrap().verdict,
-        Verdict::NoRattle
-    );
+    assert_eq!(rattle_check(45.78, 40.0).unwrap().verdict, Verdict::NoRattle);
     assert!(close(rattle_check(50.0, 100.0).unwrap().ratio, 2.0, 1e-15));
 }
 
 #[test]
 fn bad_parameters_are_typed_errors() {
-    assert_eq!(
-        field_of(critical_deceleration(0.047, 0.047, 0.0, 0.05).unwrap_err()),
-        "wheel_inertia"
-    );
-    assert_eq!(
-        field_of(critical_deceleration(0.047, 0.047, 1e-3, -0.05).unwrap_err()),
-        "drag_torque"
-    );
+    assert_eq!(field_of(critical_deceleration(0.047, 0.047, 0.0, 0.05).unwrap_err()), "wheel_inertia");
+    assert_eq!(field_of(critical_deceleration(0.047, 0.047, 1e-3, -0.05).unwrap_err()), "drag_torque");
     let p = MeshImpact {
         mesh_stiffness: 2.4e8,
         half_backlash: -50e-6,
@@ -263,47 +183,19 @@ fn bad_parameters_are_typed_errors() {
         zeta: 0.06,
     };
     assert_eq!(field_of(p.rms_indicator(1.0).unwrap_err()), "half_backlash");
-    assert_eq!(
-        field_of(contact_intervals(&[0.0, 1.0], &[0.0, 0.0], -1e-6).unwrap_err()),
-        "half_backlash"
-    );
-    assert_eq!(
-        field_of(
-            MeshImpact {
-                zeta: 1.5,
-                half_backlash: 5e-5,
-                ..p
-            }
-            .rms_indicator(1.0)
-            .unwrap_err()
-        ),
-        "zeta"
-    );
-    assert_eq!(
-        field_of(mesh_damping_from_zeta(2.4e8, 1.16e-3, 0.047, -0.1).unwrap_err()),
-        "zeta"
-    );
-    assert_eq!(
-        field_of(base_radius(4e-3, 25, 90.0).unwrap_err()),
-        "pressure_angle"
-    );
+    assert_eq!(field_of(contact_intervals(&[0.0, 1.0], &[0.0, 0.0], -1e-6).unwrap_err()), "half_backlash");
+    assert_eq!(field_of(MeshImpact { zeta: 1.5, half_backlash: 5e-5, ..p }.rms_indicator(1.0).unwrap_err()), "zeta");
+    assert_eq!(field_of(mesh_damping_from_zeta(2.4e8, 1.16e-3, 0.047, -0.1).unwrap_err()), "zeta");
+    assert_eq!(field_of(base_radius(4e-3, 25, 90.0).unwrap_err()), "pressure_angle");
 }
 
 #[test]
 fn clutch_transmissibility_hand_value() {
     // k = 1000, c = 0, J = 8.16e-3, W = 251.33: 1000 / |1000 - 8.16e-3 x 63168.1| = 1000/484.55
     // = 2.06377
-    assert!(close(
-        clutch_transmissibility(1000.0, 0.0, 8.16e-3, 251.327).unwrap(),
-        2.06377,
-        1e-4
-    ));
+    assert!(close(clutch_transmissibility(1000.0, 0.0, 8.16e-3, 251.327).unwrap(), 2.06377, 1e-4));
     // static: 1
-    assert!(close(
-        clutch_transmissibility(1000.0, 3.0, 8.16e-3, 0.0).unwrap(),
-        1.0,
-        1e-15
-    ));
+    assert!(close(clutch_transmissibility(1000.0, 3.0, 8.16e-3, 0.0).unwrap(), 1.0, 1e-15));
 }
 
 // ------------------------------------------------------------------ analytic RMS (4.17-4.19)
@@ -326,16 +218,8 @@ fn rig_geometry_hand_values() {
     let p = reference_mesh();
     assert!(close(p.base_radius_wheel, 0.0469846, 1e-6));
     assert!(close(p.mesh_damping(), 1347.597, 1e-6));
-    assert!(close(
-        mesh_damping_from_zeta(2.4e8, 1.16e-3, p.base_radius_wheel, 0.06).unwrap(),
-        1347.597,
-        1e-6
-    ));
-    assert!(close(
-        zeta_from_mesh_damping(1347.597, 2.4e8, 1.16e-3, p.base_radius_wheel).unwrap(),
-        0.06,
-        1e-6
-    ));
+    assert!(close(mesh_damping_from_zeta(2.4e8, 1.16e-3, p.base_radius_wheel, 0.06).unwrap(), 1347.597, 1e-6));
+    assert!(close(zeta_from_mesh_damping(1347.597, 2.4e8, 1.16e-3, p.base_radius_wheel).unwrap(), 0.06, 1e-6));
     assert!(close(p.natural_frequency(), 21371.37, 1e-6));
 }
 
@@ -343,27 +227,15 @@ fn rig_geometry_hand_values() {
 fn thesis_damping_function_hand_value() {
     // (1 - e^{-0.376991}) (1 + 4 x 0.06^4) / (4 pi 0.06) = 0.314080 x 1.0000518 / 0.753982
     // = 0.416580
-    assert!(close(
-        damping_function(0.06, RmsFormula::Thesis).unwrap(),
-        0.416580,
-        1e-5
-    ));
+    assert!(close(damping_function(0.06, RmsFormula::Thesis).unwrap(), 0.416580, 1e-5));
 }
 
 #[test]
 fn damping_function_tends_to_one_half_without_damping() {
     // mean of sin^2 over half a period = 1/2; both forms are continuous there
     assert_eq!(damping_function(0.0, RmsFormula::Exact).unwrap(), 0.5);
-    assert!(close(
-        damping_function(1e-6, RmsFormula::Thesis).unwrap(),
-        0.5,
-        1e-5
-    ));
-    assert!(close(
-        damping_function(1e-6, RmsFormula::Exact).unwrap(),
-        0.5,
-        1e-5
-    ));
+    assert!(close(damping_function(1e-6, RmsFormula::Thesis).unwrap(), 0.5, 1e-5));
+    assert!(close(damping_function(1e-6, RmsFormula::Exact).unwrap(), 0.5, 1e-5));
 }
 
 #[test]
@@ -371,24 +243,9 @@ fn rms_indicator_scales_as_sqrt_kg_b_over_iw() {
     let p = reference_mesh();
     let r0 = p.rms_indicator(1.0).unwrap();
     for f in [1.0 / 3.0, 2.0 / 3.0, 4.0 / 3.0, 5.0 / 3.0] {
-        let k = MeshImpact {
-            mesh_stiffness: f * p.mesh_stiffness,
-            ..p
-        }
-        .rms_indicator(1.0)
-        .unwrap();
-        let b = MeshImpact {
-            half_backlash: f * p.half_backlash,
-            ..p
-        }
-        .rms_indicator(1.0)
-        .unwrap();
-        let i = MeshImpact {
-            wheel_inertia: f * p.wheel_inertia,
-            ..p
-        }
-        .rms_indicator(1.0)
-        .unwrap();
+        let k = MeshImpact { mesh_stiffness: f * p.mesh_stiffness, ..p }.rms_indicator(1.0).unwrap();
+        let b = MeshImpact { half_backlash: f * p.half_backlash, ..p }.rms_indicator(1.0).unwrap();
+        let i = MeshImpact { wheel_inertia: f * p.wheel_inertia, ..p }.rms_indicator(1.0).unwrap();
         assert!(close(k / r0, f.sqrt(), 1e-12));
         assert!(close(b / r0, f.sqrt(), 1e-12));
         assert!(close(i / r0, 1.0 / f.sqrt(), 1e-12));
@@ -403,15 +260,7 @@ fn rms_indicator_scales_as_sqrt_kg_b_over_iw() {
 }
 
 /// RK4 of `m e'' + c e' + k e = m a0`, e(0) = 0, e'(0) = v; returns samples (t, e, e', force).
-fn rk4_impact(
-    m: f64,
-    k: f64,
-    c: f64,
-    v: f64,
-    a0: f64,
-    t_end: f64,
-    n: usize,
-) -> Vec<(f64, f64, f64, f64)> {
+fn rk4_impact(m: f64, k: f64, c: f64, v: f64, a0: f64, t_end: f64, n: usize) -> Vec<(f64, f64, f64, f64)> {
     let f = |e: f64, de: f64| (de, a0 - (k * e + c * de) / m);
     let h = t_end / n as f64;
     let (mut e, mut de) = (0.0, v);
@@ -434,41 +283,23 @@ fn exact_rms_matches_a_numerical_integration() {
     let v_d = 0.1;
     let osc = ImpactOscillator::single_dof(&p, v_d).unwrap();
     let window = PI / osc.damped_frequency();
-    let samples = rk4_impact(
-        osc.mass,
-        osc.stiffness,
-        osc.damping,
-        v_d,
-        0.0,
-        window,
-        20_000,
-    );
+    let samples = rk4_impact(osc.mass, osc.stiffness, osc.damping, v_d, 0.0, window, 20_000);
     // wheel tangential acceleration = contact force / m; mean of a^2 by the trapezoid rule
     let a2: Vec<f64> = samples.iter().map(|s| (s.3 / osc.mass).powi(2)).collect();
     let h = window / 20_000.0;
     let integral: f64 = h * (a2.iter().sum::<f64>() - 0.5 * (a2[0] + a2[a2.len() - 1]));
     let rms_tangential = (integral / window).sqrt();
     let exact = p.first_impact_rms(v_d, RmsFormula::Exact).unwrap() * p.base_radius_wheel;
-    assert!(
-        close(exact, rms_tangential, 1e-6),
-        "{exact} {rms_tangential}"
-    );
+    assert!(close(exact, rms_tangential, 1e-6), "{exact} {rms_tangential}");
     // the thesis's small-zeta form (4.18) is within a few per cent at zeta = 0.06
     let thesis = p.first_impact_rms(v_d, RmsFormula::Thesis).unwrap() * p.base_radius_wheel;
-    assert!(
-        close(thesis, rms_tangential, 0.05),
-        "{thesis} {rms_tangential}"
-    );
+    assert!(close(thesis, rms_tangential, 0.05), "{thesis} {rms_tangential}");
 }
 
 #[test]
 fn impact_speed_triangle() {
     // 2b = 1e-4 m closed at 148.4 m/s^2: v_d = sqrt(4 x 50e-6 x 148.4) = 0.172279 m/s
-    assert!(close(
-        impact_speed_estimate(50e-6, 148.4).unwrap(),
-        0.172279,
-        1e-5
-    ));
+    assert!(close(impact_speed_estimate(50e-6, 148.4).unwrap(), 0.172279, 1e-5));
 }
 
 // ------------------------------------------------------------------ closed-form impact (4.16)
@@ -489,23 +320,11 @@ fn closed_form_impact_matches_rk4() {
     )
     .unwrap();
     let t_end = 1.5 * PI / osc.damped_frequency();
-    for (t, e, de, force) in rk4_impact(
-        osc.mass,
-        osc.stiffness,
-        osc.damping,
-        0.15,
-        140.0,
-        t_end,
-        30_000,
-    )
-    .into_iter()
-    .step_by(500)
+    for (t, e, de, force) in
+        rk4_impact(osc.mass, osc.stiffness, osc.damping, 0.15, 140.0, t_end, 30_000).into_iter().step_by(500)
     {
         let s = osc.state(t);
-        assert!(
-            (s.penetration - e).abs() < 1e-9 * 1e-5 + 1e-8 * 7e-6,
-            "t={t}"
-        );
+        assert!((s.penetration - e).abs() < 1e-9 * 1e-5 + 1e-8 * 7e-6, "t={t}");
         assert!((s.rate - de).abs() < 1e-8 * 0.15);
         assert!((s.force - force).abs() < 1e-7 * 1.5e3);
     }
@@ -552,10 +371,7 @@ fn classification_of_synthetic_dte() {
     let w = 2.0 * PI * 40.0;
     // inside the backlash throughout
     let (t, xi) = series(20_001, 0.1, |t| 30e-6 * (w * t).sin());
-    assert_eq!(
-        classify(&contact_intervals(&t, &xi, b).unwrap(), 0.0),
-        ImpactClass::None
-    );
+    assert_eq!(classify(&contact_intervals(&t, &xi, b).unwrap(), 0.0), ImpactClass::None);
     // permanently in front contact: no impact either
     let (t, xi) = series(20_001, 0.1, |t| 60e-6 + 5e-6 * (w * t).sin());
     let iv = contact_intervals(&t, &xi, b).unwrap();
@@ -564,16 +380,10 @@ fn classification_of_synthetic_dte() {
     assert_eq!(classify(&iv, 0.0), ImpactClass::None);
     // front flank only
     let (t, xi) = series(20_001, 0.1, |t| 40e-6 + 30e-6 * (w * t).sin());
-    assert_eq!(
-        classify(&contact_intervals(&t, &xi, b).unwrap(), 0.0),
-        ImpactClass::SingleSided
-    );
+    assert_eq!(classify(&contact_intervals(&t, &xi, b).unwrap(), 0.0), ImpactClass::SingleSided);
     // both flanks
     let (t, xi) = series(20_001, 0.1, |t| 80e-6 * (w * t).sin());
-    assert_eq!(
-        classify(&contact_intervals(&t, &xi, b).unwrap(), 0.0),
-        ImpactClass::DoubleSided
-    );
+    assert_eq!(classify(&contact_intervals(&t, &xi, b).unwrap(), 0.0), ImpactClass::DoubleSided);
 }
 
 #[test]
@@ -584,42 +394,21 @@ fn contact_events_are_located() {
     let (t, xi) = series(100_001, 1.0 / 40.0, |t| 2.0 * b * (w * t).sin());
     let iv = contact_intervals(&t, &xi, b).unwrap();
     assert_eq!(iv.len(), 2);
-    let expect = [
-        (1, PI / 6.0, 5.0 * PI / 6.0),
-        (-1, 7.0 * PI / 6.0, 11.0 * PI / 6.0),
-    ];
+    let expect = [(1, PI / 6.0, 5.0 * PI / 6.0), (-1, 7.0 * PI / 6.0, 11.0 * PI / 6.0)];
     for (c, (flank, a0, a1)) in iv.iter().zip(expect) {
         assert_eq!(c.flank, flank);
         assert!(c.entered && c.closed);
         // linear interpolation error ~ h^2 curvature: well below 1e-8 s at this sampling
-        assert!(
-            (c.t_enter - a0 / w).abs() < 1e-8,
-            "{} {}",
-            c.t_enter,
-            a0 / w
-        );
+        assert!((c.t_enter - a0 / w).abs() < 1e-8, "{} {}", c.t_enter, a0 / w);
         assert!((c.t_exit - a1 / w).abs() < 1e-8);
     }
 }
 
 #[test]
 fn bounces_group_with_their_first_impact() {
-    let c = |flank, t0: f64, t1: f64| ContactInterval {
-        flank,
-        t_enter: t0,
-        t_exit: t1,
-        entered: true,
-        closed: true,
-    };
+    let c = |flank, t0: f64, t1: f64| ContactInterval { flank, t_enter: t0, t_exit: t1, entered: true, closed: true };
     // front impact with two bounces, a back impact, a front impact after a long flight
-    let iv = [
-        c(1, 0.0, 1.0),
-        c(1, 1.1, 1.5),
-        c(1, 1.6, 1.8),
-        c(-1, 5.0, 5.5),
-        c(1, 9.0, 9.4),
-        c(1, 20.0, 20.3),
-    ];
+    let iv = [c(1, 0.0, 1.0), c(1, 1.1, 1.5), c(1, 1.6, 1.8), c(-1, 5.0, 5.5), c(1, 9.0, 9.4), c(1, 20.0, 20.3)];
     let g = impact_groups(&iv, 0.0, 2.0).unwrap();
     assert_eq!(g.len(), 4);
     assert_eq!((g[0].contacts, g[0].t_end), (3, 1.8));
@@ -631,51 +420,22 @@ fn bounces_group_with_their_first_impact() {
 fn window_rms_is_exact_for_piecewise_linear_signals() {
     // a = t on [0, 1]: RMS over [0, 1] = sqrt(1/3); over [0.5, 1] = sqrt((1 - 1/8)/3 / 0.5)
     let (t, a) = series(11, 1.0, |t| t);
-    assert!(close(
-        window_rms(&t, &a, &[(0.0, 1.0)]).unwrap(),
-        (1.0f64 / 3.0).sqrt(),
-        1e-12
-    ));
-    assert!(close(
-        window_rms(&t, &a, &[(0.5, 1.0)]).unwrap(),
-        (0.875f64 / 1.5).sqrt(),
-        1e-12
-    ));
-    assert!(close(
-        window_rms(&t, &a, &[(0.55, 1.0)]).unwrap(),
-        ((1.0 - 0.55f64.powi(3)) / 3.0 / 0.45).sqrt(),
-        1e-12
-    ));
+    assert!(close(window_rms(&t, &a, &[(0.0, 1.0)]).unwrap(), (1.0f64 / 3.0).sqrt(), 1e-12));
+    assert!(close(window_rms(&t, &a, &[(0.5, 1.0)]).unwrap(), (0.875f64 / 1.5).sqrt(), 1e-12));
+    assert!(close(window_rms(&t, &a, &[(0.55, 1.0)]).unwrap(), ((1.0 - 0.55f64.powi(3)) / 3.0 / 0.45).sqrt(), 1e-12));
     // sine over whole periods: 1/sqrt(2)
     let (t, a) = series(100_001, 1.0, |t| (2.0 * PI * 5.0 * t).sin());
-    assert!(close(
-        window_rms(&t, &a, &[(0.0, 0.2), (0.4, 0.6)]).unwrap(),
-        0.5f64.sqrt(),
-        1e-6
-    ));
+    assert!(close(window_rms(&t, &a, &[(0.0, 0.2), (0.4, 0.6)]).unwrap(), 0.5f64.sqrt(), 1e-6));
 }
 
 #[test]
 fn array_errors_are_typed() {
     let e = contact_intervals(&[0.0, 1.0, 2.0], &[0.0, 1.0], 1e-6).unwrap_err();
-    assert!(matches!(
-        e,
-        EmptError::Signal(SignalError::WrongLength {
-            expected: 3,
-            found: 2,
-            ..
-        })
-    ));
+    assert!(matches!(e, EmptError::Signal(SignalError::WrongLength { expected: 3, found: 2, .. })));
     let e = contact_intervals(&[0.0, 2.0, 1.0], &[0.0, 1.0, 0.0], 1e-6).unwrap_err();
-    assert!(matches!(
-        e,
-        EmptError::Signal(SignalError::NonMonotonic { index: 2, .. })
-    ));
+    assert!(matches!(e, EmptError::Signal(SignalError::NonMonotonic { index: 2, .. })));
     let e = contact_intervals(&[0.0, 1.0], &[0.0, f64::NAN], 1e-6).unwrap_err();
-    assert!(matches!(
-        e,
-        EmptError::Signal(SignalError::NonFinite { index: 1, .. })
-    ));
+    assert!(matches!(e, EmptError::Signal(SignalError::NonFinite { index: 1, .. })));
 }
 
 #[test]
@@ -684,10 +444,7 @@ fn statistics_of_a_synthetic_double_sided_record() {
     // the whole-record contact fraction 2/3
     let (b, w) = (50e-6, 2.0 * PI * 40.0);
     let (t, xi) = series(200_001, 0.1, |t| 2.0 * b * (w * t).sin());
-    let accel: Vec<f64> = xi
-        .iter()
-        .map(|x| if x.abs() > b { 1.0 } else { 0.0 })
-        .collect();
+    let accel: Vec<f64> = xi.iter().map(|x| if x.abs() > b { 1.0 } else { 0.0 }).collect();
     let s = rattle_statistics(&t, &xi, &accel, b, 0.0, 1e-3, f64::INFINITY).unwrap();
     assert_eq!(s.class, ImpactClass::DoubleSided);
     assert_eq!((s.impacts_front, s.impacts_back), (4, 4));
@@ -727,17 +484,9 @@ fn rig_errors_name_the_problem() {
         r#","inertia":0.03"#,
     );
     let e = RattleRig::from_json(&no_source, None).unwrap_err();
-    assert!(
-        matches!(e, EmptError::Model(ModelError::UnknownComponent { .. })),
-        "{e:?}"
-    );
+    assert!(matches!(e, EmptError::Model(ModelError::UnknownComponent { .. })), "{e:?}");
     let e = RattleRig::from_json(RIG, Some("gearz")).unwrap_err();
-    assert!(
-        matches!(e, EmptError::Model(ModelError::UnknownComponent { ref name, .. }) if name == "gearz")
-    );
+    assert!(matches!(e, EmptError::Model(ModelError::UnknownComponent { ref name, .. }) if name == "gearz"));
     let neg = RIG.replace("\"half_backlash\":50e-6", "\"half_backlash\":-50e-6");
-    assert_eq!(
-        field_of(RattleRig::from_json(&neg, None).unwrap_err()),
-        "gears.mesh.half_backlash"
-    );
+    assert_eq!(field_of(RattleRig::from_json(&neg, None).unwrap_err()), "gears.mesh.half_backlash");
 }

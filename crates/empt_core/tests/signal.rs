@@ -2,17 +2,14 @@
 //! published bearing factors).
 
 use empt_core::error::{EmptError, SignalError};
-use empt_core::freq::{
-    bearing_frequencies, planetary_frequencies, planetary_mesh_frequency, spur_mesh_frequency,
-};
+use empt_core::freq::{bearing_frequencies, planetary_frequencies, planetary_mesh_frequency, spur_mesh_frequency};
 use empt_core::signal::measure::{
-    add_white_noise_inplace, inject_harmonics_inplace, power, quantize_adc_inplace,
-    quantize_encoder_inplace, HarmonicFrame,
+    add_white_noise_inplace, inject_harmonics_inplace, power, quantize_adc_inplace, quantize_encoder_inplace,
+    HarmonicFrame,
 };
 use empt_core::signal::order::{angle_from_encoder_counts, angle_from_tacho, OrderResampler};
 use empt_core::signal::{
-    abc_to_dq, dq_to_abc, AmplitudeSpectrum, Band, Component, Current, Line, ResidualConfig,
-    ResonanceResidual,
+    abc_to_dq, dq_to_abc, AmplitudeSpectrum, Band, Component, Current, Line, ResidualConfig, ResonanceResidual,
 };
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
@@ -42,17 +39,9 @@ fn amplitude_spectrum_matches_naive_dft() {
                 re += xj * ph.cos();
                 im += xj * ph.sin();
             }
-            let c = if k == 0 || (n % 2 == 0 && k == n / 2) {
-                1.0
-            } else {
-                2.0
-            };
+            let c = if k == 0 || (n % 2 == 0 && k == n / 2) { 1.0 } else { 2.0 };
             let want = c * re.hypot(im) / n as f64;
-            assert!(
-                (a[k] - want).abs() < 1e-12,
-                "n={n} k={k}: {} vs {want}",
-                a[k]
-            );
+            assert!((a[k] - want).abs() < 1e-12, "n={n} k={k}: {} vs {want}", a[k]);
             assert!((f[k] - 1000.0 * k as f64 / n as f64).abs() < 1e-9);
         }
     }
@@ -61,13 +50,8 @@ fn amplitude_spectrum_matches_naive_dft() {
 #[test]
 fn amplitude_of_tone_is_zero_to_peak() {
     let n = 1000;
-    let x: Vec<f64> = (0..n)
-        .map(|j| 0.25 + 2.0 * (TAU * 37.0 * j as f64 / n as f64 + 0.3).sin())
-        .collect();
-    let (_, a) = AmplitudeSpectrum::new(n)
-        .unwrap()
-        .amplitude(&x, n as f64)
-        .unwrap();
+    let x: Vec<f64> = (0..n).map(|j| 0.25 + 2.0 * (TAU * 37.0 * j as f64 / n as f64 + 0.3).sin()).collect();
+    let (_, a) = AmplitudeSpectrum::new(n).unwrap().amplitude(&x, n as f64).unwrap();
     assert!((a[0] - 0.25).abs() < 1e-12);
     assert!((a[37] - 2.0).abs() < 1e-12);
 }
@@ -118,24 +102,14 @@ fn order_resampling_of_runup_gives_one_line() {
     assert!(close(grid.min_speed_hz, f0, 0.02) && close(grid.max_speed_hz, f1, 0.02));
     assert!(grid.anti_alias_hz.is_none());
     let y = rs.resample(&x, &theta, fs, &grid).unwrap();
-    let (_, a) = AmplitudeSpectrum::new(y.len())
-        .unwrap()
-        .amplitude(&y, grid.samples_per_rev as f64)
-        .unwrap();
+    let (_, a) = AmplitudeSpectrum::new(y.len()).unwrap().amplitude(&y, grid.samples_per_rev as f64).unwrap();
     let bin = 21 * grid.n_revs;
     let total: f64 = a.iter().map(|v| v * v).sum();
-    assert!(
-        a[bin] * a[bin] / total > 1.0 - 1e-8,
-        "fraction {}",
-        a[bin] * a[bin] / total
-    );
+    assert!(a[bin] * a[bin] / total > 1.0 - 1e-8, "fraction {}", a[bin] * a[bin] / total);
     assert!((a[bin] - 1.0).abs() < 1e-5);
 
     // the same signal's *time* spectrum smears over the speed range: one bin holds little.
-    let (_, at) = AmplitudeSpectrum::new(n)
-        .unwrap()
-        .amplitude(&x, fs)
-        .unwrap();
+    let (_, at) = AmplitudeSpectrum::new(n).unwrap().amplitude(&x, fs).unwrap();
     let tt: f64 = at.iter().map(|v| v * v).sum();
     let best = at.iter().fold(0.0_f64, |m, v| m.max(v * v));
     assert!(best / tt < 0.05);
@@ -148,19 +122,13 @@ fn coarse_grid_switches_on_anti_alias() {
     let fs = 20_000.0;
     let n = 40_000;
     let theta: Vec<f64> = (0..n).map(|i| TAU * 10.0 * i as f64 / fs).collect();
-    let x: Vec<f64> = theta
-        .iter()
-        .map(|th| (245.0 * th).cos() + 0.5 * (30.0 * th).cos())
-        .collect();
+    let x: Vec<f64> = theta.iter().map(|th| (245.0 * th).cos() + 0.5 * (30.0 * th).cos()).collect();
     let mut rs = OrderResampler::new();
     let grid = rs.plan_grid(&theta, fs, Some(256), None).unwrap();
     let fc = grid.anti_alias_hz.unwrap();
     assert!(close(fc, 0.45 * 256.0 * 10.0, 1e-6));
     let y = rs.resample(&x, &theta, fs, &grid).unwrap();
-    let (_, a) = AmplitudeSpectrum::new(y.len())
-        .unwrap()
-        .amplitude(&y, 256.0)
-        .unwrap();
+    let (_, a) = AmplitudeSpectrum::new(y.len()).unwrap().amplitude(&y, 256.0).unwrap();
     let r = grid.n_revs;
     assert!(a[11 * r] < 1e-6, "aliased line {}", a[11 * r]);
     assert!((a[30 * r] - 0.5).abs() < 1e-4);
@@ -180,30 +148,19 @@ fn encoder_counts_and_tacho_reconstruct_the_angle() {
     let mut counts = truth.clone();
     quantize_encoder_inplace(&mut counts, 1024).unwrap();
     let res = TAU / 1024.0;
-    assert!(counts
-        .iter()
-        .zip(&truth)
-        .all(|(c, t)| t - c >= -1e-12 && t - c < res + 1e-12));
+    assert!(counts.iter().zip(&truth).all(|(c, t)| t - c >= -1e-12 && t - c < res + 1e-12));
     let smooth = angle_from_encoder_counts(&counts).unwrap();
     // edge timing good to half a sample: angle error below speed x 0.5/fs plus interpolation
     let bound = TAU * 10.3 * 0.5 / fs + 1e-5;
     let inner = 100..n - 100;
-    let err = inner
-        .clone()
-        .map(|i| (smooth[i] - truth[i]).abs())
-        .fold(0.0, f64::max);
+    let err = inner.clone().map(|i| (smooth[i] - truth[i]).abs()).fold(0.0, f64::max);
     assert!(err < bound, "encoder error {err} vs {bound}");
 
     // tacho: one pulse per rev as a 50 % duty square wave of the true angle
-    let tacho: Vec<f64> = truth
-        .iter()
-        .map(|t| if t.rem_euclid(TAU) < PI { 1.0 } else { 0.0 })
-        .collect();
+    let tacho: Vec<f64> = truth.iter().map(|t| if t.rem_euclid(TAU) < PI { 1.0 } else { 0.0 }).collect();
     let ang = angle_from_tacho(&tacho, 1, None).unwrap();
     // first rising edge is at truth = 2 pi: the tacho angle is truth - 2 pi, speed-ripple limited
-    let err = (10_000..40_000)
-        .map(|i| (ang[i] - (truth[i] - TAU)).abs())
-        .fold(0.0, f64::max);
+    let err = (10_000..40_000).map(|i| (ang[i] - (truth[i] - TAU)).abs()).fold(0.0, f64::max);
     assert!(err < 0.02, "tacho error {err}");
 }
 
@@ -256,11 +213,7 @@ fn fault_indicator_matches_closed_form() {
     }
     // extremes of cos(45 theta) fall between grid points: PP within cos(pi 45/4512) of 2b
     let pp_bound = 2.0 * 0.004 * (1.0 - (PI * 45.0 / 4608.0).cos());
-    assert!(
-        (r.peak_to_peak - 0.008).abs() < pp_bound + 1e-8,
-        "{}",
-        r.peak_to_peak
-    );
+    assert!((r.peak_to_peak - 0.008).abs() < pp_bound + 1e-8, "{}", r.peak_to_peak);
     assert!(close(r.fi_existing.unwrap(), 0.007 / sum, 1e-6));
     let ns = 3;
     // sidebands around mesh 1: j = -1 -> order 20, +1 -> order 22
@@ -292,31 +245,12 @@ fn pipeline_from_phase_currents_equals_dq_input() {
     let mut cfg = ResidualConfig::new(fs, Line::Order(21.0));
     cfg.samples_per_rev = Some(4500);
     let mut p = ResonanceResidual::new(cfg.clone()).unwrap();
-    let r_abc = p
-        .run(
-            Current::Abc {
-                a: &a,
-                b: &b,
-                c: &c,
-            },
-            &theta,
-        )
-        .unwrap();
+    let r_abc = p.run(Current::Abc { a: &a, b: &b, c: &c }, &theta).unwrap();
     let r_dq = p.run(Current::Dq { d: &d, q: &q }, &theta).unwrap();
     assert!((r_abc.fi - r_dq.fi).abs() < 1e-9 * r_dq.fi);
     // d is constant: its band-passed residual is zero
     cfg.component = Component::D;
-    let r_d = ResonanceResidual::new(cfg)
-        .unwrap()
-        .run(
-            Current::Abc {
-                a: &a,
-                b: &b,
-                c: &c,
-            },
-            &theta,
-        )
-        .unwrap();
+    let r_d = ResonanceResidual::new(cfg).unwrap().run(Current::Abc { a: &a, b: &b, c: &c }, &theta).unwrap();
     assert!(r_d.peak_to_peak < 1e-10);
 }
 
@@ -331,21 +265,12 @@ fn centred_band_and_speed_drift() {
             TAU * (10.0 * t + 0.2 / (TAU * 0.7) * (TAU * 0.7 * t).sin())
         })
         .collect();
-    let q: Vec<f64> = theta
-        .iter()
-        .map(|&t| 1.0 + 0.3 * (21.0 * t).cos() + 0.01 * (45.0 * t).cos())
-        .collect();
+    let q: Vec<f64> = theta.iter().map(|&t| 1.0 + 0.3 * (21.0 * t).cos() + 0.01 * (45.0 * t).cos()).collect();
     let d = vec![0.0; n];
     let mut cfg = ResidualConfig::new(fs, Line::Order(21.0));
-    cfg.band = Band::Centered {
-        center_hz: 449.0,
-        half_width_hz: 30.0,
-    };
+    cfg.band = Band::Centered { center_hz: 449.0, half_width_hz: 30.0 };
     cfg.n_mesh_harmonics = 1;
-    let r = ResonanceResidual::new(cfg)
-        .unwrap()
-        .run(Current::Dq { d: &d, q: &q }, &theta)
-        .unwrap();
+    let r = ResonanceResidual::new(cfg).unwrap().run(Current::Dq { d: &d, q: &q }, &theta).unwrap();
     assert!(close(r.mesh_amplitudes[0], 0.3, 1e-5));
     assert!(close(r.peak_to_peak, 0.02, 1e-4), "{}", r.peak_to_peak);
     assert_eq!(r.params.band_hz, (419.0, 479.0));
@@ -360,9 +285,7 @@ fn bad_inputs_give_typed_errors() {
     let cfg = ResidualConfig::new(fs, Line::Order(21.0));
     let mut p = ResonanceResidual::new(cfg.clone()).unwrap();
     // wrong length
-    let e = p
-        .run(Current::Dq { d: &d[1..], q: &q }, &theta)
-        .unwrap_err();
+    let e = p.run(Current::Dq { d: &d[1..], q: &q }, &theta).unwrap_err();
     assert!(
         matches!(e, EmptError::Signal(SignalError::WrongLength { expected, found, .. }) if expected == q.len() && found == q.len() - 1)
     );
@@ -370,65 +293,31 @@ fn bad_inputs_give_typed_errors() {
     let mut qn = q.clone();
     qn[17] = f64::NAN;
     let e = p.run(Current::Dq { d: &d, q: &qn }, &theta).unwrap_err();
-    assert!(matches!(
-        e,
-        EmptError::Signal(SignalError::NonFinite { index: 17, .. })
-    ));
+    assert!(matches!(e, EmptError::Signal(SignalError::NonFinite { index: 17, .. })));
     // NaN in the angle
     let mut tn = theta.clone();
     tn[5] = f64::NAN;
     let e = p.run(Current::Dq { d: &d, q: &q }, &tn).unwrap_err();
-    assert!(matches!(
-        e,
-        EmptError::Signal(SignalError::NonFinite { index: 5, .. })
-    ));
+    assert!(matches!(e, EmptError::Signal(SignalError::NonFinite { index: 5, .. })));
     // angle going backwards
     let mut tb = theta.clone();
     tb[100] = tb[98];
     let e = p.run(Current::Dq { d: &d, q: &q }, &tb).unwrap_err();
-    assert!(matches!(
-        e,
-        EmptError::Signal(SignalError::NonMonotonic { index: 100, .. })
-    ));
+    assert!(matches!(e, EmptError::Signal(SignalError::NonMonotonic { index: 100, .. })));
     // band above Nyquist
     let mut c2 = cfg.clone();
-    c2.band = Band::Hz {
-        lo: 20_000.0,
-        hi: 30_000.0,
-    };
-    let e = ResonanceResidual::new(c2)
-        .unwrap()
-        .run(Current::Dq { d: &d, q: &q }, &theta)
-        .unwrap_err();
-    assert!(
-        matches!(e, EmptError::Signal(SignalError::InvalidParameter { ref field, .. }) if field == "band_hz")
-    );
+    c2.band = Band::Hz { lo: 20_000.0, hi: 30_000.0 };
+    let e = ResonanceResidual::new(c2).unwrap().run(Current::Dq { d: &d, q: &q }, &theta).unwrap_err();
+    assert!(matches!(e, EmptError::Signal(SignalError::InvalidParameter { ref field, .. }) if field == "band_hz"));
     // inverted band, no mesh
     let mut c3 = cfg.clone();
-    c3.band = Band::Hz {
-        lo: 500.0,
-        hi: 400.0,
-    };
+    c3.band = Band::Hz { lo: 500.0, hi: 400.0 };
     assert!(ResonanceResidual::new(c3).is_err());
     let c4 = ResidualConfig::new(fs, Line::Hz(-1.0));
-    assert!(matches!(
-        ResonanceResidual::new(c4),
-        Err(EmptError::Signal(SignalError::InvalidParameter { .. }))
-    ));
+    assert!(matches!(ResonanceResidual::new(c4), Err(EmptError::Signal(SignalError::InvalidParameter { .. }))));
     // less than a revolution
-    let e = p
-        .run(
-            Current::Dq {
-                d: &d[..1000],
-                q: &q[..1000],
-            },
-            &theta[..1000],
-        )
-        .unwrap_err();
-    assert!(matches!(
-        e,
-        EmptError::Signal(SignalError::InvalidParameter { .. })
-    ));
+    let e = p.run(Current::Dq { d: &d[..1000], q: &q[..1000] }, &theta[..1000]).unwrap_err();
+    assert!(matches!(e, EmptError::Signal(SignalError::InvalidParameter { .. })));
 }
 
 // ---------------------------------------------------------------- frequencies
@@ -439,21 +328,13 @@ fn planetary_frequencies_of_the_testbed() {
     for (rpm, gm, gf) in [(600.0, 210.0, 10.0), (1500.0, 525.0, 25.0)] {
         let f = planetary_frequencies(28, 28, 84, 4, rpm / 60.0).unwrap();
         assert!(close(f.mesh_hz, gm, 1e-12) && close(f.annulus_fault_hz, gf, 1e-12));
-        assert!(close(
-            planetary_mesh_frequency(28, 84, rpm / 60.0).unwrap(),
-            gm,
-            1e-12
-        ));
+        assert!(close(planetary_mesh_frequency(28, 84, rpm / 60.0).unwrap(), gm, 1e-12));
         // mesh = N_s (f_s - f_c): the sun sees the same mesh rate
         assert!(close(f.mesh_hz, 28.0 * (f.sun_hz - f.carrier_hz), 1e-12));
         assert!(close(f.sun_fault_hz, 4.0 * (rpm / 60.0) * 0.75, 1e-12));
         assert!(close(f.planet_fault_hz, gm / 28.0, 1e-12));
     }
-    assert!(close(
-        spur_mesh_frequency(25, 800.0 / 60.0).unwrap(),
-        333.333_333_333,
-        1e-9
-    ));
+    assert!(close(spur_mesh_frequency(25, 800.0 / 60.0).unwrap(), 333.333_333_333, 1e-9));
     assert!(planetary_frequencies(0, 28, 84, 4, 10.0).is_err());
 }
 
@@ -495,38 +376,12 @@ fn noise_quantisation_and_harmonics() {
     let m = 3000;
     let th: Vec<f64> = (0..m).map(|i| TAU * 10.0 * i as f64 / m as f64).collect();
     let (mut a, mut b, mut c) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
-    inject_harmonics_inplace(
-        &mut a,
-        &mut b,
-        &mut c,
-        &th,
-        &[6.0],
-        &[0.05],
-        &[0.0],
-        HarmonicFrame::Dq,
-    )
-    .unwrap();
+    inject_harmonics_inplace(&mut a, &mut b, &mut c, &th, &[6.0], &[0.05], &[0.0], HarmonicFrame::Dq).unwrap();
     let (_, q) = abc_to_dq(&a, &b, &c, &th).unwrap();
-    let (_, aq) = AmplitudeSpectrum::new(m)
-        .unwrap()
-        .amplitude(&q, m as f64)
-        .unwrap();
+    let (_, aq) = AmplitudeSpectrum::new(m).unwrap().amplitude(&q, m as f64).unwrap();
     assert!((aq[60] - 0.05).abs() < 1e-12);
     let (mut a, mut b, mut c) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
-    inject_harmonics_inplace(
-        &mut a,
-        &mut b,
-        &mut c,
-        &th,
-        &[5.0],
-        &[0.05],
-        &[0.0],
-        HarmonicFrame::Abc,
-    )
-    .unwrap();
-    let (_, aa) = AmplitudeSpectrum::new(m)
-        .unwrap()
-        .amplitude(&a, m as f64)
-        .unwrap();
+    inject_harmonics_inplace(&mut a, &mut b, &mut c, &th, &[5.0], &[0.05], &[0.0], HarmonicFrame::Abc).unwrap();
+    let (_, aa) = AmplitudeSpectrum::new(m).unwrap().amplitude(&a, m as f64).unwrap();
     assert!((aa[50] - 0.05).abs() < 1e-12);
 }

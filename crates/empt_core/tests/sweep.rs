@@ -8,38 +8,20 @@ use empt_core::sweep::{run_many, Kernel, SweepError};
 use serde_json::{json, Value};
 
 fn faulty() -> Value {
-    testbed_json(
-        600.0,
-        12.1,
-        Some(json!({"gear": "annulus", "stiffness_drop": 0.0})),
-    )
+    testbed_json(600.0, 12.1, Some(json!({"gear": "annulus", "stiffness_drop": 0.0})))
 }
 
 fn component<'a>(m: &'a Value, name: &str) -> &'a Value {
-    m["components"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|c| c["name"] == name)
-        .unwrap()
+    m["components"].as_array().unwrap().iter().find(|c| c["name"] == name).unwrap()
 }
 
 #[test]
 fn split_path_accepts_brackets_and_dots() {
-    assert_eq!(
-        split_path("stage2.faults[0].stiffness_drop").unwrap(),
-        ["stage2", "faults", "0", "stiffness_drop"]
-    );
-    assert_eq!(
-        split_path("stage2.faults.0.stiffness_drop").unwrap(),
-        ["stage2", "faults", "0", "stiffness_drop"]
-    );
+    assert_eq!(split_path("stage2.faults[0].stiffness_drop").unwrap(), ["stage2", "faults", "0", "stiffness_drop"]);
+    assert_eq!(split_path("stage2.faults.0.stiffness_drop").unwrap(), ["stage2", "faults", "0", "stiffness_drop"]);
     assert_eq!(split_path("a.b[1][2]").unwrap(), ["a", "b", "1", "2"]);
     for bad in ["", "a..b", "a[x]", "a[1", "[0].b", "a[1]x"] {
-        assert!(
-            matches!(split_path(bad), Err(SweepError::Path { .. })),
-            "{bad}"
-        );
+        assert!(matches!(split_path(bad), Err(SweepError::Path { .. })), "{bad}");
     }
 }
 
@@ -47,35 +29,18 @@ fn split_path_accepts_brackets_and_dots() {
 fn apply_sets_fields_by_component_name() {
     let mut m = faulty();
     apply_model_path(&mut m, "coupling2.stiffness", &json!(6.0e4)).unwrap();
-    apply_model_path(
-        &mut m,
-        "stage2.faults[0].stiffness_drop",
-        &json!([3e7, 2e7]),
-    )
-    .unwrap();
+    apply_model_path(&mut m, "stage2.faults[0].stiffness_drop", &json!([3e7, 2e7])).unwrap();
     apply_model_path(&mut m, "motor.drive.speed.rpm", &json!(900.0)).unwrap();
     apply_model_path(&mut m, "stage2.ring_mesh.stiffness.k_min", &json!(1.3e8)).unwrap();
     // a field at its default (absent from the description) is created
     apply_model_path(&mut m, "coupling1.damping_ratio", &json!(0.05)).unwrap();
     assert_eq!(component(&m, "coupling2")["stiffness"], json!(6.0e4));
-    assert_eq!(
-        component(&m, "stage2")["faults"][0]["stiffness_drop"],
-        json!([3e7, 2e7])
-    );
-    assert_eq!(
-        component(&m, "motor")["drive"]["speed"]["rpm"],
-        json!(900.0)
-    );
-    assert_eq!(
-        component(&m, "stage2")["ring_mesh"]["stiffness"]["k_min"],
-        json!(1.3e8)
-    );
+    assert_eq!(component(&m, "stage2")["faults"][0]["stiffness_drop"], json!([3e7, 2e7]));
+    assert_eq!(component(&m, "motor")["drive"]["speed"]["rpm"], json!(900.0));
+    assert_eq!(component(&m, "stage2")["ring_mesh"]["stiffness"]["k_min"], json!(1.3e8));
     assert_eq!(component(&m, "coupling1")["damping_ratio"], json!(0.05));
     // stage1 untouched
-    assert_eq!(
-        component(&m, "stage1")["ring_mesh"]["stiffness"]["k_min"],
-        json!(1.4e8)
-    );
+    assert_eq!(component(&m, "stage1")["ring_mesh"]["stiffness"]["k_min"], json!(1.4e8));
     // the result is a valid model
     common::build(&m);
 }
@@ -88,12 +53,8 @@ fn apply_removes_the_cores_alternatives() {
     let drive = &component(&m, "generator")["drive"];
     assert_eq!(drive["resistance"], json!(20.0));
     assert!(drive.get("torque").is_none());
-    apply_model_path(
-        &mut m,
-        "coupling2.shaft",
-        &json!({"shear_modulus": 8e10, "outer_diameter": 0.03, "length": 0.2}),
-    )
-    .unwrap();
+    apply_model_path(&mut m, "coupling2.shaft", &json!({"shear_modulus": 8e10, "outer_diameter": 0.03, "length": 0.2}))
+        .unwrap();
     assert!(component(&m, "coupling2").get("stiffness").is_none());
     common::build(&m);
 }
@@ -135,27 +96,16 @@ fn splitmix64_reference_values() {
 
 #[test]
 fn sampling_depends_on_the_run_seed_alone() {
-    let d = Dist::Normal {
-        mean: 1.0,
-        std: 2.0,
-    };
+    let d = Dist::Normal { mean: 1.0, std: 2.0 };
     let draw = |seed| {
         let mut r = sampling_rng(seed);
-        (0..4)
-            .map(|_| d.sample(&mut r, 0).0.as_f64().unwrap())
-            .collect::<Vec<_>>()
+        (0..4).map(|_| d.sample(&mut r, 0).0.as_f64().unwrap()).collect::<Vec<_>>()
     };
     assert_eq!(draw(run_seed(1, 9)), draw(run_seed(1, 9)));
     assert_ne!(draw(run_seed(1, 9)), draw(run_seed(1, 10)));
     // uniform stays in [low, high); choice weights 0 are never drawn
-    let u = Dist::Uniform {
-        low: 2.0,
-        high: 3.0,
-    };
-    let c = Dist::Choice {
-        values: vec![json!("a"), json!("b")],
-        weights: Some(vec![0.0, 1.0]),
-    };
+    let u = Dist::Uniform { low: 2.0, high: 3.0 };
+    let c = Dist::Choice { values: vec![json!("a"), json!("b")], weights: Some(vec![0.0, 1.0]) };
     let mut r = sampling_rng(77);
     for _ in 0..1000 {
         let x = u.sample(&mut r, 0).0.as_f64().unwrap();
@@ -196,22 +146,13 @@ fn rows_are_identical_for_one_and_two_workers_in_any_order() {
         assert_eq!(bits(&r.indicators), bits(&s.indicators));
     }
     // grid values cycle with the run index
-    assert_eq!(
-        one.iter().map(|r| r.values[1]).collect::<Vec<_>>(),
-        [30.0, 40.0, 30.0, 40.0]
-    );
-    assert_eq!(
-        one.iter().map(|r| r.choices[1]).collect::<Vec<_>>(),
-        [0, 1, 0, 1]
-    );
+    assert_eq!(one.iter().map(|r| r.values[1]).collect::<Vec<_>>(), [30.0, 40.0, 30.0, 40.0]);
+    assert_eq!(one.iter().map(|r| r.choices[1]).collect::<Vec<_>>(), [0, 1, 0, 1]);
 }
 
 #[test]
 fn an_invalid_sample_is_an_error_row() {
-    let k = tiny_sweep(
-        json!([{"path": "coupling2.stiffness", "dist": {"kind": "fixed", "value": -5.0}}]),
-        1,
-    );
+    let k = tiny_sweep(json!([{"path": "coupling2.stiffness", "dist": {"kind": "fixed", "value": -5.0}}]), 1);
     let row = k.run(0);
     let e = row.error.expect("negative stiffness fails");
     assert_eq!(e.kind, "InvalidParameter");
@@ -227,30 +168,19 @@ fn validation_names_path_and_distribution() {
                                       "simulation": {"duration": 0.3, "fs": 5000.0}})
         .to_string()
     };
+    let e = Kernel::from_json(&spec(json!([{"path": "coupling2.stifness", "dist": {"kind": "fixed", "value": 1.0}}])))
+        .unwrap_err();
+    assert!(matches!(&e, SweepError::Path { path, .. } if path == "coupling2.stifness"), "{e:?}");
+    let e = Kernel::from_json(&spec(json!([{"path": "measurement.snr", "dist": {"kind": "fixed", "value": 1.0}}])))
+        .unwrap_err();
+    assert!(matches!(&e, SweepError::Path { path, .. } if path == "measurement.snr"), "{e:?}");
     let e = Kernel::from_json(&spec(
-        json!([{"path": "coupling2.stifness", "dist": {"kind": "fixed", "value": 1.0}}]),
+        json!([{"path": "coupling2.stiffness", "dist": {"kind": "normal", "mean": 1.0, "std": -1.0}}]),
     ))
     .unwrap_err();
-    assert!(
-        matches!(&e, SweepError::Path { path, .. } if path == "coupling2.stifness"),
-        "{e:?}"
-    );
-    let e = Kernel::from_json(&spec(
-        json!([{"path": "measurement.snr", "dist": {"kind": "fixed", "value": 1.0}}]),
-    ))
-    .unwrap_err();
-    assert!(
-        matches!(&e, SweepError::Path { path, .. } if path == "measurement.snr"),
-        "{e:?}"
-    );
-    let e = Kernel::from_json(&spec(json!([{"path": "coupling2.stiffness", "dist": {"kind": "normal", "mean": 1.0, "std": -1.0}}]))).unwrap_err();
-    assert!(
-        matches!(&e, SweepError::Distribution { parameter, .. } if parameter == "coupling2.stiffness"),
-        "{e:?}"
-    );
-    let e = Kernel::from_json(&spec(
-        json!([{"path": "coupling2.stiffness", "dist": {"kind": "choice", "values": []}}]),
-    ))
-    .unwrap_err();
+    assert!(matches!(&e, SweepError::Distribution { parameter, .. } if parameter == "coupling2.stiffness"), "{e:?}");
+    let e =
+        Kernel::from_json(&spec(json!([{"path": "coupling2.stiffness", "dist": {"kind": "choice", "values": []}}])))
+            .unwrap_err();
     assert!(matches!(e, SweepError::Distribution { .. }));
 }

@@ -24,22 +24,15 @@ pub fn power(x: &[f64]) -> f64 {
 ///
 /// # Errors
 /// `NonFinite` input, `InvalidParameter` for a non-finite SNR.
-pub fn add_white_noise_inplace(
-    x: &mut [f64],
-    snr_db: f64,
-    seed: u64,
-    stream: u64,
-) -> Result<(), SignalError> {
+pub fn add_white_noise_inplace(x: &mut [f64], snr_db: f64, seed: u64, stream: u64) -> Result<(), SignalError> {
     check_finite("x", x)?;
     if !snr_db.is_finite() {
         return Err(invalid("snr_db", snr_db, "finite (dB)"));
     }
     let sigma = (power(x) / 10f64.powf(snr_db / 10.0)).sqrt();
     let normal = Normal::new(0.0, 1.0).map_err(|_| invalid("snr_db", snr_db, "finite"))?;
-    let mut rng = Pcg64::new(
-        u128::from(seed),
-        0xa02b_dbf7_bb3c_0a7a_c28f_a16a_64ab_f96d_u128 ^ (u128::from(stream) << 1),
-    );
+    let mut rng =
+        Pcg64::new(u128::from(seed), 0xa02b_dbf7_bb3c_0a7a_c28f_a16a_64ab_f96d_u128 ^ (u128::from(stream) << 1));
     for v in x.iter_mut() {
         *v += sigma * normal.sample(&mut rng);
     }

@@ -18,29 +18,19 @@ pub mod spectrum;
 
 pub use order::{angle_from_encoder_counts, angle_from_tacho, OrderGrid, OrderResampler};
 pub use park::{abc_to_dq, abc_to_dq_sample, dq_to_abc, dq_to_abc_sample};
-pub use residual::{
-    Band, Component, Current, Line, ResidualConfig, ResidualParams, ResidualResult,
-    ResonanceResidual,
-};
+pub use residual::{Band, Component, Current, Line, ResidualConfig, ResidualParams, ResidualResult, ResonanceResidual};
 pub use spectrum::AmplitudeSpectrum;
 
 use crate::error::SignalError;
 
 pub(crate) fn invalid(field: &str, value: f64, allowed: impl Into<String>) -> SignalError {
-    SignalError::InvalidParameter {
-        field: field.to_string(),
-        value,
-        allowed: allowed.into(),
-    }
+    SignalError::InvalidParameter { field: field.to_string(), value, allowed: allowed.into() }
 }
 
 /// Every value finite, else `NonFinite` with the first bad index.
 pub(crate) fn check_finite(field: &str, x: &[f64]) -> Result<(), SignalError> {
     match x.iter().position(|v| !v.is_finite()) {
-        Some(index) => Err(SignalError::NonFinite {
-            field: field.to_string(),
-            index,
-        }),
+        Some(index) => Err(SignalError::NonFinite { field: field.to_string(), index }),
         None => Ok(()),
     }
 }
@@ -49,11 +39,7 @@ pub(crate) fn check_len(field: &str, x: &[f64], expected: usize) -> Result<(), S
     if x.len() == expected {
         Ok(())
     } else {
-        Err(SignalError::WrongLength {
-            field: field.to_string(),
-            expected,
-            found: x.len(),
-        })
+        Err(SignalError::WrongLength { field: field.to_string(), expected, found: x.len() })
     }
 }
 

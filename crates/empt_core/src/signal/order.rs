@@ -29,10 +29,7 @@ const TWO_PI: f64 = 2.0 * PI;
 pub fn check_nondecreasing(field: &str, angle: &[f64]) -> Result<(), SignalError> {
     check_finite(field, angle)?;
     match angle.windows(2).position(|w| w[1] < w[0]) {
-        Some(i) => Err(SignalError::NonMonotonic {
-            field: field.to_string(),
-            index: i + 1,
-        }),
+        Some(i) => Err(SignalError::NonMonotonic { field: field.to_string(), index: i + 1 }),
         None => Ok(()),
     }
 }
@@ -77,11 +74,7 @@ pub fn angle_from_encoder_counts(angle: &[f64]) -> Result<Vec<f64>, SignalError>
         }
     }
     if tk.len() < 2 {
-        return Err(invalid(
-            "angle",
-            tk.len() as f64,
-            "an angle that changes at least twice",
-        ));
+        return Err(invalid("angle", tk.len() as f64, "an angle that changes at least twice"));
     }
     Ok(interp_knots(&tk, &yk, angle.len()))
 }
@@ -103,11 +96,7 @@ pub fn angle_from_tacho(
     if pulses_per_rev == 0 {
         return Err(invalid("pulses_per_rev", 0.0, ">= 1"));
     }
-    let (lo, hi) = signal
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
-            (l.min(v), h.max(v))
-        });
+    let (lo, hi) = signal.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
     let thr = threshold.unwrap_or(0.5 * (lo + hi));
     if !thr.is_finite() {
         return Err(invalid("threshold", thr, "finite"));
@@ -123,11 +112,7 @@ pub fn angle_from_tacho(
         }
     }
     if tk.len() < 2 {
-        return Err(invalid(
-            "tacho",
-            tk.len() as f64,
-            "at least 2 pulses (rising edges through the threshold)",
-        ));
+        return Err(invalid("tacho", tk.len() as f64, "at least 2 pulses (rising edges through the threshold)"));
     }
     Ok(interp_knots(&tk, &yk, signal.len()))
 }
@@ -221,12 +206,7 @@ pub(crate) fn time_of_angle(angle: &[f64], phi: f64, j: &mut usize) -> f64 {
 #[inline]
 pub(crate) fn lagrange4(t: f64) -> [f64; 4] {
     let (tp1, tm1, tm2) = (t + 1.0, t - 1.0, t - 2.0);
-    [
-        -t * tm1 * tm2 / 6.0,
-        tp1 * tm1 * tm2 / 2.0,
-        -tp1 * t * tm2 / 2.0,
-        tp1 * t * tm1 / 6.0,
-    ]
+    [-t * tm1 * tm2 / 6.0, tp1 * tm1 * tm2 / 2.0, -tp1 * t * tm2 / 2.0, tp1 * t * tm1 / 6.0]
 }
 
 /// Cubic interpolation of `x` at fractional index `s` (stencil clamped inside the record).
@@ -259,18 +239,13 @@ const CHUNK: usize = 1 << 16;
 /// Run `f(first_index, chunk)` over `out` in parallel chunks (rayon).
 pub(crate) fn for_grid_chunks<F: Fn(usize, &mut [f64]) + Sync>(out: &mut [f64], f: F) {
     use rayon::prelude::*;
-    out.par_chunks_mut(CHUNK)
-        .enumerate()
-        .for_each(|(c, chunk)| f(c * CHUNK, chunk));
+    out.par_chunks_mut(CHUNK).enumerate().for_each(|(c, chunk)| f(c * CHUNK, chunk));
 }
 
 /// Index `j` with `angle[j] <= phi` from which [`time_of_angle`] may search forward.
 #[inline]
 pub(crate) fn start_index(angle: &[f64], phi: f64) -> usize {
-    angle
-        .partition_point(|&a| a <= phi)
-        .saturating_sub(1)
-        .min(angle.len().saturating_sub(2))
+    angle.partition_point(|&a| a <= phi).saturating_sub(1).min(angle.len().saturating_sub(2))
 }
 
 /// Resampler from time to shaft angle; holds FFT plans (anti-alias filter) between runs.
@@ -289,11 +264,7 @@ impl Default for OrderResampler {
 impl OrderResampler {
     #[must_use]
     pub fn new() -> Self {
-        Self {
-            planner: RealFftPlanner::new(),
-            work: Vec::new(),
-            spec: Vec::new(),
-        }
+        Self { planner: RealFftPlanner::new(), work: Vec::new(), spec: Vec::new() }
     }
 
     /// Choose the grid for a record whose mechanical angle is `angle` (rad, strictly increasing)
@@ -323,11 +294,7 @@ impl OrderResampler {
         let revs = (angle[n - 1] - theta0) / TWO_PI;
         let max_revs = revs.floor() as usize;
         if max_revs < 1 {
-            return Err(invalid(
-                "angle",
-                revs,
-                "a record spanning at least one revolution",
-            ));
+            return Err(invalid("angle", revs, "a record spanning at least one revolution"));
         }
         let n_revs = match n_revs {
             None => max_revs,
@@ -358,11 +325,7 @@ impl OrderResampler {
             i = k;
         }
         if !(f_min > 0.0) {
-            return Err(invalid(
-                "angle",
-                f_min,
-                "a shaft that keeps turning (speed > 0 in every quarter revolution)",
-            ));
+            return Err(invalid("angle", f_min, "a shaft that keeps turning (speed > 0 in every quarter revolution)"));
         }
         let p = match samples_per_rev {
             Some(p) if p >= 4 => p,
@@ -372,11 +335,7 @@ impl OrderResampler {
                 next_smooth(want.max(16))
             }
         };
-        let anti_alias_hz = if (p as f64) * f_min < fs * (1.0 - 1e-9) {
-            Some(0.45 * p as f64 * f_min)
-        } else {
-            None
-        };
+        let anti_alias_hz = if (p as f64) * f_min < fs * (1.0 - 1e-9) { Some(0.45 * p as f64 * f_min) } else { None };
         let dtheta = TWO_PI / p as f64;
         let mut j = 0;
         let i_last = time_of_angle(angle, theta0 + (n_revs * p - 1) as f64 * dtheta, &mut j);
@@ -402,8 +361,7 @@ impl OrderResampler {
         self.work.clear();
         self.work.extend_from_slice(x);
         self.spec.resize(n / 2 + 1, Complex64::new(0.0, 0.0));
-        r2c.process(&mut self.work, &mut self.spec)
-            .map_err(|e| invalid("fft", n as f64, format!("realfft: {e}")))?;
+        r2c.process(&mut self.work, &mut self.spec).map_err(|e| invalid("fft", n as f64, format!("realfft: {e}")))?;
         let df = fs / n as f64;
         let f1 = 0.8 * fc;
         for (k, s) in self.spec.iter_mut().enumerate() {
@@ -423,8 +381,7 @@ impl OrderResampler {
                 l.im = 0.0;
             }
         }
-        c2r.process(&mut self.spec, &mut self.work)
-            .map_err(|e| invalid("fft", n as f64, format!("realfft: {e}")))?;
+        c2r.process(&mut self.spec, &mut self.work).map_err(|e| invalid("fft", n as f64, format!("realfft: {e}")))?;
         Ok(())
     }
 
@@ -467,13 +424,7 @@ impl OrderResampler {
     ///
     /// # Errors
     /// As [`Self::resample_into`].
-    pub fn resample(
-        &mut self,
-        x: &[f64],
-        angle: &[f64],
-        fs: f64,
-        grid: &OrderGrid,
-    ) -> Result<Vec<f64>, SignalError> {
+    pub fn resample(&mut self, x: &[f64], angle: &[f64], fs: f64, grid: &OrderGrid) -> Result<Vec<f64>, SignalError> {
         let mut out = vec![0.0; grid.len()];
         self.resample_into(x, angle, fs, grid, &mut out)?;
         Ok(out)

@@ -21,10 +21,7 @@ pub fn abc_to_dq_sample(abc: [f64; 3], theta_e: f64) -> (f64, f64) {
     let (s3, c3) = SHIFT.sin_cos();
     let (cb, sb) = (ca * c3 + sa * s3, sa * c3 - ca * s3);
     let (cc, sc) = (ca * c3 - sa * s3, sa * c3 + ca * s3);
-    (
-        (2.0 / 3.0) * (abc[0] * ca + abc[1] * cb + abc[2] * cc),
-        -(2.0 / 3.0) * (abc[0] * sa + abc[1] * sb + abc[2] * sc),
-    )
+    ((2.0 / 3.0) * (abc[0] * ca + abc[1] * cb + abc[2] * cc), -(2.0 / 3.0) * (abc[0] * sa + abc[1] * sb + abc[2] * sc))
 }
 
 /// One sample dq -> abc at electrical angle `theta_e`, inverse of [`abc_to_dq_sample`].
@@ -51,11 +48,7 @@ pub fn abc_to_dq_into(
     q: &mut [f64],
 ) -> Result<(), SignalError> {
     let n = theta_e.len();
-    for (name, x) in [
-        ("current[:, 0]", a),
-        ("current[:, 1]", b),
-        ("current[:, 2]", c),
-    ] {
+    for (name, x) in [("current[:, 0]", a), ("current[:, 1]", b), ("current[:, 2]", c)] {
         check_len(name, x, n)?;
         check_finite(name, x)?;
     }
@@ -80,12 +73,7 @@ pub fn abc_to_dq_into(
 ///
 /// # Errors
 /// As [`abc_to_dq_into`].
-pub fn abc_to_dq(
-    a: &[f64],
-    b: &[f64],
-    c: &[f64],
-    theta_e: &[f64],
-) -> Result<(Vec<f64>, Vec<f64>), SignalError> {
+pub fn abc_to_dq(a: &[f64], b: &[f64], c: &[f64], theta_e: &[f64]) -> Result<(Vec<f64>, Vec<f64>), SignalError> {
     let n = theta_e.len();
     let (mut d, mut q) = (vec![0.0; n], vec![0.0; n]);
     abc_to_dq_into(a, b, c, theta_e, &mut d, &mut q)?;
@@ -96,11 +84,7 @@ pub fn abc_to_dq(
 ///
 /// # Errors
 /// `WrongLength`, `NonFinite`.
-pub fn dq_to_abc(
-    d: &[f64],
-    q: &[f64],
-    theta_e: &[f64],
-) -> Result<(Vec<f64>, Vec<f64>, Vec<f64>), SignalError> {
+pub fn dq_to_abc(d: &[f64], q: &[f64], theta_e: &[f64]) -> Result<(Vec<f64>, Vec<f64>, Vec<f64>), SignalError> {
     let n = theta_e.len();
     check_len("d", d, n)?;
     check_len("q", q, n)?;
@@ -130,11 +114,7 @@ pub(crate) fn park_component(
 ) -> Result<(), SignalError> {
     use crate::signal::Component;
     let n = theta_m.len();
-    for (name, x) in [
-        ("current[:, 0]", a),
-        ("current[:, 1]", b),
-        ("current[:, 2]", c),
-    ] {
+    for (name, x) in [("current[:, 0]", a), ("current[:, 1]", b), ("current[:, 2]", c)] {
         check_len(name, x, n)?;
         check_finite(name, x)?;
     }

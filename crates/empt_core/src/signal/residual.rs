@@ -54,15 +54,8 @@ impl Component {
 /// The current as measured: three phases, or already in dq.
 #[derive(Debug, Clone, Copy)]
 pub enum Current<'a> {
-    Abc {
-        a: &'a [f64],
-        b: &'a [f64],
-        c: &'a [f64],
-    },
-    Dq {
-        d: &'a [f64],
-        q: &'a [f64],
-    },
+    Abc { a: &'a [f64], b: &'a [f64], c: &'a [f64] },
+    Dq { d: &'a [f64], q: &'a [f64] },
 }
 
 /// A frequency at the nominal speed, or a shaft order.
@@ -92,10 +85,7 @@ impl Band {
     pub fn edges(self) -> (f64, f64) {
         match self {
             Band::Hz { lo, hi } => (lo, hi),
-            Band::Centered {
-                center_hz,
-                half_width_hz,
-            } => (center_hz - half_width_hz, center_hz + half_width_hz),
+            Band::Centered { center_hz, half_width_hz } => (center_hz - half_width_hz, center_hz + half_width_hz),
         }
     }
 }
@@ -143,10 +133,7 @@ impl ResidualConfig {
             component: Component::Q,
             mesh,
             fault: None,
-            band: Band::Hz {
-                lo: 400.0,
-                hi: 500.0,
-            },
+            band: Band::Hz { lo: 400.0, hi: 500.0 },
             machine_harmonics: Vec::new(),
             n_mesh_harmonics: 3,
             zero_width: 1,
@@ -178,11 +165,7 @@ impl ResidualConfig {
         }
         let (lo, hi) = self.band.edges();
         if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && hi > lo) {
-            return Err(invalid(
-                "band_hz",
-                if lo.is_finite() && lo >= 0.0 { hi } else { lo },
-                "finite 0 <= lo < hi",
-            ));
+            return Err(invalid("band_hz", if lo.is_finite() && lo >= 0.0 { hi } else { lo }, "finite 0 <= lo < hi"));
         }
         for &h in &self.machine_harmonics {
             check_positive("machine_harmonics", h)?;
@@ -316,17 +299,11 @@ impl ResonanceResidual {
     /// # Errors
     /// `WrongLength`, `NonFinite`, `NonMonotonic` (angle), `InvalidParameter` (band outside the
     /// usable range, too few revolutions, more mesh harmonics than the spectrum holds).
-    pub fn run(
-        &mut self,
-        current: Current<'_>,
-        angle: &[f64],
-    ) -> Result<ResidualResult, EmptError> {
+    pub fn run(&mut self, current: Current<'_>, angle: &[f64]) -> Result<ResidualResult, EmptError> {
         let cfg = self.cfg.clone();
         let n = angle.len();
         let theta = angle_from_encoder_counts(angle)?;
-        let grid = self
-            .resampler
-            .plan_grid(&theta, cfg.fs, cfg.samples_per_rev, cfg.n_revs)?;
+        let grid = self.resampler.plan_grid(&theta, cfg.fs, cfg.samples_per_rev, cfg.n_revs)?;
         let f_nom = cfg.nominal_speed_hz.unwrap_or(grid.mean_speed_hz);
         let to_order = |l: Line| match l {
             Line::Hz(f) => f / f_nom,
@@ -355,31 +332,14 @@ impl ResonanceResidual {
             Current::Abc { a, b, c } if grid.anti_alias_hz.is_none() => {
                 // Interpolate the phases to the grid, then Park at the exact grid angle, whose
                 // sin/cos repeat every revolution: one table of p entries, no per-sample trig.
-                resample_park(
-                    a,
-                    b,
-                    c,
-                    &theta,
-                    &grid,
-                    f64::from(cfg.pole_pairs),
-                    cfg.component,
-                    &mut self.y,
-                )?;
+                resample_park(a, b, c, &theta, &grid, f64::from(cfg.pole_pairs), cfg.component, &mut self.y)?;
             }
             _ => {
                 let mut x = std::mem::take(&mut self.d);
                 x.resize(n, 0.0);
                 match current {
                     Current::Abc { a, b, c } => {
-                        park_component(
-                            a,
-                            b,
-                            c,
-                            &theta,
-                            f64::from(cfg.pole_pairs),
-                            cfg.component,
-                            &mut x,
-                        )?;
+                        park_component(a, b, c, &theta, f64::from(cfg.pole_pairs), cfg.component, &mut x)?;
                     }
                     Current::Dq { d, q } => {
                         check_len("current[:, 0]", d, n)?;
@@ -390,15 +350,12 @@ impl ResonanceResidual {
                             Component::Q => x.copy_from_slice(q),
                             Component::D => x.copy_from_slice(d),
                             Component::Magnitude => {
-                                x.iter_mut()
-                                    .zip(d.iter().zip(q))
-                                    .for_each(|(o, (d, q))| *o = d.hypot(*q));
+                                x.iter_mut().zip(d.iter().zip(q)).for_each(|(o, (d, q))| *o = d.hypot(*q));
                             }
                         }
                     }
                 }
-                self.resampler
-                    .resample_into(&x, &theta, cfg.fs, &grid, &mut self.y)?;
+                self.resampler.resample_into(&x, &theta, cfg.fs, &grid, &mut self.y)?;
                 self.d = x; // keep the buffer for the next run
             }
         }
@@ -437,10 +394,7 @@ impl ResonanceResidual {
                 return Err(SignalError::InvalidParameter {
                     field: "n_mesh_harmonics".into(),
                     value: cfg.n_mesh_harmonics as f64,
-                    allowed: format!(
-                        "mesh harmonics below the grid Nyquist ({} orders)",
-                        grid.samples_per_rev / 2
-                    ),
+                    allowed: format!("mesh harmonics below the grid Nyquist ({} orders)", grid.samples_per_rev / 2),
                 }
                 .into());
             }
@@ -492,17 +446,9 @@ impl ResonanceResidual {
             .map_err(|e| invalid("ifft", m as f64, format!("realfft: {e}")))?;
         let inv = 1.0 / m as f64;
         residual.iter_mut().for_each(|v| *v *= inv);
-        let (mn, mx) = residual
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
-                (a.min(v), b.max(v))
-            });
+        let (mn, mx) = residual.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
         let peak_to_peak = mx - mn;
-        let fi = if sum_mesh > 0.0 {
-            peak_to_peak / sum_mesh
-        } else {
-            f64::NAN
-        };
+        let fi = if sum_mesh > 0.0 { peak_to_peak / sum_mesh } else { f64::NAN };
 
         // Existing indicator and sidebands.
         let ns = cfg.n_sidebands as isize;
@@ -517,34 +463,17 @@ impl ResonanceResidual {
                 }
                 let oc = 0.5 * (lo + hi) / f_nom;
                 let bsb = (-ns..=ns).map(|j| line_amp(oc + j as f64 * of)).collect();
-                (
-                    Some(fa),
-                    Some(if sum_mesh > 0.0 {
-                        fa / sum_mesh
-                    } else {
-                        f64::NAN
-                    }),
-                    sb,
-                    bsb,
-                )
+                (Some(fa), Some(if sum_mesh > 0.0 { fa / sum_mesh } else { f64::NAN }), sb, bsb)
             }
             None => (None, None, Vec::new(), Vec::new()),
         };
 
         let dtheta = grid.dtheta();
-        let angle_grid: Vec<f64> = if cfg.map_to_time {
-            (0..m).map(|k| grid.theta0 + k as f64 * dtheta).collect()
-        } else {
-            Vec::new()
-        };
-        let (i0, residual_time) = if cfg.map_to_time {
-            angle_to_time(&residual, &theta, &grid)
-        } else {
-            (0, Vec::new())
-        };
-        let time = (0..residual_time.len())
-            .map(|k| (i0 + k) as f64 / cfg.fs)
-            .collect();
+        let angle_grid: Vec<f64> =
+            if cfg.map_to_time { (0..m).map(|k| grid.theta0 + k as f64 * dtheta).collect() } else { Vec::new() };
+        let (i0, residual_time) =
+            if cfg.map_to_time { angle_to_time(&residual, &theta, &grid) } else { (0, Vec::new()) };
+        let time = (0..residual_time.len()).map(|k| (i0 + k) as f64 / cfg.fs).collect();
 
         let params = ResidualParams {
             fs: cfg.fs,
@@ -604,11 +533,7 @@ fn resample_park(
     out: &mut [f64],
 ) -> Result<(), SignalError> {
     let n = theta.len();
-    for (name, x) in [
-        ("current[:, 0]", a),
-        ("current[:, 1]", b),
-        ("current[:, 2]", c),
-    ] {
+    for (name, x) in [("current[:, 0]", a), ("current[:, 1]", b), ("current[:, 2]", c)] {
         check_len(name, x, n)?;
         check_finite(name, x)?;
     }
@@ -633,9 +558,7 @@ fn resample_park(
             let s = time_of_angle(theta, theta0 + kk as f64 * dtheta, &mut j);
             let base = ((s.floor() as isize) - 1).clamp(0, n as isize - 4) as usize;
             let w = lagrange4(s - (base + 1) as f64);
-            let at = |x: &[f64]| {
-                w[0] * x[base] + w[1] * x[base + 1] + w[2] * x[base + 2] + w[3] * x[base + 3]
-            };
+            let at = |x: &[f64]| w[0] * x[base] + w[1] * x[base + 1] + w[2] * x[base + 2] + w[3] * x[base + 3];
             let (ia, ib, ic) = (at(a), at(b), at(c));
             let t = &table[kk % p];
             let d = || (2.0 / 3.0) * (ia * t[0] + ib * t[1] + ic * t[2]);

@@ -47,13 +47,7 @@ impl AmplitudeSpectrum {
         let r2c = RealFftPlanner::<f64>::new().plan_fft_forward(n);
         let spectrum = r2c.make_output_vec();
         let scratch = r2c.make_scratch_vec();
-        Ok(Self {
-            n,
-            r2c,
-            input: vec![0.0; n],
-            spectrum,
-            scratch,
-        })
+        Ok(Self { n, r2c, input: vec![0.0; n], spectrum, scratch })
     }
 
     /// Record length.
@@ -95,11 +89,7 @@ impl AmplitudeSpectrum {
     pub fn amplitude_inplace(&mut self, x: &[f64], out: &mut [f64]) -> Result<(), SignalError> {
         let nb = self.n_bins();
         if out.len() != nb {
-            return Err(SignalError::WrongLength {
-                field: "out".into(),
-                expected: nb,
-                found: out.len(),
-            });
+            return Err(SignalError::WrongLength { field: "out".into(), expected: nb, found: out.len() });
         }
         let n = self.n;
         self.complex(x)?;

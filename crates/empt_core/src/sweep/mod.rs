@@ -82,10 +82,7 @@ pub struct Parameter {
 impl Parameter {
     #[must_use]
     pub fn column(&self) -> String {
-        self.name
-            .clone()
-            .or_else(|| self.path.clone())
-            .unwrap_or_else(|| "bundle".into())
+        self.name.clone().or_else(|| self.path.clone()).unwrap_or_else(|| "bundle".into())
     }
 }
 
@@ -241,10 +238,7 @@ fn yes() -> bool {
 
 impl Default for Report {
     fn default() -> Self {
-        Report {
-            sidebands: true,
-            channels: vec![],
-        }
+        Report { sidebands: true, channels: vec![] }
     }
 }
 
@@ -329,18 +323,14 @@ enum Target {
 fn target_of(path: &Option<String>) -> Target {
     match path {
         None => Target::Bundle,
-        Some(p) if p.starts_with("measurement.") || p.starts_with("detection.") => {
-            Target::Settings(p.clone())
-        }
+        Some(p) if p.starts_with("measurement.") || p.starts_with("detection.") => Target::Settings(p.clone()),
         Some(p) => Target::Model(p.clone()),
     }
 }
 
 fn parse_model(v: &Value) -> Result<ModelSpec, ModelError> {
-    serde_path_to_error::deserialize(v).map_err(|e| ModelError::Parse {
-        field: e.path().to_string(),
-        message: e.inner().to_string(),
-    })
+    serde_path_to_error::deserialize(v)
+        .map_err(|e| ModelError::Parse { field: e.path().to_string(), message: e.inner().to_string() })
 }
 
 #[derive(Deserialize)]
@@ -375,11 +365,8 @@ impl Kernel {
     /// model's own error.
     pub fn from_json(text: &str) -> Result<Kernel, SweepError> {
         let de = &mut serde_json::Deserializer::from_str(text);
-        let spec: SweepSpec =
-            serde_path_to_error::deserialize(de).map_err(|e| SweepError::Setting {
-                field: e.path().to_string(),
-                message: e.inner().to_string(),
-            })?;
+        let spec: SweepSpec = serde_path_to_error::deserialize(de)
+            .map_err(|e| SweepError::Setting { field: e.path().to_string(), message: e.inner().to_string() })?;
         Kernel::new(spec)
     }
 
@@ -388,12 +375,8 @@ impl Kernel {
     /// # Errors
     /// As [`Kernel::from_json`].
     pub fn new(spec: SweepSpec) -> Result<Kernel, SweepError> {
-        let setting = |field: &str, message: String| SweepError::Setting {
-            field: field.to_string(),
-            message,
-        };
-        let method = Method::parse(&spec.simulation.method)
-            .map_err(|e| setting("simulation.method", e.to_string()))?;
+        let setting = |field: &str, message: String| SweepError::Setting { field: field.to_string(), message };
+        let method = Method::parse(&spec.simulation.method).map_err(|e| setting("simulation.method", e.to_string()))?;
         let sim = &spec.simulation;
         if !(sim.settle.is_finite() && sim.settle >= 0.0 && sim.settle < sim.duration) {
             return Err(setting(
@@ -403,8 +386,7 @@ impl Kernel {
         }
         let base_spec = parse_model(&spec.base).map_err(|e| SweepError::Base(e.into()))?;
         let sys = System::build(&base_spec).map_err(|e| SweepError::Base(e.into()))?;
-        let settings =
-            serde_json::json!({"measurement": spec.measurement, "detection": spec.detection});
+        let settings = serde_json::json!({"measurement": spec.measurement, "detection": spec.detection});
         check_settings(&sys, &spec.measurement, &spec.detection, &spec.report)?;
 
         let mut names = Vec::new();
@@ -441,15 +423,15 @@ impl Kernel {
                         has_settings_params = true;
                         let mut s = settings.clone();
                         path::apply_settings_path(&mut s, &path, &rep)?;
-                        parse_settings(&s).map_err(|message| SweepError::Path {
-                            path: path.clone(),
-                            message,
-                        })?;
+                        parse_settings(&s).map_err(|message| SweepError::Path { path: path.clone(), message })?;
                     }
                     Target::Bundle => {
                         let mut m = spec.base.clone();
                         let Value::Object(map) = &rep else {
-                            return Err(SweepError::Distribution { parameter: col, message: "a parameter without a path takes tables {path: value} as values".into() });
+                            return Err(SweepError::Distribution {
+                                parameter: col,
+                                message: "a parameter without a path takes tables {path: value} as values".into(),
+                            });
                         };
                         for (path, v) in map {
                             path::apply_model_path(&mut m, path, v)?;
@@ -469,15 +451,7 @@ impl Kernel {
         if spec.runs == 0 {
             return Err(setting("runs", "at least one run".into()));
         }
-        Ok(Kernel {
-            spec,
-            method,
-            settings,
-            has_settings_params,
-            grid,
-            grid_size,
-            names,
-        })
+        Ok(Kernel { spec, method, settings, has_settings_params, grid, grid_size, names })
     }
 
     #[must_use]
@@ -571,46 +545,20 @@ impl Kernel {
                     .map(|s| (*s).to_string())
                     .or_else(|| panic.downcast_ref::<String>().cloned())
                     .unwrap_or_else(|| "panic".into());
-                (
-                    vec![f64::NAN; n_ind],
-                    Some(RunError {
-                        kind: "Panic".into(),
-                        message,
-                    }),
-                )
+                (vec![f64::NAN; n_ind], Some(RunError { kind: "Panic".into(), message }))
             }
         };
-        RunRow {
-            index,
-            seed,
-            values,
-            choices,
-            indicators,
-            error,
-            wall_time: t0.elapsed().as_secs_f64(),
-        }
+        RunRow { index, seed, values, choices, indicators, error, wall_time: t0.elapsed().as_secs_f64() }
     }
 
     fn evaluate(&self, seed: u64, samples: &[Value]) -> Result<Vec<f64>, RunError> {
-        let fail = |e: EmptError| RunError {
-            kind: error_kind(&e).into(),
-            message: e.to_string(),
-        };
-        let path_fail = |e: SweepError| RunError {
-            kind: "Path".into(),
-            message: e.to_string(),
-        };
+        let fail = |e: EmptError| RunError { kind: error_kind(&e).into(), message: e.to_string() };
+        let path_fail = |e: SweepError| RunError { kind: "Path".into(), message: e.to_string() };
         let mut model = self.spec.base.clone();
-        let mut settings = if self.has_settings_params {
-            Some(self.settings.clone())
-        } else {
-            None
-        };
+        let mut settings = if self.has_settings_params { Some(self.settings.clone()) } else { None };
         for (p, v) in self.spec.parameters.iter().zip(samples) {
             match target_of(&p.path) {
-                Target::Model(path) => {
-                    path::apply_model_path(&mut model, &path, v).map_err(path_fail)?
-                }
+                Target::Model(path) => path::apply_model_path(&mut model, &path, v).map_err(path_fail)?,
                 Target::Settings(path) => {
                     if let Some(s) = settings.as_mut() {
                         path::apply_settings_path(s, &path, v).map_err(path_fail)?;
@@ -628,10 +576,7 @@ impl Kernel {
         let parsed;
         let (meas, det) = match &settings {
             Some(s) => {
-                parsed = parse_settings(s).map_err(|message| RunError {
-                    kind: "Path".into(),
-                    message,
-                })?;
+                parsed = parse_settings(s).map_err(|message| RunError { kind: "Path".into(), message })?;
                 (&parsed.measurement, &parsed.detection)
             }
             None => (&self.spec.measurement, &self.spec.detection),
@@ -641,13 +586,7 @@ impl Kernel {
         self.measure(&sys, seed, meas, det).map_err(fail)
     }
 
-    fn measure(
-        &self,
-        sys: &System,
-        seed: u64,
-        meas: &Measurement,
-        det: &Detection,
-    ) -> Result<Vec<f64>, EmptError> {
+    fn measure(&self, sys: &System, seed: u64, meas: &Measurement, det: &Detection) -> Result<Vec<f64>, EmptError> {
         let sim = &self.spec.simulation;
         let m = &meas.machine;
         let cur_names: Vec<String> = if meas.current == "dq" {
@@ -677,9 +616,7 @@ impl Kernel {
         let start = ((sim.settle * sim.fs) - 1e-9).ceil().max(0.0) as usize;
         let start = start.min(n);
         let col = |out: &SimOutput, name: &str, j: usize| -> Vec<f64> {
-            out.get(name).map_or_else(Vec::new, |c| {
-                (start..n).map(|k| c.data[k * c.width + j]).collect()
-            })
+            out.get(name).map_or_else(Vec::new, |c| (start..n).map(|k| c.data[k * c.width + j]).collect())
         };
         let mut cur: Vec<Vec<f64>> = if meas.current == "dq" {
             vec![col(&out, &cur_names[0], 0), col(&out, &cur_names[1], 0)]
@@ -698,17 +635,10 @@ impl Kernel {
             }
         }
 
-        let machine = sys.machines.iter().find(|x| &x.name == m).ok_or_else(|| {
-            ModelError::UnknownComponent {
-                field: "measurement.machine".into(),
-                name: m.clone(),
-                known: sys
-                    .machines
-                    .iter()
-                    .map(|x| x.name.clone())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            }
+        let machine = sys.machines.iter().find(|x| &x.name == m).ok_or_else(|| ModelError::UnknownComponent {
+            field: "measurement.machine".into(),
+            name: m.clone(),
+            known: sys.machines.iter().map(|x| x.name.clone()).collect::<Vec<_>>().join(", "),
         })?;
         let w0 = sys.profile.initial_speed();
         let shaft_hz = (w0 * sys.kappa[machine.dof]).abs() / (2.0 * std::f64::consts::PI);
@@ -716,17 +646,10 @@ impl Kernel {
         let fault_hz = lookup(&sys.stage_fault_frequency_hz(), &det.stage)?;
         // Orders on the measured shaft: right whatever the record's mean speed turns out to be.
         let mut cfg = ResidualConfig::new(sim.fs, Line::Order(mesh_hz / shaft_hz));
-        cfg.fault = if fault_hz.is_finite() {
-            Some(Line::Order(fault_hz / shaft_hz))
-        } else {
-            None
-        };
+        cfg.fault = if fault_hz.is_finite() { Some(Line::Order(fault_hz / shaft_hz)) } else { None };
         cfg.pole_pairs = machine.params.pole_pairs.round() as u32;
         cfg.component = component(&det.component).map_err(EmptError::Signal)?;
-        cfg.band = Band::Hz {
-            lo: det.band_hz[0],
-            hi: det.band_hz[1],
-        };
+        cfg.band = Band::Hz { lo: det.band_hz[0], hi: det.band_hz[1] };
         cfg.machine_harmonics = det.machine_harmonics.clone();
         cfg.n_mesh_harmonics = det.n_mesh_harmonics;
         cfg.n_sidebands = det.n_sidebands;
@@ -734,16 +657,9 @@ impl Kernel {
         cfg.map_to_time = false;
         let mut pipe = ResonanceResidual::new(cfg)?;
         let current = if meas.current == "dq" {
-            Current::Dq {
-                d: &cur[0],
-                q: &cur[1],
-            }
+            Current::Dq { d: &cur[0], q: &cur[1] }
         } else {
-            Current::Abc {
-                a: &cur[0],
-                b: &cur[1],
-                c: &cur[2],
-            }
+            Current::Abc { a: &cur[0], b: &cur[1], c: &cur[2] }
         };
         let r = pipe.run(current, &angle)?;
 
@@ -782,14 +698,11 @@ impl Kernel {
 }
 
 fn lookup(v: &[(String, f64)], stage: &str) -> Result<f64, ModelError> {
-    v.iter()
-        .find(|x| x.0 == stage)
-        .map(|x| x.1)
-        .ok_or_else(|| ModelError::UnknownComponent {
-            field: "detection.stage".into(),
-            name: stage.into(),
-            known: v.iter().map(|x| x.0.clone()).collect::<Vec<_>>().join(", "),
-        })
+    v.iter().find(|x| x.0 == stage).map(|x| x.1).ok_or_else(|| ModelError::UnknownComponent {
+        field: "detection.stage".into(),
+        name: stage.into(),
+        known: v.iter().map(|x| x.0.clone()).collect::<Vec<_>>().join(", "),
+    })
 }
 
 fn component(s: &str) -> Result<Component, SignalError> {
@@ -821,11 +734,7 @@ pub fn stat(x: &[f64], s: &str) -> f64 {
     }
     let n = x.len() as f64;
     let mean = x.iter().sum::<f64>() / n;
-    let (mn, mx) = x
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
-            (a.min(v), b.max(v))
-        });
+    let (mn, mx) = x.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
     match s {
         "mean" => mean,
         "std" => (x.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n).sqrt(),
@@ -837,61 +746,31 @@ pub fn stat(x: &[f64], s: &str) -> f64 {
     }
 }
 
-fn check_settings(
-    sys: &System,
-    meas: &Measurement,
-    det: &Detection,
-    report: &Report,
-) -> Result<(), SweepError> {
-    let setting = |field: &str, message: String| SweepError::Setting {
-        field: field.to_string(),
-        message,
-    };
+fn check_settings(sys: &System, meas: &Measurement, det: &Detection, report: &Report) -> Result<(), SweepError> {
+    let setting = |field: &str, message: String| SweepError::Setting { field: field.to_string(), message };
     if !["abc", "dq"].contains(&meas.current.as_str()) {
-        return Err(setting(
-            "measurement.current",
-            format!("`{}`: allowed \"abc\", \"dq\"", meas.current),
-        ));
+        return Err(setting("measurement.current", format!("`{}`: allowed \"abc\", \"dq\"", meas.current)));
     }
     if !["encoder", "theta"].contains(&meas.angle.as_str()) {
-        return Err(setting(
-            "measurement.angle",
-            format!("`{}`: allowed \"encoder\", \"theta\"", meas.angle),
-        ));
+        return Err(setting("measurement.angle", format!("`{}`: allowed \"encoder\", \"theta\"", meas.angle)));
     }
     if meas.adc_bits.is_some() != meas.adc_full_scale.is_some() {
-        return Err(setting(
-            "measurement.adc_bits",
-            "give adc_bits and adc_full_scale together".into(),
-        ));
+        return Err(setting("measurement.adc_bits", "give adc_bits and adc_full_scale together".into()));
     }
     component(&det.component).map_err(|_| {
-        setting(
-            "detection.component",
-            format!("`{}`: allowed \"q\", \"d\", \"magnitude\"", det.component),
-        )
+        setting("detection.component", format!("`{}`: allowed \"q\", \"d\", \"magnitude\"", det.component))
     })?;
     let chans = available_channels(sys);
     let m = &meas.machine;
-    let need: Vec<String> = if meas.current == "dq" {
-        vec![format!("{m}.i_d"), format!("{m}.i_q")]
-    } else {
-        vec![format!("{m}.i_abc")]
-    };
-    for c in need
-        .iter()
-        .chain(std::iter::once(&format!("{m}.{}", meas.angle)))
-    {
+    let need: Vec<String> =
+        if meas.current == "dq" { vec![format!("{m}.i_d"), format!("{m}.i_q")] } else { vec![format!("{m}.i_abc")] };
+    for c in need.iter().chain(std::iter::once(&format!("{m}.{}", meas.angle))) {
         if !chans.contains(c) {
             return Err(setting(
                 "measurement.machine",
                 format!(
                     "the model has no channel `{c}` (machines: {})",
-                    sys.machines
-                        .iter()
-                        .map(|x| x.name.as_str())
-                        .collect::<Vec<_>>()
-                        .join(", ")
+                    sys.machines.iter().map(|x| x.name.as_str()).collect::<Vec<_>>().join(", ")
                 ),
             ));
         }
@@ -902,20 +781,13 @@ fn check_settings(
             format!(
                 "no gear stage `{}` (stages: {})",
                 det.stage,
-                sys.stages
-                    .iter()
-                    .map(|s| s.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
+                sys.stages.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", ")
             ),
         ));
     }
     for (i, c) in report.channels.iter().enumerate() {
         if !chans.contains(&c.channel) {
-            return Err(setting(
-                &format!("report.channels[{i}].channel"),
-                format!("no channel `{}`", c.channel),
-            ));
+            return Err(setting(&format!("report.channels[{i}].channel"), format!("no channel `{}`", c.channel)));
         }
         for s in &c.stats {
             if !STATS.contains(&s.as_str()) {
@@ -934,11 +806,7 @@ fn check_settings(
 ///
 /// # Errors
 /// [`SweepError::Setting`] for `workers == 0` or a pool that cannot be built.
-pub fn run_many(
-    kernel: &Kernel,
-    indices: &[u64],
-    workers: usize,
-) -> Result<Vec<RunRow>, SweepError> {
+pub fn run_many(kernel: &Kernel, indices: &[u64], workers: usize) -> Result<Vec<RunRow>, SweepError> {
     use rayon::prelude::*;
     let pool = build_pool(workers)?;
     Ok(pool.install(|| indices.par_iter().map(|&i| kernel.run(i)).collect()))
@@ -946,19 +814,13 @@ pub fn run_many(
 
 fn build_pool(workers: usize) -> Result<rayon::ThreadPool, SweepError> {
     if workers == 0 {
-        return Err(SweepError::Setting {
-            field: "workers".into(),
-            message: "at least 1".into(),
-        });
+        return Err(SweepError::Setting { field: "workers".into(), message: "at least 1".into() });
     }
     rayon::ThreadPoolBuilder::new()
         .num_threads(workers)
         .thread_name(|i| format!("empt-sweep-{i}"))
         .build()
-        .map_err(|e| SweepError::Setting {
-            field: "workers".into(),
-            message: e.to_string(),
-        })
+        .map_err(|e| SweepError::Setting { field: "workers".into(), message: e.to_string() })
 }
 
 struct JobState {
@@ -986,25 +848,14 @@ impl SweepJob {
     ///
     /// # Errors
     /// [`SweepError::Setting`] for `workers == 0` or a pool that cannot be built.
-    pub fn start(
-        kernel: Arc<Kernel>,
-        chunks: Vec<Vec<u64>>,
-        workers: usize,
-    ) -> Result<SweepJob, SweepError> {
+    pub fn start(kernel: Arc<Kernel>, chunks: Vec<Vec<u64>>, workers: usize) -> Result<SweepJob, SweepError> {
         let pool = build_pool(workers)?;
         let total: usize = chunks.iter().map(Vec::len).sum();
-        let work: Vec<(usize, u64)> = chunks
-            .iter()
-            .enumerate()
-            .flat_map(|(c, ix)| ix.iter().map(move |&i| (c, i)))
-            .collect();
+        let work: Vec<(usize, u64)> =
+            chunks.iter().enumerate().flat_map(|(c, ix)| ix.iter().map(move |&i| (c, i))).collect();
         let sizes: Vec<usize> = chunks.iter().map(Vec::len).collect();
         let state = Arc::new((
-            Mutex::new(JobState {
-                partial: BTreeMap::new(),
-                finished: Vec::new(),
-                running: true,
-            }),
+            Mutex::new(JobState { partial: BTreeMap::new(), finished: Vec::new(), running: true }),
             Condvar::new(),
         ));
         let cancel = Arc::new(AtomicBool::new(false));
@@ -1050,13 +901,7 @@ impl SweepJob {
             }
             cv.notify_all();
         });
-        Ok(SweepJob {
-            state,
-            cancel,
-            done,
-            total,
-            handle: Mutex::new(Some(handle)),
-        })
+        Ok(SweepJob { state, cancel, done, total, handle: Mutex::new(Some(handle)) })
     }
 
     /// Runs finished so far, and in all.

@@ -13,20 +13,15 @@ use super::SweepError;
 use serde_json::Value;
 
 /// Alternatives of which the core wants exactly one, keyed by the object's `kind` or `type`.
-const EXCLUSIVE: &[(&str, &[&str])] = &[
-    ("resistive_load", &["resistance", "torque", "power"]),
-    ("coupling", &["stiffness", "shaft"]),
-];
+const EXCLUSIVE: &[(&str, &[&str])] =
+    &[("resistive_load", &["resistance", "torque", "power"]), ("coupling", &["stiffness", "shaft"])];
 
 /// Split `a.b[0].c` into `["a", "b", "0", "c"]`.
 ///
 /// # Errors
 /// [`SweepError::Path`] for an empty path, an empty segment or an unclosed bracket.
 pub fn split_path(path: &str) -> Result<Vec<String>, SweepError> {
-    let bad = |why: &str| SweepError::Path {
-        path: path.to_string(),
-        message: why.to_string(),
-    };
+    let bad = |why: &str| SweepError::Path { path: path.to_string(), message: why.to_string() };
     let mut out = Vec::new();
     for part in path.split('.') {
         let mut rest = part;
@@ -78,31 +73,18 @@ fn describe(v: &Value) -> &'static str {
 /// index out of range, or a segment into a number.
 pub fn apply_model_path(model: &mut Value, path: &str, value: &Value) -> Result<(), SweepError> {
     let segs = split_path(path)?;
-    let err = |message: String| SweepError::Path {
-        path: path.to_string(),
-        message,
-    };
+    let err = |message: String| SweepError::Path { path: path.to_string(), message };
     let first = &segs[0];
-    let root = model
-        .as_object_mut()
-        .ok_or_else(|| err("the model description is not a table".into()))?;
+    let root = model.as_object_mut().ok_or_else(|| err("the model description is not a table".into()))?;
     let names: Vec<String> = root
         .get("components")
         .and_then(Value::as_array)
-        .map(|cs| {
-            cs.iter()
-                .filter_map(|c| c.get("name").and_then(Value::as_str).map(str::to_string))
-                .collect()
-        })
+        .map(|cs| cs.iter().filter_map(|c| c.get("name").and_then(Value::as_str).map(str::to_string)).collect())
         .unwrap_or_default();
     let mut node: &mut Value = if names.iter().any(|n| n == first) {
-        let comps = root
-            .get_mut("components")
-            .and_then(Value::as_array_mut)
-            .ok_or_else(|| err("no components".into()))?;
-        let pos = comps
-            .iter()
-            .position(|c| c.get("name").and_then(Value::as_str) == Some(first.as_str()));
+        let comps =
+            root.get_mut("components").and_then(Value::as_array_mut).ok_or_else(|| err("no components".into()))?;
+        let pos = comps.iter().position(|c| c.get("name").and_then(Value::as_str) == Some(first.as_str()));
         match pos {
             Some(p) => &mut comps[p],
             None => return Err(err(format!("no component named `{first}`"))),
@@ -112,23 +94,14 @@ pub fn apply_model_path(model: &mut Value, path: &str, value: &Value) -> Result<
             root.insert(first.clone(), value.clone());
             return Ok(());
         }
-        root.get_mut(first.as_str())
-            .ok_or_else(|| err(format!("the model has no `{first}`")))?
+        root.get_mut(first.as_str()).ok_or_else(|| err(format!("the model has no `{first}`")))?
     } else {
-        return Err(err(format!(
-            "no component named `{first}`; components are {}",
-            names.join(", ")
-        )));
+        return Err(err(format!("no component named `{first}`; components are {}", names.join(", "))));
     };
     if segs.len() == 1 {
-        return Err(err(
-            "a path must name a field of the component (e.g. `coupling2.stiffness`)".into(),
-        ));
+        return Err(err("a path must name a field of the component (e.g. `coupling2.stiffness`)".into()));
     }
-    if segs.len() == 2
-        && (segs[1] == "name" || segs[1] == "type")
-        && names.iter().any(|n| n == first)
-    {
+    if segs.len() == 2 && (segs[1] == "name" || segs[1] == "type") && names.iter().any(|n| n == first) {
         return Err(err(format!("a component's `{}` cannot be varied", segs[1])));
     }
     let mut walked = first.clone();
@@ -140,21 +113,12 @@ pub fn apply_model_path(model: &mut Value, path: &str, value: &Value) -> Result<
     match node {
         Value::Array(items) => {
             let n = items.len();
-            let i: usize = last
-                .parse()
-                .map_err(|_| err(format!("`{walked}` is a list: index it with [i]")))?;
-            let slot = items
-                .get_mut(i)
-                .ok_or_else(|| err(format!("`{walked}` has {n} elements, no [{i}]")))?;
+            let i: usize = last.parse().map_err(|_| err(format!("`{walked}` is a list: index it with [i]")))?;
+            let slot = items.get_mut(i).ok_or_else(|| err(format!("`{walked}` has {n} elements, no [{i}]")))?;
             *slot = value.clone();
         }
         Value::Object(map) => {
-            let tag = map
-                .get("kind")
-                .or_else(|| map.get("type"))
-                .and_then(Value::as_str)
-                .unwrap_or("")
-                .to_string();
+            let tag = map.get("kind").or_else(|| map.get("type")).and_then(Value::as_str).unwrap_or("").to_string();
             for (t, group) in EXCLUSIVE {
                 if *t == tag && group.contains(&last.as_str()) {
                     for other in group.iter().filter(|o| **o != last.as_str()) {
@@ -168,12 +132,7 @@ pub fn apply_model_path(model: &mut Value, path: &str, value: &Value) -> Result<
                 map.insert(last.clone(), value.clone());
             }
         }
-        other => {
-            return Err(err(format!(
-                "`{walked}` is {}, not a table or a list",
-                describe(other)
-            )))
-        }
+        other => return Err(err(format!("`{walked}` is {}, not a table or a list", describe(other)))),
     }
     Ok(())
 }
@@ -182,22 +141,16 @@ fn step<'a>(node: &'a mut Value, seg: &str, walked: &str) -> Result<&'a mut Valu
     match node {
         Value::Array(items) => {
             let n = items.len();
-            let i: usize = seg
-                .parse()
-                .map_err(|_| format!("`{walked}` is a list: index it with [i]"))?;
-            items.get_mut(i).ok_or_else(|| {
-                format!("`{walked}` has {n} elements, no [{i}] (give the base model one to vary)")
-            })
+            let i: usize = seg.parse().map_err(|_| format!("`{walked}` is a list: index it with [i]"))?;
+            items
+                .get_mut(i)
+                .ok_or_else(|| format!("`{walked}` has {n} elements, no [{i}] (give the base model one to vary)"))
         }
         Value::Object(map) => {
             let keys: Vec<String> = map.keys().cloned().collect();
-            map.get_mut(seg)
-                .ok_or_else(|| format!("`{walked}` has no `{seg}` (it has: {})", keys.join(", ")))
+            map.get_mut(seg).ok_or_else(|| format!("`{walked}` has no `{seg}` (it has: {})", keys.join(", ")))
         }
-        other => Err(format!(
-            "`{walked}` is {}, not a table or a list",
-            describe(other)
-        )),
+        other => Err(format!("`{walked}` is {}, not a table or a list", describe(other))),
     }
 }
 
@@ -206,16 +159,9 @@ fn step<'a>(node: &'a mut Value, seg: &str, walked: &str) -> Result<&'a mut Valu
 ///
 /// # Errors
 /// [`SweepError::Path`] as [`apply_model_path`].
-pub fn apply_settings_path(
-    settings: &mut Value,
-    path: &str,
-    value: &Value,
-) -> Result<(), SweepError> {
+pub fn apply_settings_path(settings: &mut Value, path: &str, value: &Value) -> Result<(), SweepError> {
     let segs = split_path(path)?;
-    let err = |message: String| SweepError::Path {
-        path: path.to_string(),
-        message,
-    };
+    let err = |message: String| SweepError::Path { path: path.to_string(), message };
     if segs.len() < 2 {
         return Err(err("name a field, e.g. `measurement.snr_db`".into()));
     }
@@ -233,12 +179,8 @@ pub fn apply_settings_path(
         }
         Value::Array(items) => {
             let n = items.len();
-            let i: usize = last
-                .parse()
-                .map_err(|_| err(format!("`{walked}` is a list")))?;
-            let slot = items
-                .get_mut(i)
-                .ok_or_else(|| err(format!("`{walked}` has {n} elements, no [{i}]")))?;
+            let i: usize = last.parse().map_err(|_| err(format!("`{walked}` is a list")))?;
+            let slot = items.get_mut(i).ok_or_else(|| err(format!("`{walked}` has {n} elements, no [{i}]")))?;
             *slot = value.clone();
             Ok(())
         }

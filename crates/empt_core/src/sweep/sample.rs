@@ -67,12 +67,7 @@ impl Dist {
     /// # Errors
     /// [`SweepError::Distribution`] naming the parameter and what is wrong.
     pub fn validate(&self, parameter: &str) -> Result<(), SweepError> {
-        let bad = |message: String| {
-            Err(SweepError::Distribution {
-                parameter: parameter.to_string(),
-                message,
-            })
-        };
+        let bad = |message: String| Err(SweepError::Distribution { parameter: parameter.to_string(), message });
         let finite = |name: &str, v: f64| -> Result<(), SweepError> {
             if v.is_finite() {
                 Ok(())
@@ -85,17 +80,13 @@ impl Dist {
         };
         match self {
             Dist::Fixed { .. } => Ok(()),
-            Dist::Grid { values } if values.is_empty() => {
-                bad("grid needs at least one value".into())
-            }
+            Dist::Grid { values } if values.is_empty() => bad("grid needs at least one value".into()),
             Dist::Grid { .. } => Ok(()),
             Dist::Uniform { low, high } => {
                 finite("low", *low)?;
                 finite("high", *high)?;
                 if high < low {
-                    return bad(format!(
-                        "uniform needs low <= high, got low = {low}, high = {high}"
-                    ));
+                    return bad(format!("uniform needs low <= high, got low = {low}, high = {high}"));
                 }
                 Ok(())
             }
@@ -121,15 +112,9 @@ impl Dist {
                 }
                 if let Some(w) = weights {
                     if w.len() != values.len() {
-                        return bad(format!(
-                            "choice has {} values but {} weights",
-                            values.len(),
-                            w.len()
-                        ));
+                        return bad(format!("choice has {} values but {} weights", values.len(), w.len()));
                     }
-                    if w.iter().any(|x| !(x.is_finite() && *x >= 0.0))
-                        || w.iter().sum::<f64>() <= 0.0
-                    {
+                    if w.iter().any(|x| !(x.is_finite() && *x >= 0.0)) || w.iter().sum::<f64>() <= 0.0 {
                         return bad("choice weights must be finite, >= 0 and not all 0".into());
                     }
                 }
@@ -167,10 +152,7 @@ impl Dist {
         let num = |v: f64| serde_json::Number::from_f64(v).map_or(Value::Null, Value::Number);
         match self {
             Dist::Fixed { value } => (value.clone(), None),
-            Dist::Grid { values } => (
-                values[grid_index % values.len()].clone(),
-                Some(grid_index % values.len()),
-            ),
+            Dist::Grid { values } => (values[grid_index % values.len()].clone(), Some(grid_index % values.len())),
             Dist::Uniform { low, high } => {
                 let u: f64 = rng.random();
                 (num(low + (high - low) * u), None)
