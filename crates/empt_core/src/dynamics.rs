@@ -408,11 +408,17 @@ impl<'a> Dynamics<'a> {
         self.n_rhs += 1;
         let sys = self.sys;
         let nf = sys.n_free;
-        self.load_coordinates(t, y);
+        // with every DOF free and every element in the assembled matrix, q and u are read from
+        // y in place (no copy into the scratch coordinates)
+        let direct = nf == sys.dofs.len() && self.general.is_empty();
+        if !direct {
+            self.load_coordinates(t, y);
+        }
         let (phi, w, alpha) = sys.profile.state(t);
         self.force[nf..].iter_mut().for_each(|f| *f = 0.0);
+        let (q, u): (&[f64], &[f64]) = if direct { (&y[..nf], &y[nf..2 * nf]) } else { (&self.q[..], &self.u[..]) };
         {
-            let (q, u, m) = (&self.q[..], &self.u[..], &self.mat);
+            let m = &self.mat;
             let force = &mut self.force[..nf];
             let (start, col, mk, mc) = (&m.start[..=nf], &m.col[..], &m.k[..], &m.c[..]);
             assert!(u.len() == q.len() && mk.len() == col.len() && mc.len() == col.len());
@@ -450,7 +456,7 @@ impl<'a> Dynamics<'a> {
             }
         }
         for dr in &sys.drags {
-            let wa = sys.kappa[dr.dof] * w + self.u[dr.dof];
+            let wa = sys.kappa[dr.dof] * w + u[dr.dof];
             self.force[dr.dof] -= dr.model.torque(wa);
         }
         for tq in &sys.torques {
@@ -462,7 +468,7 @@ impl<'a> Dynamics<'a> {
         }
         for mi in 0..sys.machines.len() {
             let m = &sys.machines[mi];
-            let wm = sys.kappa[m.dof] * w + self.u[m.dof];
+            let wm = sys.kappa[m.dof] * w + u[m.dof];
             let ev = self.machine(mi, t, y, wm);
             self.force[m.dof] += ev.torque;
             for k in 0..m.n_states() {
