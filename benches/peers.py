@@ -58,37 +58,60 @@ def _outputs(tb, t, Y, k=None):
 
 
 # ---------------------------------------------------------------- empt
-def empt_rows(m, duration, ref, repeat):
-    rows = []
+def _interleaved(jobs, repeat):
+    """Time every job `repeat` times, round-robin (one run of each job per round), and keep each
+    job's minimum and its last result. A shared machine's slow spells then fall on every solver
+    alike instead of on whichever happened to run during them."""
+    best = [math.inf] * len(jobs)
+    last = [None] * len(jobs)
+    for _ in range(repeat):
+        for i, (_, run) in enumerate(jobs):
+            t0 = time.perf_counter()
+            last[i] = run()
+            best[i] = min(best[i], time.perf_counter() - t0)
+    return best, last
+
+
+def empt_jobs(m, duration):
+    import empt
+
+    jobs = []
     for rtol in [1e-2, 3e-3, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8]:
-        wall, res = run_empt(m, duration, "dopri5", rtol=rtol, repeat=repeat)
-        ef, es = errors(res[FORCE], res[CURRENT][:, 0], ref)
-        rows.append(_row(f"empt dopri5 rtol {rtol:g}", "empt dopri5", wall, duration, ef, es, steps=res.stats["steps"]))
+        jobs.append(((f"empt dopri5 rtol {rtol:g}", "empt dopri5"),
+                     lambda rtol=rtol: empt.simulate(m, duration, FS, method="dopri5", rtol=rtol, channels=CHANNELS)))
     for dt in [40e-6, 20e-6, 10e-6, 5e-6, 2.5e-6]:
-        wall, res = run_empt(m, duration, "galpha", dt=dt, repeat=repeat)
-        ef, es = errors(res[FORCE], res[CURRENT][:, 0], ref)
-        rows.append(_row(f"empt galpha dt {dt * 1e6:g} us", "empt galpha", wall, duration, ef, es, steps=res.stats["steps"]))
-    return rows
+        jobs.append(((f"empt galpha dt {dt * 1e6:g} us", "empt galpha"),
+                     lambda dt=dt: empt.simulate(m, duration, FS, method="galpha", dt=dt, channels=CHANNELS)))
+    return jobs
 
 
-# ---------------------------------------------------------------- numba RK4, located switches
-def numba_rows(tb, duration, ref, repeat):
+def numba_jobs(tb, duration):
+    """The numba jobs, or a failure row if numba does not install or compile."""
     try:
         from . import numba_testbed as nt
         nt.warm_up(tb)
     except Exception as exc:
-        return [_fail("numba RK4 + located switches", "numba RK4", f"not available: {exc!r}")]
+        return [], [_fail("numba RK4 + located switches", "numba RK4", f"not available: {exc!r}")]
+    return [((f"numba RK4 located, dt {20 / k:g} us", "numba RK4 located"),
+             lambda k=k: nt.run(tb, duration, FS, steps_per_sample=k)) for k in [1, 2, 4, 8]], []
+
+
+def fast_rows(m, tb, duration, ref, repeat):
+    """empt (both methods) and numba, timed interleaved."""
+    nj, failed = numba_jobs(tb, duration)
+    jobs = empt_jobs(m, duration) + nj
+    best, last = _interleaved(jobs, repeat)
     rows = []
-    for m in [1, 2, 4, 8]:
-        best = math.inf
-        for _ in range(repeat):
-            t0 = time.perf_counter()
-            t, Y, K, steps, events = nt.run(tb, duration, FS, steps_per_sample=m)
-            best = min(best, time.perf_counter() - t0)
-        F, ia = _outputs(tb, t, Y, K)
-        ef, es = errors(F, ia, ref)
-        rows.append(_row(f"numba RK4 located, dt {20 / m:g} us", "numba RK4 located", best, duration, ef, es, steps=int(steps)))
-    return rows
+    for ((label, family), _), wall, res in zip(jobs, best, last):
+        if family.startswith("empt"):
+            ef, es = errors(res[FORCE], res[CURRENT][:, 0], ref)
+            steps = res.stats["steps"]
+        else:
+            t, Y, K, steps, events = res
+            F, ia = _outputs(tb, t, Y, K)
+            ef, es = errors(F, ia, ref)
+        rows.append(_row(label, family, wall, duration, ef, es, steps=int(steps)))
+    return rows + failed
 
 
 # ---------------------------------------------------------------- SUNDIALS CVODE
@@ -488,25 +511,24 @@ def plot_growth(g, path):
 
 # ---------------------------------------------------------------- summary and tables
 def wall_at(rows, family, target=1e-3):
-    """Wall time of `family` at mesh-force error `target`: log-log interpolation between the
-    two runs that bracket it, or extrapolation from the two nearest (flagged)."""
+    """Wall time of `family` at mesh-force error `target`, read off its work-precision front
+    (the runs no more-accurate run beats on time): log-log interpolation between the two front
+    runs that bracket the target; if every front run is more accurate than the target, the
+    cheapest of them, an upper bound (flagged "bound"); if none is, no value. Returns
+    (wall, flag) with flag False, "bound" or None."""
     pts = sorted({(r["force_err"], r["wall_s"]) for r in rows if r.get("family") == family and "force_err" in r})
-    pts = [p for p in pts if p[0] > 0]
-    if len(pts) < 2:
-        # one run: an upper bound if it is at least as accurate as the target, else nothing
-        return (pts[0][1], "bound") if pts and pts[0][0] <= target else (None, False)
-    lo = [p for p in pts if p[0] <= target]
-    hi = [p for p in pts if p[0] > target]
+    front = []
+    for e, w in pts:  # ascending error: keep a run only if it is cheaper than every more accurate one
+        if not front or w < front[-1][1]:
+            front.append((e, w))
+    lo = [p for p in front if p[0] <= target]
+    hi = [p for p in front if p[0] > target]
     if lo and hi:
-        (e0, w0), (e1, w1), extra = lo[-1], hi[0], False
-    elif lo:  # every run more accurate than the target: the two least accurate
-        (e0, w0), (e1, w1), extra = lo[-2], lo[-1], True
-    else:
-        (e0, w0), (e1, w1), extra = hi[0], hi[1], True
-    if e0 == e1:
-        return min(w0, w1), extra
-    slope = math.log(w1 / w0) / math.log(e1 / e0)
-    return w0 * (target / e0) ** slope, extra
+        (e0, w0), (e1, w1) = lo[-1], hi[0]
+        return w0 * (target / e0) ** (math.log(w1 / w0) / math.log(e1 / e0)), False
+    if lo:
+        return lo[-1][1], "bound"
+    return None, None
 
 
 def summary(rows, targets=(1e-3, 1e-5)):
@@ -525,13 +547,12 @@ def summary(rows, targets=(1e-3, 1e-5)):
         key = f"{tg:g}"
         emp = [e for e in out if e["family"] == "empt dopri5"]
         peers = [e for e in out if not e["family"].startswith("empt") and e[key]["wall_s"]]
-        # a bound from a single run is not an estimate at the target: compare only real ones,
-        # unless a bound is already faster
-        peers = [e for e in peers if e[key]["extrapolated"] != "bound"] or peers
+
         if emp and peers:
             best = min(peers, key=lambda e: e[key]["wall_s"])
             emp[0][key]["best_peer"] = best["family"]
             emp[0][key]["speedup"] = best[key]["wall_s"] / emp[0][key]["wall_s"]
+            emp[0][key]["bounds"] = [emp[0][key]["extrapolated"] == "bound", best[key]["extrapolated"] == "bound"]
     return out
 
 
@@ -543,7 +564,7 @@ def _table(summ, rows):
         for key in ("0.001", "1e-05"):
             w = e[key]["wall_s"]
             x = e[key]["extrapolated"]
-            cells.append("n/a" if w is None else ("<= " if x == "bound" else "") + f"{w:.3f}" + (" (extrap.)" if x is True else ""))
+            cells.append("not reached" if w is None else ("<= " if x == "bound" else "") + f"{w:.3f}")
         fr = [r for r in rows if r.get("family") == e["family"] and "force_err" in r]
         c = min(fr, key=lambda r: r["wall_s"])
         lines.append(f"| {e['family']} | {cells[0]} | {cells[1]} | {c['wall_s']:.3f}, {c['force_err']:.1e} |")
@@ -556,7 +577,12 @@ def _table(summ, rows):
         if emp and "speedup" in emp[key]:
             notes.append(f"at error {name} empt dopri5 is {emp[key]['speedup']:.2f}x faster than the best peer "
                          f"({emp[key]['best_peer']})")
-    return "\n".join(lines) + "\n\n" + "; ".join(notes) + "."
+    notes_head = ("Wall at an error is read off each solver's work-precision front: log-log interpolation "
+                  "between the two runs that bracket it, or, marked <=, the cheapest run at least that "
+                  "accurate (an upper bound; numba's coarsest step is the 20 us output period)")
+    notes.insert(0, notes_head)
+    tail = "; ".join(notes[1:])
+    return "\n".join(lines) + "\n\n" + notes[0] + ".\n\n" + tail[:1].upper() + tail[1:] + "."
 
 
 def write_tables(payload, paths=None):
@@ -578,17 +604,63 @@ def write_tables(payload, paths=None):
             full.append(f"| {r['solver']} | {r['wall_s']:.3f} | {r['rtf']:.1f} | {r['force_err']:.2e} | {r['band_err']:.2e} |")
         else:
             full.append(f"| {r['solver']} | {r.get('skipped', '')} | | | |")
-    blocks = {root / "README.md": block, root / "docs" / "benchmarks.md": block + "\n\nEvery run:\n\n" + "\n".join(full)}
-    for path, text in (paths or blocks).items():
+    blocks = {(root / "README.md", "peers"): block,
+              (root / "docs" / "benchmarks.md", "peers"): block + "\n\nEvery run:\n\n" + "\n".join(full)}
+    if payload.get("growth"):
+        blocks[(root / "docs" / "benchmarks.md", "growth")] = _growth_table(payload["growth"])
+    if payload.get("memory"):
+        blocks[(root / "docs" / "benchmarks.md", "memory")] = _memory_table(payload["memory"])
+    for (path, tag), text in (paths or blocks).items():
         src = path.read_text()
-        b, e = "<!-- peers:begin -->", "<!-- peers:end -->"
+        b, e = f"<!-- {tag}:begin -->", f"<!-- {tag}:end -->"
         if b not in src or e not in src:
             print(f"  {path.name}: no {b} block, not updated", flush=True)
             continue
         pre, rest = src.split(b, 1)
         _, post = rest.split(e, 1)
         path.write_text(pre + b + "\n" + text + "\n" + e + post)
-        print(f"  wrote the table into {path.relative_to(root)}", flush=True)
+        print(f"  wrote the {tag} block into {path.relative_to(root)}", flush=True)
+
+
+def _growth_table(g):
+    lines = ["| model | DOFs | wall (s) for 0.5 s | steps | events | us per step |", "|---|---|---|---|---|---|"]
+    for r in g.get("stages", []):
+        lines.append(f"| {r['stages']} stages | {r['dofs']} | {r['wall_s']:.3f} | {r['steps']} | {r['events']} | {r['us_per_step']:.2f} |")
+    for r in g["planets"]:
+        lines.append(f"| testbed, {r['planets']} planets per stage | {r.get('dofs', '')} | {r['wall_s']:.3f} | {r['steps']} | {r['events']} | "
+                     f"{1e6 * r['wall_s'] / r['steps']:.2f} |")
+    lines.append("")
+    lines.append("| duration (s) | " + " | ".join(f"{r['duration']:g}" for r in g["duration"]) + " |")
+    lines.append("|---|" + "---|" * len(g["duration"]))
+    lines.append("| wall (s) | " + " | ".join(f"{r['wall_s']:.2f}" for r in g["duration"]) + " |")
+    lines.append("")
+    ex = [f"planets {g['planets_exponent']:.2f}"]
+    if "dofs_exponent" in g:
+        ex.append(f"DOFs over the chains {g['dofs_exponent']:.2f} (cost per step {g['dofs_exponent_per_step']:.2f})")
+    ex.append(f"duration {g['duration_exponent']:.2f}")
+    d = g["duration"]
+    if all("steps" in r for r in d):
+        ex.append(f"steps against duration {_fit([r['duration'] for r in d], [r['steps'] for r in d]):.2f} "
+                  f"(wall per step {min(1e6 * r['wall_s'] / r['steps'] for r in d):.2f}-"
+                  f"{max(1e6 * r['wall_s'] / r['steps'] for r in d):.2f} us)")
+    lines.append("Fitted exponents (log-log least squares): " + ", ".join(ex) + ".")
+    return "\n".join(lines)
+
+
+def _memory_table(mem):
+    durs = sorted({r["duration"] for r in mem})
+    names = list(dict.fromkeys(r["channels"] for r in mem))
+    lines = ["| recorded | " + " | ".join(f"{d:g} s" for d in durs) + " |", "|---|" + "---|" * len(durs)]
+    for nm in names:
+        cells = []
+        for d in durs:
+            r = next((x for x in mem if x["channels"] == nm and x["duration"] == d), None)
+            if r is None or "error" in r:
+                cells.append("failed")
+            else:
+                cells.append(f"+{r['increase_mb']:.0f} MB ({r['values'] * 8 / 2**20:.0f} MB of samples)")
+        lines.append(f"| {nm} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def main(argv=None):
@@ -620,13 +692,9 @@ def main(argv=None):
         ref = reference(a.duration)
         print("| solver | wall (s) | x real time | mesh-force error / ripple | 400-500 Hz current error |")
         print("|---|---|---|---|---|", flush=True)
-        # empt and numba (the two fastest) are timed in two passes a few minutes apart and the
-        # minimum kept, so a slow spell of a shared machine does not favour either
-        rows = empt_rows(m, a.duration, ref, a.repeat) + numba_rows(tb, a.duration, ref, a.repeat)
-        second = empt_rows(m, a.duration, ref, a.repeat) + numba_rows(tb, a.duration, ref, a.repeat)
-        for r, r2 in zip(rows, second):
-            if "wall_s" in r and "wall_s" in r2 and r2["wall_s"] < r["wall_s"]:
-                r["wall_s"], r["rtf"] = r2["wall_s"], r2["rtf"]
+        # empt and numba (the two fastest) are timed interleaved, run by run, so a slow spell of
+        # a shared machine does not favour either
+        rows = fast_rows(m, tb, a.duration, ref, a.repeat)
         rows += diffsol_rows(tb, a.duration, ref, a.max_wall)
         rows += diffrax_rows(tb, a.duration, ref, a.max_wall)
         rows += cvode_rows(tb, a.duration, ref, a.max_wall)
