@@ -59,13 +59,18 @@ def _outputs(tb, t, Y, k=None):
 
 # ---------------------------------------------------------------- empt
 def _interleaved(jobs, repeat):
-    """Time every job `repeat` times, round-robin (one run of each job per round), and keep each
-    job's minimum and its last result. A shared machine's slow spells then fall on every solver
-    alike instead of on whichever happened to run during them."""
+    """Time every job `repeat` times, round-robin (one run of each job per round, the order
+    rotated from round to round), and keep each job's minimum and its last result. A shared
+    machine's slow spells then fall on every solver alike instead of on whichever happened to
+    run during them."""
     best = [math.inf] * len(jobs)
     last = [None] * len(jobs)
-    for _ in range(repeat):
-        for i, (_, run) in enumerate(jobs):
+    for rnd in range(repeat):
+        # rotate the order each round: the first runs of a round were seen to be slower
+        # (after the long galpha and numba runs), which biased whichever job came first
+        for k in range(len(jobs)):
+            i = (k + rnd * 5) % len(jobs)
+            run = jobs[i][1]
             t0 = time.perf_counter()
             last[i] = run()
             best[i] = min(best[i], time.perf_counter() - t0)
