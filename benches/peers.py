@@ -519,8 +519,8 @@ def wall_at(rows, family, target=1e-3):
     """Wall time of `family` at mesh-force error `target`, read off its work-precision front
     (the runs no more-accurate run beats on time): log-log interpolation between the two front
     runs that bracket the target; if every front run is more accurate than the target, the
-    cheapest of them, an upper bound (flagged "bound"); if none is, no value. Returns
-    (wall, flag) with flag False, "bound" or None."""
+    cheapest of them, an upper bound; if none is, no value. Returns (wall or None, whether
+    the wall is an upper bound)."""
     pts = sorted({(r["force_err"], r["wall_s"]) for r in rows if r.get("family") == family and "force_err" in r})
     front = []
     for e, w in pts:  # ascending error: keep a run only if it is cheaper than every more accurate one
@@ -532,8 +532,8 @@ def wall_at(rows, family, target=1e-3):
         (e0, w0), (e1, w1) = lo[-1], hi[0]
         return w0 * (target / e0) ** (math.log(w1 / w0) / math.log(e1 / e0)), False
     if lo:
-        return lo[-1][1], "bound"
-    return None, None
+        return lo[-1][1], True
+    return None, False
 
 
 def summary(rows, targets=(1e-3, 1e-5)):
@@ -545,8 +545,8 @@ def summary(rows, targets=(1e-3, 1e-5)):
     for f in fams:
         entry = {"family": f}
         for tg in targets:
-            w, extra = wall_at(rows, f, tg)
-            entry[f"{tg:g}"] = {"wall_s": w, "extrapolated": extra}
+            w, bound = wall_at(rows, f, tg)
+            entry[f"{tg:g}"] = {"wall_s": w, "upper_bound": bound}
         out.append(entry)
     for tg in targets:
         key = f"{tg:g}"
@@ -557,7 +557,6 @@ def summary(rows, targets=(1e-3, 1e-5)):
             best = min(peers, key=lambda e: e[key]["wall_s"])
             emp[0][key]["best_peer"] = best["family"]
             emp[0][key]["speedup"] = best[key]["wall_s"] / emp[0][key]["wall_s"]
-            emp[0][key]["bounds"] = [emp[0][key]["extrapolated"] == "bound", best[key]["extrapolated"] == "bound"]
     return out
 
 
@@ -568,8 +567,7 @@ def _table(summ, rows):
         cells = []
         for key in ("0.001", "1e-05"):
             w = e[key]["wall_s"]
-            x = e[key]["extrapolated"]
-            cells.append("not reached" if w is None else ("<= " if x == "bound" else "") + f"{w:.3f}")
+            cells.append("not reached" if w is None else ("<= " if e[key]["upper_bound"] else "") + f"{w:.3f}")
         fr = [r for r in rows if r.get("family") == e["family"] and "force_err" in r]
         c = min(fr, key=lambda r: r["wall_s"])
         lines.append(f"| {e['family']} | {cells[0]} | {cells[1]} | {c['wall_s']:.3f}, {c['force_err']:.1e} |")

@@ -58,37 +58,41 @@ pub struct Dynamics<'a> {
     row_start: Vec<usize>,
     row_dof: Vec<usize>,
     row_coef: Vec<f64>,
-    /// elements with a transmission error or backlash take the general path
-    plain: Vec<bool>,
-    /// the plain elements with at most `PACK` row entries; their forces on the free DOFs are
-    /// assembled into `mat` (stiffness refreshed with the modes, damping constant)
-    packed: Vec<PackedElement>,
+    /// the plain elements, whose forces on the free DOFs are assembled into `mat` (stiffness
+    /// refreshed with the modes, damping constant)
+    assembled: Vec<AssembledElement>,
     mat: ForceMatrix,
-    /// elements not in `packed`
+    /// elements with a transmission error or backlash: evaluated one by one
     general: Vec<usize>,
     /// 1 / inertia of every free DOF
     inv_inertia: Vec<f64>,
     pub n_rhs: u64,
 }
 
-/// Row entries per packed element (meshes have 3: sun or ring, carrier, planet).
-const PACK: usize = 4;
-
-/// A plain element (force `k d + c d'`, `d = a^T q`) with at most `PACK` row entries, and for
-/// each pair of entries (a, b) the slot of `K[a][b]` in the assembled matrix (`NO_SLOT` if row a
-/// is a prescribed DOF).
+/// A plain element (force `k d + c d'`, `d = a^T q`) and, for each pair (a, b) of its row
+/// entries (row-major, `len x len`), the slot of `K[a][b]` in the assembled matrix (`None` if
+/// row a is a prescribed DOF).
 #[derive(Debug, Clone)]
-struct PackedElement {
+struct AssembledElement {
     element: usize,
-    coef: [f64; PACK],
-    len: usize,
-    slot: [[usize; PACK]; PACK],
+    coef: Vec<f64>,
+    slot: Vec<Option<usize>>,
 }
 
-const NO_SLOT: usize = usize::MAX;
+impl AssembledElement {
+    /// Add `value * a a^T` (the element's stiffness or damping pattern) into `target`.
+    fn scatter(&self, value: f64, target: &mut [f64]) {
+        let n = self.coef.len();
+        for (ab, slot) in self.slot.iter().enumerate() {
+            if let Some(s) = *slot {
+                target[s] += value * self.coef[ab / n] * self.coef[ab % n];
+            }
+        }
+    }
+}
 
-/// `K` and `C` of the packed elements, rows = free DOFs, columns = all DOFs, in CSR: the
-/// packed elements' generalised forces are `-(K q + C u)`. A planetary stage couples each planet
+/// `K` and `C` of the plain elements, rows = free DOFs, columns = all DOFs, in CSR: the
+/// plain elements' generalised forces are `-(K q + C u)`. A planetary stage couples each planet
 /// with its sun and carrier only, so the pattern stays sparse (nnz ~ 4 per DOF) for long chains.
 #[derive(Debug, Clone, Default)]
 struct ForceMatrix {
@@ -99,9 +103,9 @@ struct ForceMatrix {
 }
 
 impl ForceMatrix {
-    /// The pattern of the packed elements' rows; returns the matrix (values zero) and each
-    /// element's slots.
-    fn pattern(sys: &System, elements: &[usize]) -> (ForceMatrix, Vec<[[usize; PACK]; PACK]>) {
+    /// The pattern of the given elements' rows, and the elements with their slots in it (values
+    /// zero).
+    fn pattern(sys: &System, elements: &[usize]) -> (ForceMatrix, Vec<AssembledElement>) {
         let nf = sys.n_free;
         let mut cols: Vec<Vec<usize>> = vec![vec![]; nf];
         for &e in elements {
@@ -122,27 +126,28 @@ impl ForceMatrix {
         }
         m.k = vec![0.0; m.col.len()];
         m.c = vec![0.0; m.col.len()];
-        let slot_of = |i: usize, j: usize| -> usize {
-            if i >= nf {
-                return NO_SLOT;
-            }
-            let (a, b) = (m.start[i], m.start[i + 1]);
-            a + m.col[a..b].binary_search(&j).expect("pattern holds every pair")
+        let slot_of = |i: usize, j: usize| -> Option<usize> {
+            (i < nf).then(|| {
+                let (a, b) = (m.start[i], m.start[i + 1]);
+                a + m.col[a..b].binary_search(&j).expect("pattern holds every pair")
+            })
         };
-        let slots = elements
+        let assembled = elements
             .iter()
             .map(|&e| {
                 let row = &sys.elements[e].row;
-                let mut sl = [[NO_SLOT; PACK]; PACK];
-                for (a, &(i, _)) in row.iter().enumerate() {
-                    for (b, &(j, _)) in row.iter().enumerate() {
-                        sl[a][b] = slot_of(i, j);
-                    }
+                AssembledElement {
+                    element: e,
+                    coef: row.iter().map(|r| r.1).collect(),
+                    slot: row
+                        .iter()
+                        .flat_map(|&(i, _)| row.iter().map(move |&(j, _)| (i, j)))
+                        .map(|(i, j)| slot_of(i, j))
+                        .collect(),
                 }
-                sl
             })
             .collect();
-        (m, slots)
+        (m, assembled)
     }
 }
 
@@ -181,42 +186,24 @@ impl<'a> Dynamics<'a> {
                 .collect(),
             row_dof: sys.elements.iter().flat_map(|e| e.row.iter().map(|r| r.0)).collect(),
             row_coef: sys.elements.iter().flat_map(|e| e.row.iter().map(|r| r.1)).collect(),
-            plain: sys.elements.iter().map(|e| e.te.is_empty() && e.half_backlash == 0.0).collect(),
-            packed: vec![],
+            assembled: vec![],
             mat: ForceMatrix::default(),
             general: vec![],
             inv_inertia: sys.dofs.iter().take(sys.n_free).map(|d| 1.0 / d.inertia).collect(),
             n_rhs: 0,
         };
-        let (packed, general): (Vec<usize>, Vec<usize>) =
-            (0..sys.elements.len()).partition(|&i| d.plain[i] && sys.elements[i].row.len() <= PACK);
-        let (mat, slots) = ForceMatrix::pattern(sys, &packed);
-        d.packed = packed
-            .iter()
-            .zip(slots)
-            .map(|(&e, slot)| {
-                let row = &sys.elements[e].row;
-                let mut coef = [0.0; PACK];
-                for (k, &(_, c)) in row.iter().enumerate() {
-                    coef[k] = c;
-                }
-                PackedElement { element: e, coef, len: row.len(), slot }
-            })
-            .collect();
-        d.general = general;
+        // plain elements (no transmission error, no backlash) are linear in (q, u): assembled
+        let (plain, general): (Vec<usize>, Vec<usize>) = (0..sys.elements.len())
+            .partition(|&i| sys.elements[i].te.is_empty() && sys.elements[i].half_backlash == 0.0);
+        let (mat, assembled) = ForceMatrix::pattern(sys, &plain);
         // the RHS loop indexes q and u by these columns unchecked
         assert!(mat.col.iter().all(|&j| j < n), "element rows index the DOFs");
         d.mat = mat;
-        for pe in &d.packed {
-            let c = sys.elements[pe.element].damping;
-            for a in 0..pe.len {
-                for b in 0..pe.len {
-                    if pe.slot[a][b] != NO_SLOT {
-                        d.mat.c[pe.slot[a][b]] += c * pe.coef[a] * pe.coef[b];
-                    }
-                }
-            }
+        for ae in &assembled {
+            ae.scatter(sys.elements[ae.element].damping, &mut d.mat.c);
         }
+        d.assembled = assembled;
+        d.general = general;
         d.refresh_stiffness();
         d
     }
@@ -236,15 +223,8 @@ impl<'a> Dynamics<'a> {
 
     fn assemble_stiffness(&mut self) {
         self.mat.k.iter_mut().for_each(|x| *x = 0.0);
-        for pe in &self.packed {
-            let k = self.kel[pe.element];
-            for a in 0..pe.len {
-                for b in 0..pe.len {
-                    if pe.slot[a][b] != NO_SLOT {
-                        self.mat.k[pe.slot[a][b]] += k * pe.coef[a] * pe.coef[b];
-                    }
-                }
-            }
+        for ae in &self.assembled {
+            ae.scatter(self.kel[ae.element], &mut self.mat.k);
         }
     }
 
@@ -437,21 +417,9 @@ impl<'a> Dynamics<'a> {
             }
         }
         for &e in &self.general {
-            let (a, b) = (self.row_start[e], self.row_start[e + 1]);
-            let f = if self.plain[e] {
-                let mut d = 0.0;
-                let mut v = 0.0;
-                for k in a..b {
-                    let j = self.row_dof[k];
-                    d += self.row_coef[k] * self.q[j];
-                    v += self.row_coef[k] * self.u[j];
-                }
-                self.kel[e] * d + sys.elements[e].damping * v
-            } else {
-                let (d, v) = self.deflection(e, phi, w);
-                self.element_force(e, d, v)
-            };
-            for k in a..b {
+            let (d, v) = self.deflection(e, phi, w);
+            let f = self.element_force(e, d, v);
+            for k in self.row_start[e]..self.row_start[e + 1] {
                 self.force[self.row_dof[k]] -= self.row_coef[k] * f;
             }
         }

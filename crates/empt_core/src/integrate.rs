@@ -437,7 +437,6 @@ struct Dopri5 {
     tmp: Vec<f64>,
     ynew: Vec<f64>,
     h: f64,
-    h_used: f64,
     hmax: f64,
     rtol: f64,
     abs: Vec<f64>,
@@ -456,7 +455,6 @@ impl Dopri5 {
             tmp: vec![0.0; n],
             ynew: vec![0.0; n],
             h: h0,
-            h_used: h0,
             hmax,
             rtol,
             abs,
@@ -534,7 +532,6 @@ impl Stepper for Dopri5 {
         let e = err.max(1e-10);
         let fac = (0.9 * e.powf(-0.2 + 0.75 * beta) * self.err_old.powf(beta)).clamp(0.2, 5.0);
         if err <= 1.0 {
-            self.h_used = h;
             let [c2, c3, c4, c5] = &mut self.cont;
             let (c2, c3, c4, c5) = (&mut c2[..n], &mut c3[..n], &mut c4[..n], &mut c5[..n]);
             for i in 0..n {

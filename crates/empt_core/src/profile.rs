@@ -102,37 +102,19 @@ impl SpeedProfile {
     /// Nominal speed (rad/s).
     #[must_use]
     pub fn speed(&self, t: f64) -> f64 {
-        let i = self.segment(t);
-        if i == usize::MAX {
-            return self.w[0];
-        }
-        if i + 1 >= self.t.len() {
-            return self.w[i];
-        }
-        let s = (t - self.t[i]) / (self.t[i + 1] - self.t[i]);
-        self.w[i] + s * (self.w[i + 1] - self.w[i])
+        self.state(t).1
     }
 
     /// Nominal angular acceleration (rad/s^2).
     #[must_use]
     pub fn accel(&self, t: f64) -> f64 {
-        let i = self.segment(t);
-        if i == usize::MAX || i + 1 >= self.t.len() {
-            return 0.0;
-        }
-        (self.w[i + 1] - self.w[i]) / (self.t[i + 1] - self.t[i])
+        self.state(t).2
     }
 
     /// Nominal angle (rad), the exact integral of [`Self::speed`] from 0.
     #[must_use]
     pub fn angle(&self, t: f64) -> f64 {
-        let i = self.segment(t);
-        if i == usize::MAX {
-            return self.w[0] * t;
-        }
-        let dt = t - self.t[i];
-        let a = self.accel(t);
-        self.phi[i] + self.w[i] * dt + 0.5 * a * dt * dt
+        self.state(t).0
     }
 
     /// Breakpoints where the acceleration jumps (events for the integrator).
