@@ -655,6 +655,11 @@ impl<'a> Dynamics<'a> {
             let (a1, _) = self.switch_angle_at(s, t1, p1, w1, y1);
             let sign = r0.signum();
             let (dist, target) = self.next_boundary(s, a0, sign);
+            // the expected time of this switch, at the present rate (5% margin for the
+            // vibration on top of it): steps well short of it skip the switch
+            let dt_lin = if r0 == 0.0 { 0.0 } else { dist / r0.abs() };
+            self.t_next[s] = t0 + dt_lin;
+            self.t_unc[s] = 0.05 * dt_lin;
             let travel = (a1 - a0) * sign;
             let tol = ANGLE_TOL.max(r0.abs() * EVENT_GROUP_TIME);
             let (c, ev) = if travel > dist + tol {
@@ -701,6 +706,17 @@ impl<'a> Dynamics<'a> {
             }
         }
         worst
+    }
+
+    /// The state entries an event function reads (its value depends on no other).
+    #[must_use]
+    pub fn event_states(&self, ev: &EventFn) -> Vec<usize> {
+        let nf = self.sys.n_free;
+        let row = match *ev {
+            EventFn::Angle { s, .. } => &self.sys.switches[s].coef,
+            EventFn::Gap { e, .. } => &self.sys.elements[e].row,
+        };
+        row.iter().filter(|&&(j, _)| j < nf).map(|&(j, _)| j).collect()
     }
 
     /// Value of an event function (< 0 before the event) at (t, y).

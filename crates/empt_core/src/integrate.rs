@@ -378,13 +378,13 @@ fn state_scales(sys: &System) -> (Vec<f64>, Vec<f64>) {
 }
 
 trait Stepper {
-    /// derivative at the current point (for event prediction)
-    fn derivative(&self) -> &[f64];
     fn proposed(&self) -> f64;
     /// attempt a step of size h; Ok(true) accepted (by the error test), Ok(false) rejected
     fn try_step(&mut self, dy: &mut Dynamics, t: f64, y: &[f64], h: f64, limited: bool) -> Result<bool, EmptError>;
     fn y_new(&self) -> &[f64];
     fn interpolate(&self, y: &[f64], theta: f64, out: &mut [f64]);
+    /// [`Self::interpolate`] of the entries `idx` only (the others of `out` are left as they are).
+    fn interpolate_some(&self, y: &[f64], theta: f64, idx: &[usize], out: &mut [f64]);
     fn accept(&mut self);
     fn reset(&mut self, dy: &mut Dynamics, t: f64, y: &[f64]);
     fn stats(&self, s: &mut Stats);
@@ -442,6 +442,8 @@ struct Dopri5 {
     abs: Vec<f64>,
     rel: Vec<f64>,
     rejected: u64,
+    /// the CPU has AVX2: the stage loops run in the variant compiled for it
+    avx2: bool,
     /// previous accepted error (PI step control) and whether the last attempt was rejected
     err_old: f64,
     last_rejected: bool,
@@ -460,20 +462,52 @@ impl Dopri5 {
             abs,
             rel,
             rejected: 0,
+            #[cfg(target_arch = "x86_64")]
+            avx2: std::arch::is_x86_feature_detected!("avx2"),
+            #[cfg(not(target_arch = "x86_64"))]
+            avx2: false,
             err_old: 1e-4,
             last_rejected: false,
         }
     }
 }
 
-impl Stepper for Dopri5 {
-    fn derivative(&self) -> &[f64] {
-        &self.k[0]
+impl Dopri5 {
+    /// [`Stepper::try_step`] compiled for AVX2 (4-wide vectors in the stage loops).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn try_step_avx2(
+        &mut self,
+        dy: &mut Dynamics,
+        t: f64,
+        y: &[f64],
+        h: f64,
+        limited: bool,
+    ) -> Result<bool, EmptError> {
+        self.step(dy, t, y, h, limited)
     }
-    fn proposed(&self) -> f64 {
-        self.h.min(self.hmax)
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn dense_avx2(&self, y: &[f64], th: f64, out: &mut [f64]) {
+        self.dense(y, th, out)
     }
-    fn try_step(&mut self, dy: &mut Dynamics, t: f64, y: &[f64], h: f64, limited: bool) -> Result<bool, EmptError> {
+
+    /// Hairer's dense output of DOPRI5 (contd5), coefficients from the last step.
+    #[inline(always)]
+    fn dense(&self, y: &[f64], th: f64, out: &mut [f64]) {
+        let n = y.len();
+        let th1 = 1.0 - th;
+        let [c2, c3, c4, c5] = &self.cont;
+        let (c2, c3, c4, c5, out) = (&c2[..n], &c3[..n], &c4[..n], &c5[..n], &mut out[..n]);
+        for i in 0..n {
+            out[i] = y[i] + th * (c2[i] + th1 * (c3[i] + th * (c4[i] + th1 * c5[i])));
+        }
+    }
+
+    /// One trial step (the body of [`Stepper::try_step`], inlined into each compiled variant).
+    #[inline(always)]
+    fn step(&mut self, dy: &mut Dynamics, t: f64, y: &[f64], h: f64, limited: bool) -> Result<bool, EmptError> {
         let n = y.len();
         let [k1, k2, k3, k4, k5, k6, k7] = &mut self.k;
         // slices of one length, so the stage loops compile without bounds checks (and vectorise)
@@ -557,15 +591,36 @@ impl Stepper for Dopri5 {
             Ok(false)
         }
     }
+}
+
+impl Stepper for Dopri5 {
+    fn proposed(&self) -> f64 {
+        self.h.min(self.hmax)
+    }
+    fn try_step(&mut self, dy: &mut Dynamics, t: f64, y: &[f64], h: f64, limited: bool) -> Result<bool, EmptError> {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: the CPU has AVX2 (checked at run time in `new`)
+            return unsafe { self.try_step_avx2(dy, t, y, h, limited) };
+        }
+        self.step(dy, t, y, h, limited)
+    }
     fn y_new(&self) -> &[f64] {
         &self.ynew
     }
     fn interpolate(&self, y: &[f64], th: f64, out: &mut [f64]) {
-        // Hairer's dense output of DOPRI5 (contd5), coefficients from `try_step`
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: as in `try_step`
+            return unsafe { self.dense_avx2(y, th, out) };
+        }
+        self.dense(y, th, out)
+    }
+    fn interpolate_some(&self, y: &[f64], th: f64, idx: &[usize], out: &mut [f64]) {
         let th1 = 1.0 - th;
         let [c2, c3, c4, c5] = &self.cont;
-        for (i, o) in out.iter_mut().enumerate().take(y.len()) {
-            *o = y[i] + th * (c2[i] + th1 * (c3[i] + th * (c4[i] + th1 * c5[i])));
+        for &i in idx {
+            out[i] = y[i] + th * (c2[i] + th1 * (c3[i] + th * (c4[i] + th1 * c5[i])));
         }
     }
     fn accept(&mut self) {
@@ -662,9 +717,6 @@ impl GAlpha {
 }
 
 impl Stepper for GAlpha {
-    fn derivative(&self) -> &[f64] {
-        &self.ydot
-    }
     fn proposed(&self) -> f64 {
         self.h
     }
@@ -733,6 +785,18 @@ impl Stepper for GAlpha {
             th * th * (th - 1.0),
         );
         for i in 0..y.len() {
+            out[i] = h00 * y[i] + h10 * h * self.ydot[i] + h01 * self.ynew[i] + h11 * h * self.z[i];
+        }
+    }
+    fn interpolate_some(&self, y: &[f64], th: f64, idx: &[usize], out: &mut [f64]) {
+        let h = self.h_used;
+        let (h00, h10, h01, h11) = (
+            (1.0 + 2.0 * th) * (1.0 - th) * (1.0 - th),
+            th * (1.0 - th) * (1.0 - th),
+            th * th * (3.0 - 2.0 * th),
+            th * th * (th - 1.0),
+        );
+        for &i in idx {
             out[i] = h00 * y[i] + h10 * h * self.ydot[i] + h01 * self.ynew[i] + h11 * h * self.z[i];
         }
     }
@@ -948,7 +1012,7 @@ pub fn simulate(
     let mut t_out = Vec::with_capacity(n_out);
     let mut k_out = 0usize;
     let mut ys = vec![0.0; n];
-    let mut y0 = vec![0.0; n];
+    let mut y_cut = vec![0.0; n];
     // record the t = 0 sample
     rec.record(&mut dy, 0.0, &y);
     t_out.push(0.0);
@@ -978,48 +1042,48 @@ pub fn simulate(
                 h = b - t;
             }
         }
-        let dt_ev = dy.predict_event(t, &y, stepper.derivative(), h);
         let mut limited = h < stepper.proposed();
-        if dt_ev < h {
-            h = dt_ev.max(h_min);
-            limited = true;
-        }
-        let mut tries = 0;
-        let mut last_crossing;
         loop {
             if h < h_min || !h.is_finite() {
                 return Err(IntegrationError::StepSizeTooSmall { t, h }.into());
             }
-            if !stepper.try_step(&mut dy, t, &y, h, limited)? {
-                h = stepper.proposed().min(h);
-                limited = true;
-                continue;
-            }
-            let crossing = dy.check_step(t, &y, t + h, stepper.y_new());
-            last_crossing = crossing;
-            if crossing != Crossing::Passed || tries >= 6 {
+            if stepper.try_step(&mut dy, t, &y, h, limited)? {
                 break;
             }
-            // locate the earliest root on the dense output and redo the step to it
-            tries += 1;
+            h = stepper.proposed().min(h);
+            limited = true;
+        }
+        // A step that passed a mode boundary is cut at the earliest root, found on its dense
+        // output, and the state there is read off the same interpolant. The modes are held
+        // through the step, so the right-hand side it integrated is smooth and the interpolant
+        // is exact to its order up to the root. (Cutting the step at a predicted event instead
+        // needed a second, tiny step to cross it: two steps per mesh switch.)
+        let mut crossing = dy.check_step(t, &y, t + h, stepper.y_new());
+        let mut t_new = t + h;
+        let mut cut = false;
+        if crossing == Crossing::Passed {
             stats.located += 1;
             let evs = dy.passed_events(t, &y, t + h, stepper.y_new());
-            y0.copy_from_slice(&y);
             let mut t_root = t + h;
             for ev in &evs {
+                // only the entries the event function reads are interpolated
+                let idx = dy.event_states(ev);
                 let f = |tau: f64, dy: &mut Dynamics, ys: &mut Vec<f64>| {
-                    stepper.interpolate(&y0, (tau - t) / h, ys);
+                    stepper.interpolate_some(&y, (tau - t) / h, &idx, ys);
                     dy.event_value(ev, tau, ys)
                 };
                 if let Some(r) = illinois(t, t + h, &mut dy, &mut ys, f) {
                     t_root = t_root.min(r);
                 }
             }
-            h = (t_root - t).max(h_min);
-            limited = true;
+            if t_root < t + h {
+                t_new = t_root.max(t + h_min);
+                stepper.interpolate(&y, (t_new - t) / h, &mut y_cut);
+                cut = true;
+            }
+            crossing = Crossing::Landed;
         }
-        // outputs inside (t, t + h], with the modes of this step
-        let t_new = t + h;
+        // outputs inside (t, t_new], with the modes of this step
         while k_out < n_out {
             let tk = k_out as f64 / opts.fs;
             if tk > t_new * (1.0 + 1e-14) + 1e-300 {
@@ -1030,7 +1094,11 @@ pub fn simulate(
             t_out.push(tk);
             k_out += 1;
         }
-        y.copy_from_slice(stepper.y_new());
+        if cut {
+            y.copy_from_slice(&y_cut);
+        } else {
+            y.copy_from_slice(stepper.y_new());
+        }
         stepper.accept();
         t = t_new;
         stats.steps += 1;
@@ -1055,7 +1123,8 @@ pub fn simulate(
         let at_breakpoint = breakpoints.iter().any(|&b| (b - t).abs() < 1e-13);
         // modes can change only where an event function reached a boundary (check_step sees
         // every switch that could, and every backlash gap)
-        if (last_crossing != Crossing::None && dy.set_modes(t, &y)) || at_breakpoint {
+        // (a cut step always restarts: its end is not the stepper's)
+        if (crossing != Crossing::None && dy.set_modes(t, &y)) || at_breakpoint || cut {
             stats.events += 1;
             stepper.reset(&mut dy, t, &y);
         }
