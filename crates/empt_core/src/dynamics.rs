@@ -62,6 +62,9 @@ pub struct Dynamics<'a> {
     /// refreshed with the modes, damping constant)
     assembled: Vec<AssembledElement>,
     mat: ForceMatrix,
+    /// the same forces as a dense column-major `-[K C]` for small models on CPUs with AVX2 and
+    /// FMA (used when every DOF is free and every element is assembled)
+    dense: Option<DenseForce>,
     /// elements with a transmission error or backlash: evaluated one by one
     general: Vec<usize>,
     /// 1 / inertia of every free DOF
@@ -151,6 +154,95 @@ impl ForceMatrix {
     }
 }
 
+/// The assembled forces as one dense, column-major matrix `-[K C]` (rows padded to a multiple of
+/// 4) applied to `[q; u]` with AVX2 and FMA: for the small models this is meant for (up to 32
+/// free DOFs; the testbed has 13) the dense product in 4-wide fused multiply-adds costs fewer
+/// instructions than the CSR pass, whose cost is in its index loads.
+#[derive(Debug, Clone)]
+struct DenseForce {
+    /// padded row count
+    rows: usize,
+    nf: usize,
+    m: Vec<f64>,
+}
+
+impl DenseForce {
+    /// `None` above 32 free DOFs or without AVX2 and FMA.
+    fn new(mat: &ForceMatrix, nf: usize) -> Option<Self> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let rows = nf.div_ceil(4) * 4;
+            if nf == 0
+                || rows > 32
+                || !std::arch::is_x86_feature_detected!("avx2")
+                || !std::arch::is_x86_feature_detected!("fma")
+            {
+                return None;
+            }
+            let mut d = DenseForce { rows, nf, m: vec![0.0; rows * 2 * nf] };
+            for i in 0..nf {
+                for s in mat.start[i]..mat.start[i + 1] {
+                    d.m[(nf + mat.col[s]) * rows + i] = -mat.c[s];
+                }
+            }
+            d.load(mat);
+            Some(d)
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let _ = (mat, nf);
+            None
+        }
+    }
+
+    /// Copy the stiffness columns from the CSR matrix.
+    fn load(&mut self, mat: &ForceMatrix) {
+        let (rows, nf) = (self.rows, self.nf);
+        self.m[..rows * nf].iter_mut().for_each(|x| *x = 0.0);
+        for i in 0..nf {
+            for s in mat.start[i]..mat.start[i + 1] {
+                self.m[mat.col[s] * rows + i] = -mat.k[s];
+            }
+        }
+    }
+
+    /// `force = -(K q + C u)` with `qu = [q; u]`.
+    fn apply(&self, qu: &[f64], force: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            assert!(qu.len() == 2 * self.nf && force.len() == self.nf && self.m.len() == self.rows * qu.len());
+            // SAFETY: `new` returned Some only on a CPU with AVX2 and FMA
+            unsafe {
+                match self.rows {
+                    4 => self.apply_fma::<4>(qu, force),
+                    8 => self.apply_fma::<8>(qu, force),
+                    12 => self.apply_fma::<12>(qu, force),
+                    16 => self.apply_fma::<16>(qu, force),
+                    20 => self.apply_fma::<20>(qu, force),
+                    24 => self.apply_fma::<24>(qu, force),
+                    28 => self.apply_fma::<28>(qu, force),
+                    _ => self.apply_fma::<32>(qu, force),
+                }
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        unreachable!("DenseForce is built on x86_64 only {qu:?} {force:?}");
+    }
+
+    /// The product with a compile-time row count, so the accumulators stay in registers.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn apply_fma<const R: usize>(&self, qu: &[f64], force: &mut [f64]) {
+        let mut acc = [0.0f64; R];
+        for (col, &x) in self.m.chunks_exact(R).zip(qu) {
+            for i in 0..R {
+                acc[i] = col[i].mul_add(x, acc[i]);
+            }
+        }
+        force.copy_from_slice(&acc[..force.len()]);
+    }
+}
+
 /// Where an event function stands at the end of a trial step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Crossing {
@@ -188,6 +280,7 @@ impl<'a> Dynamics<'a> {
             row_coef: sys.elements.iter().flat_map(|e| e.row.iter().map(|r| r.1)).collect(),
             assembled: vec![],
             mat: ForceMatrix::default(),
+            dense: None,
             general: vec![],
             inv_inertia: sys.dofs.iter().take(sys.n_free).map(|d| 1.0 / d.inertia).collect(),
             n_rhs: 0,
@@ -204,8 +297,23 @@ impl<'a> Dynamics<'a> {
         }
         d.assembled = assembled;
         d.general = general;
+        if sys.n_free == n && d.general.is_empty() {
+            d.dense = DenseForce::new(&d.mat, n);
+        }
         d.refresh_stiffness();
         d
+    }
+
+    /// Whether the forces of the assembled elements go through the dense AVX2/FMA product
+    /// (small models with every DOF free and every element assembled, on CPUs that have both).
+    #[must_use]
+    pub fn dense_force(&self) -> bool {
+        self.dense.is_some()
+    }
+
+    /// Use the CSR pass even where the dense product applies (to compare the two).
+    pub fn disable_dense_force(&mut self) {
+        self.dense = None;
     }
 
     /// Current stiffness of every element.
@@ -225,6 +333,9 @@ impl<'a> Dynamics<'a> {
         self.mat.k.iter_mut().for_each(|x| *x = 0.0);
         for ae in &self.assembled {
             ae.scatter(self.kel[ae.element], &mut self.mat.k);
+        }
+        if let Some(dense) = &mut self.dense {
+            dense.load(&self.mat);
         }
     }
 
@@ -397,7 +508,9 @@ impl<'a> Dynamics<'a> {
         let (phi, w, alpha) = sys.profile.state(t);
         self.force[nf..].iter_mut().for_each(|f| *f = 0.0);
         let (q, u): (&[f64], &[f64]) = if direct { (&y[..nf], &y[nf..2 * nf]) } else { (&self.q[..], &self.u[..]) };
-        {
+        if let (true, Some(dense)) = (direct, &self.dense) {
+            dense.apply(&y[..2 * nf], &mut self.force[..nf]);
+        } else {
             let m = &self.mat;
             let force = &mut self.force[..nf];
             let (start, col, mk, mc) = (&m.start[..=nf], &m.col[..], &m.k[..], &m.c[..]);

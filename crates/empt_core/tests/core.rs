@@ -361,6 +361,38 @@ fn engine_holds_speed_and_pulsation_gives_the_rigid_speed_ripple() {
 /// state the run passes through (the forces are linear in q, so the difference quotient is exact
 /// to rounding).
 #[test]
+fn dense_force_product_matches_csr_pass() {
+    // the testbed (13 free DOFs, every element plain) takes the dense AVX2/FMA product where the
+    // CPU has it; the CSR pass must give the same right-hand side to rounding
+    use empt_core::dynamics::Dynamics;
+    let sys = common::build(&common::testbed_json(600.0, 12.1, Some(common::annulus_crack())));
+    let mut y = initial_state(&sys).unwrap();
+    for (i, v) in y.iter_mut().enumerate().take(2 * sys.n_free) {
+        *v += 1e-6 * ((i as f64) * 0.7).sin(); // off the static equilibrium, so every term counts
+    }
+    let (mut dense, mut csr) = (Dynamics::new(&sys), Dynamics::new(&sys));
+    csr.disable_dense_force();
+    if !dense.dense_force() {
+        eprintln!("no AVX2/FMA on this CPU: both runs take the CSR pass");
+    }
+    let n = y.len();
+    for &t in &[0.0, 1.1e-3, 2.3e-3] {
+        dense.set_modes(t, &y);
+        csr.set_modes(t, &y);
+        let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
+        dense.rhs(t, &y, &mut a);
+        csr.rhs(t, &y, &mut b);
+        // the sums cancel (stiff elements near static equilibrium), so rounding is relative
+        // to the terms, ~1e3 times the result: 1e-9 of the largest entry still catches any
+        // wrong or missing matrix entry, which would be O(1)
+        let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for i in 0..n {
+            assert!((a[i] - b[i]).abs() <= 1e-9 * scale, "t {t}: ydot[{i}] dense {} csr {}", a[i], b[i]);
+        }
+    }
+}
+
+#[test]
 fn assembled_forces_match_element_stiffness_matrix() {
     use empt_core::dynamics::Dynamics;
     let sys = common::build(&common::testbed_json(600.0, 12.1, Some(common::annulus_crack())));
