@@ -52,7 +52,8 @@ pub struct Dynamics<'a> {
     /// step is reused (the nominal rotation dominates every switch angle), NaN = stale
     t_next: Vec<f64>,
     /// how far the prediction may be off: 5% of its horizon (the switch-angle rate deviates
-    /// from the nominal by a fraction of a percent under vibration)
+    /// from the nominal by a fraction of a percent under vibration), plus what the nominal
+    /// acceleration gains over it
     t_unc: Vec<f64>,
     /// deflection rows flattened (element e: entries row_start[e]..row_start[e+1])
     row_start: Vec<usize>,
@@ -569,10 +570,16 @@ impl<'a> Dynamics<'a> {
         }
     }
 
+    /// Drop every switch-time prediction (the nominal acceleration jumped: a profile breakpoint).
+    pub fn forget_predictions(&mut self) {
+        self.t_next.iter_mut().for_each(|x| *x = f64::NAN);
+    }
+
     /// Unreduced switch angle and its rate.
     #[inline]
     pub fn switch_angle(&self, s: usize, t: f64, y: &[f64]) -> (f64, f64) {
-        self.switch_angle_at(s, t, self.sys.profile.angle(t), self.sys.profile.speed(t), y)
+        let (phi, w, _) = self.sys.profile.state(t);
+        self.switch_angle_at(s, t, phi, w, y)
     }
 
     /// [`Self::switch_angle`] with the nominal angle and speed at `t` given.
@@ -598,7 +605,8 @@ impl<'a> Dynamics<'a> {
     /// Backlash deflection and rate of element e.
     pub fn gap(&mut self, e: usize, t: f64, y: &[f64]) -> (f64, f64) {
         self.load_coordinates(t, y);
-        self.deflection(e, self.sys.profile.angle(t), self.sys.profile.speed(t))
+        let (phi, w, _) = self.sys.profile.state(t);
+        self.deflection(e, phi, w)
     }
 
     /// Set every mode from the state, taking at a boundary the mode the motion enters.
@@ -612,7 +620,12 @@ impl<'a> Dynamics<'a> {
             let nudge = r.signum() * ANGLE_TOL.max(r.abs() * EVENT_GROUP_TIME);
             let x = reduce(a + nudge);
             let seg = self.sys.switches[s].segment_of(x) as u16;
-            changed |= seg != self.modes.seg[s];
+            if seg != self.modes.seg[s] {
+                changed = true;
+                // a switch's prediction is of its angle, which a mode change elsewhere does not
+                // move by more than the margin: only this one is stale
+                self.t_next[s] = f64::NAN;
+            }
             self.modes.seg[s] = seg;
         }
         for e in 0..self.sys.elements.len() {
@@ -633,7 +646,6 @@ impl<'a> Dynamics<'a> {
         }
         if changed {
             self.refresh_stiffness();
-            self.t_next.iter_mut().for_each(|x| *x = f64::NAN);
         }
         changed
     }
@@ -754,8 +766,8 @@ impl<'a> Dynamics<'a> {
         mut passed: Option<&mut Vec<EventFn>>,
     ) -> Crossing {
         let mut worst = Crossing::None;
-        let (p0, w0) = (self.sys.profile.angle(t0), self.sys.profile.speed(t0));
-        let (p1, w1) = (self.sys.profile.angle(t1), self.sys.profile.speed(t1));
+        let (p0, w0, alpha0) = self.sys.profile.state(t0);
+        let (p1, w1, _) = self.sys.profile.state(t1);
         for s in 0..self.sys.switches.len() {
             if !self.sys.switches[s].active {
                 continue;
@@ -765,14 +777,21 @@ impl<'a> Dynamics<'a> {
                 continue;
             }
             let (a0, r0) = self.switch_angle_at(s, t0, p0, w0, y0);
-            let (a1, _) = self.switch_angle_at(s, t1, p1, w1, y1);
             let sign = r0.signum();
             let (dist, target) = self.next_boundary(s, a0, sign);
-            // the expected time of this switch, at the present rate (5% margin for the
-            // vibration on top of it): steps well short of it skip the switch
+            // the expected time of this switch at the present rate, with a margin of 5% for the
+            // vibration on top of it and twice what the nominal acceleration gains over the
+            // horizon (a run-up reaches the boundary by |a| dt^2 / 2r earlier): steps well
+            // short of it skip the switch
             let dt_lin = if r0 == 0.0 { 0.0 } else { dist / r0.abs() };
+            let gain =
+                if r0 == 0.0 { 0.0 } else { (self.sys.switches[s].kappa_coef * alpha0).abs() * dt_lin / r0.abs() };
             self.t_next[s] = t0 + dt_lin;
-            self.t_unc[s] = 0.05 * dt_lin;
+            self.t_unc[s] = (0.05 + gain) * dt_lin;
+            if dt_lin > 2.0 * (t1 - t0) + self.t_unc[s] {
+                continue; // as far as a cached prediction that would have been skipped
+            }
+            let (a1, _) = self.switch_angle_at(s, t1, p1, w1, y1);
             let travel = (a1 - a0) * sign;
             let tol = ANGLE_TOL.max(r0.abs() * EVENT_GROUP_TIME);
             let (c, ev) = if travel > dist + tol {

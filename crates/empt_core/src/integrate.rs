@@ -853,8 +853,7 @@ impl<'s> Recorder<'s> {
     fn record(&mut self, dy: &mut Dynamics, t: f64, y: &[f64]) {
         let sys = self.sys;
         let nf = sys.n_free;
-        let phi = sys.profile.angle(t);
-        let w = sys.profile.speed(t);
+        let (phi, w, _) = sys.profile.state(t);
         if self.need_accel {
             dy.rhs(t, y, &mut self.ydot);
         }
@@ -1124,6 +1123,9 @@ pub fn simulate(
         // modes can change only where an event function reached a boundary (check_step sees
         // every switch that could, and every backlash gap)
         // (a cut step always restarts: its end is not the stepper's)
+        if at_breakpoint {
+            dy.forget_predictions();
+        }
         if (crossing != Crossing::None && dy.set_modes(t, &y)) || at_breakpoint || cut {
             stats.events += 1;
             stepper.reset(&mut dy, t, &y);
