@@ -1042,25 +1042,26 @@ pub fn simulate(
             }
         }
         let mut limited = h < stepper.proposed();
-        loop {
-            if h < h_min || !h.is_finite() {
-                return Err(IntegrationError::StepSizeTooSmall { t, h }.into());
+        let (crossing, t_new, cut) = loop {
+            loop {
+                if h < h_min || !h.is_finite() {
+                    return Err(IntegrationError::StepSizeTooSmall { t, h }.into());
+                }
+                if stepper.try_step(&mut dy, t, &y, h, limited)? {
+                    break;
+                }
+                h = stepper.proposed().min(h);
+                limited = true;
             }
-            if stepper.try_step(&mut dy, t, &y, h, limited)? {
-                break;
+            // A step that passed a mode boundary is cut at the earliest root, found on its dense
+            // output, and the state there is read off the same interpolant. The modes are held
+            // through the step, so the right-hand side it integrated is smooth and the
+            // interpolant is exact to its order up to the root. (Cutting the step at a predicted
+            // event instead needed a second, tiny step to cross it: two steps per mesh switch.)
+            let crossing = dy.check_step(t, &y, t + h, stepper.y_new());
+            if crossing != Crossing::Passed {
+                break (crossing, t + h, false);
             }
-            h = stepper.proposed().min(h);
-            limited = true;
-        }
-        // A step that passed a mode boundary is cut at the earliest root, found on its dense
-        // output, and the state there is read off the same interpolant. The modes are held
-        // through the step, so the right-hand side it integrated is smooth and the interpolant
-        // is exact to its order up to the root. (Cutting the step at a predicted event instead
-        // needed a second, tiny step to cross it: two steps per mesh switch.)
-        let mut crossing = dy.check_step(t, &y, t + h, stepper.y_new());
-        let mut t_new = t + h;
-        let mut cut = false;
-        if crossing == Crossing::Passed {
             stats.located += 1;
             let evs = dy.passed_events(t, &y, t + h, stepper.y_new());
             let mut t_root = t + h;
@@ -1075,13 +1076,13 @@ pub fn simulate(
                     t_root = t_root.min(r);
                 }
             }
-            if t_root < t + h {
-                t_new = t_root.max(t + h_min);
-                stepper.interpolate(&y, (t_new - t) / h, &mut y_cut);
-                cut = true;
+            if t_root >= t + h {
+                break (Crossing::Landed, t + h, false);
             }
-            crossing = Crossing::Landed;
-        }
+            let t_cut = t_root.max(t + h_min);
+            stepper.interpolate(&y, (t_cut - t) / h, &mut y_cut);
+            break (Crossing::Landed, t_cut, true);
+        };
         // outputs inside (t, t_new], with the modes of this step
         while k_out < n_out {
             let tk = k_out as f64 / opts.fs;
@@ -1164,9 +1165,10 @@ where
     if fb < 0.0 {
         return None;
     }
-    // half the simultaneity window: the redone step then ends past the root by less than the
-    // event functions' landing tolerance (`EVENT_GROUP_TIME` x their rate)
-    let tol = 0.5 * EVENT_GROUP_TIME;
+    // to rounding: the step is cut at the root, and a switch late by even 5e-11 s (half the
+    // simultaneity window, tried) leaves an error of ~1.5e-6 of the mesh-force ripple on the
+    // testbed at rtol 1e-11, against 6e-10 at this tolerance
+    let tol = 1e-15f64.max(4.0 * f64::EPSILON * b.abs());
     let mut side = 0;
     for _ in 0..100 {
         if b - a <= tol {
