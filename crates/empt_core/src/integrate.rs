@@ -15,7 +15,7 @@
 //! boundary is redone to the root of the event function on the dense output. Within a step
 //! every element state is held constant, so each method keeps its order across events.
 
-use crate::dynamics::{Crossing, Dynamics, EVENT_GROUP_TIME};
+use crate::dynamics::{Crossing, Dynamics};
 use crate::error::{EmptError, IntegrationError, ModelError};
 use crate::model::{ElementKind, MachineDrive, System};
 use crate::signal::dq_to_abc_sample;
