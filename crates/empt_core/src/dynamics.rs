@@ -215,14 +215,14 @@ impl DenseForce {
             // SAFETY: `new` returned Some only on a CPU with AVX2 and FMA
             unsafe {
                 match self.rows {
-                    4 => self.apply_fma::<4>(qu, force),
-                    8 => self.apply_fma::<8>(qu, force),
-                    12 => self.apply_fma::<12>(qu, force),
-                    16 => self.apply_fma::<16>(qu, force),
-                    20 => self.apply_fma::<20>(qu, force),
-                    24 => self.apply_fma::<24>(qu, force),
-                    28 => self.apply_fma::<28>(qu, force),
-                    _ => self.apply_fma::<32>(qu, force),
+                    4 => self.apply_fma::<1>(qu, force),
+                    8 => self.apply_fma::<2>(qu, force),
+                    12 => self.apply_fma::<3>(qu, force),
+                    16 => self.apply_fma::<4>(qu, force),
+                    20 => self.apply_fma::<5>(qu, force),
+                    24 => self.apply_fma::<6>(qu, force),
+                    28 => self.apply_fma::<7>(qu, force),
+                    _ => self.apply_fma::<8>(qu, force),
                 }
             }
         }
@@ -230,17 +230,32 @@ impl DenseForce {
         unreachable!("DenseForce is built on x86_64 only {qu:?} {force:?}");
     }
 
-    /// The product with a compile-time row count, so the accumulators stay in registers.
+    /// The product with `V` 4-wide vectors per column (`rows = 4 V`, fixed at compile time), so
+    /// the accumulators stay in registers: per column one broadcast and `V` fused multiply-adds.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn apply_fma<const R: usize>(&self, qu: &[f64], force: &mut [f64]) {
-        let mut acc = [0.0f64; R];
-        for (col, &x) in self.m.chunks_exact(R).zip(qu) {
-            for i in 0..R {
-                acc[i] = col[i].mul_add(x, acc[i]);
+    unsafe fn apply_fma<const V: usize>(&self, qu: &[f64], force: &mut [f64]) {
+        use std::arch::x86_64::{
+            _mm256_fmadd_pd, _mm256_loadu_pd, _mm256_set1_pd, _mm256_setzero_pd, _mm256_storeu_pd,
+        };
+        debug_assert!(4 * V == self.rows && self.m.len() == self.rows * qu.len() && force.len() <= self.rows);
+        let mut acc = [_mm256_setzero_pd(); V];
+        let mut p = self.m.as_ptr();
+        for &x in qu {
+            let xv = _mm256_set1_pd(x);
+            for (v, a) in acc.iter_mut().enumerate() {
+                // SAFETY: column j of `m` is m[4 V j .. 4 V (j + 1)], and m.len() = 4 V qu.len()
+                // (asserted in `apply`)
+                *a = _mm256_fmadd_pd(unsafe { _mm256_loadu_pd(p.add(4 * v)) }, xv, *a);
             }
+            p = unsafe { p.add(4 * V) };
         }
-        force.copy_from_slice(&acc[..force.len()]);
+        let mut out = [0.0f64; 32];
+        for (v, a) in acc.iter().enumerate() {
+            // SAFETY: 4 V <= 32
+            unsafe { _mm256_storeu_pd(out.as_mut_ptr().add(4 * v), *a) };
+        }
+        force.copy_from_slice(&out[..force.len()]);
     }
 }
 
