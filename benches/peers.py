@@ -714,6 +714,8 @@ def main(argv=None):
         payload["growth"] = g
         payload["memory"] = memory()
         plot_growth(g, FIG / "growth.png")
+        if a.only is None:  # the growth and memory blocks too (the peers block is written above)
+            write_tables(payload)
     save("peers" if a.only is None else f"peers_{a.only}", payload)
 
 
