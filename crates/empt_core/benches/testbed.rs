@@ -1,7 +1,7 @@
 //! Criterion benches of the faulty testbed (condition I, annulus crack 2e7 N/m on stage 2):
 //! whole runs of 1 s at 50 kHz output with both integrators (throughput in steps per second;
 //! real-time factor = 1 s / time), and the kernels a step is made of: one right-hand side, one
-//! Dormand-Prince trial step's worth of RHS work, a mesh-switch event (predict, check, locate,
+//! Dormand-Prince trial step's worth of RHS work, a mesh-switch event (check, locate,
 //! switch), and assembly.
 //!
 //! The model is built from the same JSON description as the tests (copied here, so the bench
@@ -91,18 +91,18 @@ fn whole_runs(cr: &mut Criterion) {
     g.finish();
 }
 
-/// A state of the running testbed just before a ring-mesh switch: integrate from the steady
-/// state with the core and stop where the predicted time to the next event is below 2 us.
-fn state_near_switch(sys: &System) -> (f64, Vec<f64>) {
+/// A state of the testbed just before a mesh switch: the steady state moved rigidly (the
+/// deviations barely move in 1 ms) to the first time whose 1 us trial step passes a switch;
+/// returns that time, the time 1 us on (past the switch) and the state.
+fn state_near_switch(sys: &System) -> (f64, f64, Vec<f64>) {
     let y0 = initial_state(sys).expect("steady state");
     let mut dy = Dynamics::new(sys);
     dy.set_modes(0.0, &y0);
-    let mut yd = vec![0.0; y0.len()];
-    dy.rhs(0.0, &y0, &mut yd);
-    let t_ev = dy.predict_event(0.0, &y0, &yd, 1e-5);
-    // rigid motion to 1 us before the first event (the deviations barely move in 1 ms)
-    let t = (t_ev - 1e-6).max(0.0);
-    (t, y0)
+    let h = 1e-6;
+    let k = (0..100_000)
+        .find(|&k| dy.check_step(k as f64 * h, &y0, (k + 1) as f64 * h, &y0) == Crossing::Passed)
+        .expect("a switch within 0.1 s");
+    (k as f64 * h, (k + 1) as f64 * h, y0)
 }
 
 fn kernels(cr: &mut Criterion) {
@@ -183,21 +183,17 @@ fn kernels(cr: &mut Criterion) {
         }
         g.throughput(Throughput::Elements(1));
     }
-    // event kernels near a mesh switch: predict (every step), check a trial step (every step),
-    // and the work of an event (the passed-event list, the event function, the mode switch)
+    // event kernels near a mesh switch: check a trial step (every step), and the work of an
+    // event (the passed-event list, the event function, the mode switch)
     {
-        let (t, ys) = state_near_switch(&sys);
+        let (t, te, ys) = state_near_switch(&sys);
         let mut dy = Dynamics::new(&sys);
         dy.set_modes(t, &ys);
-        let mut yd = vec![0.0; n];
-        dy.rhs(t, &ys, &mut yd);
-        let t_ev = dy.predict_event(t, &ys, &yd, 1e-5);
-        g.bench_function("predict_event", |b| b.iter(|| black_box(dy.predict_event(black_box(t), &ys, &yd, 1e-5))));
-        // a trial step 2 us long passes the switch 1 us ahead
+        // a trial step 2 us long passes the switch less than 1 us ahead
         let h = 2e-6;
         let t1 = t + h;
         let crossing = dy.check_step(t, &ys, t1, &ys);
-        eprintln!("event kernels: t = {t:.3e}, predicted event in {t_ev:.3e} s, check_step over 2 us = {crossing:?}");
+        eprintln!("event kernels: t = {t:.3e}, switch before {te:.3e}, check_step over 2 us = {crossing:?}");
         g.bench_function("check_step_near_switch", |b| {
             b.iter(|| black_box(dy.check_step(black_box(t), &ys, t1, &ys) == Crossing::Passed))
         });
@@ -211,7 +207,6 @@ fn kernels(cr: &mut Criterion) {
                 black_box(s)
             })
         });
-        let te = t + t_ev;
         g.bench_function("set_modes_at_switch", |b| {
             b.iter_batched(
                 || {

@@ -695,67 +695,6 @@ impl<'a> Dynamics<'a> {
         }
     }
 
-    /// Predicted time to the earliest event from (t, y, ydot), quadratic in time; `h` is the
-    /// step about to be tried (predictions more than 4 steps ahead are reused).
-    pub fn predict_event(&mut self, t: f64, y: &[f64], ydot: &[f64], h: f64) -> f64 {
-        let mut best = f64::INFINITY;
-        let nf = self.sys.n_free;
-        let (phi, w, alpha) = self.sys.profile.state(t);
-        for s in 0..self.sys.switches.len() {
-            if !self.sys.switches[s].active {
-                continue;
-            }
-            if self.t_next[s] - t > 4.0 * h + self.t_unc[s] {
-                best = best.min(self.t_next[s] - t);
-                continue;
-            }
-            let (a, r) = self.switch_angle_at(s, t, phi, w, y);
-            if r == 0.0 {
-                self.t_next[s] = t;
-                best = 0.0;
-                continue;
-            }
-            let sw = &self.sys.switches[s];
-            let mut acc = sw.kappa_coef * alpha;
-            for &(j, c) in &sw.coef {
-                if j < nf {
-                    acc += c * ydot[nf + j];
-                }
-            }
-            let (dist, _) = self.next_boundary(s, a, r);
-            // far ahead the linear prediction is the reliable one (the acceleration is
-            // vibration, which does not extrapolate); the quadratic refines a near event
-            let dt_lin = dist / r.abs();
-            self.t_next[s] = t + dt_lin;
-            self.t_unc[s] = 0.05 * dt_lin;
-
-            let dt = if dt_lin < 4.0 * h { time_to(dist, r.abs(), acc * r.signum()) } else { dt_lin };
-            best = best.min(dt);
-        }
-        for e in 0..self.sys.elements.len() {
-            let b = self.sys.elements[e].half_backlash;
-            if b <= 0.0 {
-                continue;
-            }
-            let (d, v) = self.gap(e, t, y);
-            let mut acc = 0.0;
-            for &(j, c) in &self.sys.elements[e].row {
-                if j < nf {
-                    acc += c * ydot[nf + j];
-                } else {
-                    acc += c * self.prescribed(j, t).2;
-                }
-            }
-            let dt = match self.modes.contact[e] {
-                1 => time_to(d - b, -v, -acc),
-                -1 => time_to(-(d + b), v, acc),
-                _ => time_to(b - d, v, acc).min(time_to(d + b, -v, -acc)),
-            };
-            best = best.min(dt);
-        }
-        best
-    }
-
     /// Classify where the event functions stand at the end of a trial step from (t0, y0) to
     /// (t1, y1) with the modes held; returns the worst case.
     pub fn check_step(&mut self, t0: f64, y0: &[f64], t1: f64, y1: &[f64]) -> Crossing {
@@ -935,29 +874,5 @@ fn reduce(x: f64) -> f64 {
         r - TWO_PI
     } else {
         r
-    }
-}
-
-/// Smallest positive time to travel `dist` at speed `v` and acceleration `a` (quadratic).
-#[inline]
-fn time_to(dist: f64, v: f64, a: f64) -> f64 {
-    if dist <= 0.0 {
-        return 0.0;
-    }
-    // dist = v t + a t^2 / 2
-    if a.abs() < 1e-300 {
-        return if v > 0.0 { dist / v } else { f64::INFINITY };
-    }
-    let disc = v * v + 2.0 * a * dist;
-    if disc < 0.0 {
-        return f64::INFINITY;
-    }
-    let sq = disc.sqrt();
-    // numerically stable root of a t^2/2 + v t - dist = 0
-    let t = if v >= 0.0 { 2.0 * dist / (v + sq) } else { (sq - v) / a };
-    if t > 0.0 {
-        t
-    } else {
-        f64::INFINITY
     }
 }

@@ -10,10 +10,10 @@
 //!   output.
 //!
 //! Every discontinuity (mesh-stiffness switch, fault-window edge, backlash contact change, speed
-//! profile breakpoint) is located inside the step: the crossing is predicted from the event
-//! function's rate and acceleration, the step is cut there, and a step that still passes a
-//! boundary is redone to the root of the event function on the dense output. Within a step
-//! every element state is held constant, so each method keeps its order across events.
+//! profile breakpoint) is located inside the step: profile breakpoints end a step, and a step
+//! that passes a mode boundary is cut at the root of the event function on its dense output,
+//! the state there read off the same interpolant. Within a step every element state is held
+//! constant, so each method keeps its order across events.
 
 use crate::dynamics::{Crossing, Dynamics};
 use crate::error::{EmptError, IntegrationError, ModelError};
@@ -429,6 +429,13 @@ const D5: f64 = 701980252875.0 / 199316789632.0;
 const D6: f64 = -1453857185.0 / 822651844.0;
 const D7: f64 = 69997945.0 / 29380423.0;
 
+/// Hairer's dense output of DOPRI5 (contd5) for one state: `y0` and the step's coefficients
+/// `c` (rcont2..5) at `th` (`th1 = 1 - th`).
+#[inline(always)]
+fn contd5(y0: f64, c: [f64; 4], th: f64, th1: f64) -> f64 {
+    y0 + th * (c[0] + th1 * (c[1] + th * (c[2] + th1 * c[3])))
+}
+
 struct Dopri5 {
     k: [Vec<f64>; 7],
     /// dense-output coefficients of the last trial step (Hairer's rcont2..5), built by
@@ -501,7 +508,7 @@ impl Dopri5 {
         let [c2, c3, c4, c5] = &self.cont;
         let (c2, c3, c4, c5, out) = (&c2[..n], &c3[..n], &c4[..n], &c5[..n], &mut out[..n]);
         for i in 0..n {
-            out[i] = y[i] + th * (c2[i] + th1 * (c3[i] + th * (c4[i] + th1 * c5[i])));
+            out[i] = contd5(y[i], [c2[i], c3[i], c4[i], c5[i]], th, th1);
         }
     }
 
@@ -617,10 +624,9 @@ impl Stepper for Dopri5 {
         self.dense(y, th, out)
     }
     fn interpolate_some(&self, y: &[f64], th: f64, idx: &[usize], out: &mut [f64]) {
-        let th1 = 1.0 - th;
         let [c2, c3, c4, c5] = &self.cont;
         for &i in idx {
-            out[i] = y[i] + th * (c2[i] + th1 * (c3[i] + th * (c4[i] + th1 * c5[i])));
+            out[i] = contd5(y[i], [c2[i], c3[i], c4[i], c5[i]], th, 1.0 - th);
         }
     }
     fn accept(&mut self) {
@@ -636,6 +642,13 @@ impl Stepper for Dopri5 {
 }
 
 // ---------------------------------------------------------------- generalized-alpha
+
+/// Cubic Hermite basis at `th`: weights of the start value, start rate x h, end value and end
+/// rate x h.
+fn hermite(th: f64) -> [f64; 4] {
+    let th1 = 1.0 - th;
+    [(1.0 + 2.0 * th) * th1 * th1, th * th1 * th1, th * th * (3.0 - 2.0 * th), th * th * (th - 1.0)]
+}
 
 struct GAlpha {
     am: f64,
@@ -778,24 +791,14 @@ impl Stepper for GAlpha {
     fn interpolate(&self, y: &[f64], th: f64, out: &mut [f64]) {
         // cubic Hermite on the end values and (algorithmic) rates
         let h = self.h_used;
-        let (h00, h10, h01, h11) = (
-            (1.0 + 2.0 * th) * (1.0 - th) * (1.0 - th),
-            th * (1.0 - th) * (1.0 - th),
-            th * th * (3.0 - 2.0 * th),
-            th * th * (th - 1.0),
-        );
+        let [h00, h10, h01, h11] = hermite(th);
         for i in 0..y.len() {
             out[i] = h00 * y[i] + h10 * h * self.ydot[i] + h01 * self.ynew[i] + h11 * h * self.z[i];
         }
     }
     fn interpolate_some(&self, y: &[f64], th: f64, idx: &[usize], out: &mut [f64]) {
         let h = self.h_used;
-        let (h00, h10, h01, h11) = (
-            (1.0 + 2.0 * th) * (1.0 - th) * (1.0 - th),
-            th * (1.0 - th) * (1.0 - th),
-            th * th * (3.0 - 2.0 * th),
-            th * th * (th - 1.0),
-        );
+        let [h00, h10, h01, h11] = hermite(th);
         for &i in idx {
             out[i] = h00 * y[i] + h10 * h * self.ydot[i] + h01 * self.ynew[i] + h11 * h * self.z[i];
         }

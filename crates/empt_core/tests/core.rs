@@ -356,10 +356,6 @@ fn engine_holds_speed_and_pulsation_gives_the_rigid_speed_ripple() {
     assert!((ripple / expect - 1.0).abs() < 0.01, "ripple {ripple} vs {expect}");
 }
 
-/// The RHS's assembled (CSR) mesh and coupling forces against the element-by-element stiffness
-/// matrix of `System::stiffness_with`: d(acceleration)/dq = -M^-1 K(k_el), in every mesh
-/// state the run passes through (the forces are linear in q, so the difference quotient is exact
-/// to rounding).
 #[test]
 fn dense_force_product_matches_csr_pass() {
     // the testbed (13 free DOFs, every element plain) takes the dense AVX2/FMA product where the
@@ -392,6 +388,10 @@ fn dense_force_product_matches_csr_pass() {
     }
 }
 
+/// The RHS's assembled (CSR) mesh and coupling forces against the element-by-element stiffness
+/// matrix of `System::stiffness_with`: d(acceleration)/dq = -M^-1 K(k_el), in every mesh
+/// state the run passes through (the forces are linear in q, so the difference quotient is exact
+/// to rounding).
 #[test]
 fn assembled_forces_match_element_stiffness_matrix() {
     use empt_core::dynamics::Dynamics;
