@@ -674,8 +674,13 @@ impl<'a> Dynamics<'a> {
         let bps = &sw.breakpoints;
         if r >= 0.0 {
             let mut best = f64::INFINITY;
-            for &b in bps.iter().chain(std::iter::once(&TWO_PI)) {
+            for &b in bps {
+                // ahead along the motion in [0, 2 pi); a boundary just passed (within the
+                // nudge, also across the wrap at 0 = 2 pi) is a turn away
                 let mut dist = b - x;
+                if dist < 0.0 {
+                    dist += TWO_PI;
+                }
                 if dist <= nudge {
                     dist += TWO_PI;
                 }
@@ -686,6 +691,9 @@ impl<'a> Dynamics<'a> {
             let mut best = f64::INFINITY;
             for &b in bps {
                 let mut dist = x - b;
+                if dist < 0.0 {
+                    dist += TWO_PI;
+                }
                 if dist <= nudge {
                     dist += TWO_PI;
                 }
@@ -805,6 +813,29 @@ impl<'a> Dynamics<'a> {
         row.iter().filter(|&&(j, _)| j < nf).map(|&(j, _)| j).collect()
     }
 
+    /// The event function as a linear form in the state, when it is one: an angle switch
+    /// whose coordinates are all free DOFs. (Backlash gaps and switches on driven DOFs are not.)
+    #[must_use]
+    pub fn linear_event(&self, ev: &EventFn) -> Option<LinearEvent> {
+        let nf = self.sys.n_free;
+        match *ev {
+            EventFn::Angle { s, target, sign } => {
+                let sw = &self.sys.switches[s];
+                if sw.coef.iter().any(|&(j, _)| j >= nf) {
+                    return None;
+                }
+                Some(LinearEvent {
+                    weights: sw.coef.clone(),
+                    kappa_coef: sw.kappa_coef,
+                    offset: sw.offset,
+                    target,
+                    sign,
+                })
+            }
+            EventFn::Gap { .. } => None,
+        }
+    }
+
     /// Value of an event function (< 0 before the event) at (t, y).
     pub fn event_value(&mut self, ev: &EventFn, t: f64, y: &[f64]) -> f64 {
         match *ev {
@@ -842,6 +873,28 @@ impl<'a> Dynamics<'a> {
 pub enum EventFn {
     Angle { s: usize, target: f64, sign: f64 },
     Gap { e: usize, target: f64, sign: f64 },
+}
+
+/// An event function linear in the state, `sign (kappa_coef phi(t) + offset + sum_j w_j y_j -
+/// target)`: the same value as [`Dynamics::event_value`], from `sum_j w_j y_j` (which a stepper
+/// can interpolate as one scalar).
+#[derive(Debug, Clone)]
+pub struct LinearEvent {
+    /// (state index, weight)
+    pub weights: Vec<(usize, f64)>,
+    kappa_coef: f64,
+    offset: f64,
+    target: f64,
+    sign: f64,
+}
+
+impl LinearEvent {
+    /// The event function at `t` where the state's combination `sum_j w_j y_j` is `lin`.
+    #[inline]
+    #[must_use]
+    pub fn value(&self, profile: &crate::profile::SpeedProfile, t: f64, lin: f64) -> f64 {
+        ((self.kappa_coef * profile.angle(t) + self.offset + lin) - self.target) * self.sign
+    }
 }
 
 fn worse(a: Crossing, b: Crossing) -> Crossing {

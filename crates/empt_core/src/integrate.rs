@@ -15,7 +15,7 @@
 //! the state there read off the same interpolant. Within a step every element state is held
 //! constant, so each method keeps its order across events.
 
-use crate::dynamics::{Crossing, Dynamics};
+use crate::dynamics::{Crossing, Dynamics, EventFn, LinearEvent};
 use crate::error::{EmptError, IntegrationError, ModelError};
 use crate::model::{ElementKind, MachineDrive, System};
 use crate::signal::dq_to_abc_sample;
@@ -385,6 +385,12 @@ trait Stepper {
     fn interpolate(&self, y: &[f64], theta: f64, out: &mut [f64]);
     /// [`Self::interpolate`] of the entries `idx` only (the others of `out` are left as they are).
     fn interpolate_some(&self, y: &[f64], theta: f64, idx: &[usize], out: &mut [f64]);
+    /// Dense-output coefficients, over the last trial step, of the combination `sum_j w_j y_j`
+    /// (for [`Self::eval_projected`]: an event function's root costs a few flops per probe).
+    fn project(&self, y: &[f64], w: &[(usize, f64)]) -> [f64; 5];
+    /// The combination projected by [`Self::project`] at `theta`; equal to combining
+    /// [`Self::interpolate`] up to rounding.
+    fn eval_projected(&self, p: &[f64; 5], theta: f64) -> f64;
     fn accept(&mut self);
     fn reset(&mut self, dy: &mut Dynamics, t: f64, y: &[f64]);
     fn stats(&self, s: &mut Stats);
@@ -629,6 +635,21 @@ impl Stepper for Dopri5 {
             out[i] = contd5(y[i], [c2[i], c3[i], c4[i], c5[i]], th, 1.0 - th);
         }
     }
+    fn project(&self, y: &[f64], w: &[(usize, f64)]) -> [f64; 5] {
+        let [c2, c3, c4, c5] = &self.cont;
+        let mut p = [0.0; 5];
+        for &(j, c) in w {
+            p[0] += c * y[j];
+            p[1] += c * c2[j];
+            p[2] += c * c3[j];
+            p[3] += c * c4[j];
+            p[4] += c * c5[j];
+        }
+        p
+    }
+    fn eval_projected(&self, p: &[f64; 5], th: f64) -> f64 {
+        contd5(p[0], [p[1], p[2], p[3], p[4]], th, 1.0 - th)
+    }
     fn accept(&mut self) {
         self.k.swap(0, 6); // FSAL
     }
@@ -802,6 +823,21 @@ impl Stepper for GAlpha {
         for &i in idx {
             out[i] = h00 * y[i] + h10 * h * self.ydot[i] + h01 * self.ynew[i] + h11 * h * self.z[i];
         }
+    }
+    fn project(&self, y: &[f64], w: &[(usize, f64)]) -> [f64; 5] {
+        let h = self.h_used;
+        let mut p = [0.0; 5];
+        for &(j, c) in w {
+            p[0] += c * y[j];
+            p[1] += c * h * self.ydot[j];
+            p[2] += c * self.ynew[j];
+            p[3] += c * h * self.z[j];
+        }
+        p
+    }
+    fn eval_projected(&self, p: &[f64; 5], th: f64) -> f64 {
+        let [h00, h10, h01, h11] = hermite(th);
+        h00 * p[0] + h10 * p[1] + h01 * p[2] + h11 * p[3]
     }
     fn accept(&mut self) {
         std::mem::swap(&mut self.ydot, &mut self.z);
@@ -1067,15 +1103,41 @@ pub fn simulate(
             }
             stats.located += 1;
             let evs = dy.passed_events(t, &y, t + h, stepper.y_new());
+            // Each event function on the step's dense output: a linear one (a mesh switch) as
+            // one interpolated scalar, any other from the entries it reads.
+            let mut located: Vec<(f64, Located)> = evs
+                .iter()
+                .map(|ev| match dy.linear_event(ev) {
+                    Some(lin) => {
+                        let p = stepper.project(&y, &lin.weights);
+                        let (f0, f1) = (
+                            lin.value(&sys.profile, t, stepper.eval_projected(&p, 0.0)),
+                            lin.value(&sys.profile, t + h, stepper.eval_projected(&p, 1.0)),
+                        );
+                        // the secant's root: the order to search them in
+                        let est = if f1 > f0 { t + h * (-f0 / (f1 - f0)).clamp(0.0, 1.0) } else { t };
+                        (est, Located::Linear(lin, p))
+                    }
+                    None => (t + h, Located::General(*ev, dy.event_states(ev))),
+                })
+                .collect();
+            located.sort_by(|a, b| a.0.total_cmp(&b.0));
             let mut t_root = t + h;
-            for ev in &evs {
-                // only the entries the event function reads are interpolated
-                let idx = dy.event_states(ev);
-                let f = |tau: f64, dy: &mut Dynamics, ys: &mut Vec<f64>| {
-                    stepper.interpolate_some(&y, (tau - t) / h, &idx, ys);
-                    dy.event_value(ev, tau, ys)
+            for (_, ev) in &located {
+                let f = |tau: f64, dy: &mut Dynamics, ys: &mut Vec<f64>| match ev {
+                    Located::Linear(lin, p) => lin.value(&sys.profile, tau, stepper.eval_projected(p, (tau - t) / h)),
+                    Located::General(ev, idx) => {
+                        // only the entries the event function reads are interpolated
+                        stepper.interpolate_some(&y, (tau - t) / h, idx, ys);
+                        dy.event_value(ev, tau, ys)
+                    }
                 };
-                if let Some(r) = illinois(t, t + h, &mut dy, &mut ys, f) {
+                // only the earliest root cuts the step: a function still short of its boundary
+                // there crosses later, and a later step finds it
+                if t_root < t + h && f(t_root, &mut dy, &mut ys) < 0.0 {
+                    continue;
+                }
+                if let Some(r) = illinois(t, t_root, &mut dy, &mut ys, f) {
                     t_root = t_root.min(r);
                 }
             }
@@ -1152,6 +1214,14 @@ pub fn simulate(
     stepper.stats(&mut stats);
     progress(1.0);
     Ok(SimOutput { t: t_out, fs: opts.fs, channels: rec.out, stats, method: opts.method.name() })
+}
+
+/// An event function passed by a trial step, ready for the root finder.
+enum Located {
+    /// linear in the state: its dense-output coefficients ([`Stepper::project`])
+    Linear(LinearEvent, [f64; 5]),
+    /// any other, with the state entries it reads
+    General(EventFn, Vec<usize>),
 }
 
 /// Illinois (modified regula falsi) root of `f` on [a, b] with f(a) < 0 < f(b) expected.
