@@ -95,7 +95,7 @@ def _add_run_options(p: argparse.ArgumentParser, *, defaults_note: str) -> None:
     p.add_argument("--duration", type=float, help=f"simulated time, s ({defaults_note})")
     p.add_argument("--fs", type=float, help=f"output sample rate, Hz ({defaults_note})")
     p.add_argument("--dt", type=float, help="integration step, s (default: the core's choice)")
-    p.add_argument("--method", choices=("galpha", "dopri5"),
+    p.add_argument("--method", choices=("galpha", "dopri5", "tsit5"),
                    help="integrator (default: the core's)")
     p.add_argument("--rtol", type=float, help="relative tolerance of the adaptive method")
     p.add_argument("--no-progress", dest="progress", action="store_false",
@@ -131,7 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="fault stiffness drop, N/m (default 2e7)")
     p.add_argument("--settle", type=float, default=1.0,
                    help="start-up time left out of spectra and indicators, s (default 1)")
-    p.add_argument("--method", choices=("galpha", "dopri5"), help="integrator")
+    p.add_argument("--method", choices=("galpha", "dopri5", "tsit5"), help="integrator")
     p.add_argument("--dt", type=float, help="integration step, s")
     p.add_argument("--save", action="store_true", help="also write healthy.npz and faulty.npz")
     p.add_argument("--no-progress", dest="progress", action="store_false",

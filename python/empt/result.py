@@ -131,8 +131,10 @@ def simulate(
         Output sample rate (Hz). Default: ``model.simulation["fs"]``.
     dt : float, optional
         Integration step (s); default chosen by the core.
-    method : {"galpha", "dopri5"}, optional
-        Integrator (core default if None): generalized-alpha implicit or Dormand-Prince.
+    method : {"galpha", "dopri5", "tsit5"}, optional
+        Integrator (core default if None): generalized-alpha implicit, Dormand-Prince 5(4) or
+        Tsitouras 5(4). ``"tsit5"`` takes the same tolerances and events as ``"dopri5"`` and is
+        the cheaper of the two at a given accuracy (about 12% fewer evaluations on the testbed).
     channels : list of str, optional
         Output channels (``model.summary()["channels"]`` lists them); default the core's set.
     rtol : float, optional

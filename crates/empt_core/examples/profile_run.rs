@@ -25,7 +25,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let opts = SimOptions {
         duration,
         fs: 50_000.0,
-        method: Method::Dopri5,
+        method: std::env::var("EMPT_METHOD").map_or(Ok(Method::Dopri5), |m| Method::parse(&m))?,
         rtol,
         channels: Some(channels),
         ..Default::default()

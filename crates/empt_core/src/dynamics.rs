@@ -409,12 +409,18 @@ impl<'a> Dynamics<'a> {
     /// Deflection and its rate of element `e` (transmission error subtracted).
     #[inline]
     pub fn deflection(&self, e: usize, phi: f64, w: f64) -> (f64, f64) {
+        self.deflection_in(e, &self.q, &self.u, phi, w)
+    }
+
+    /// [`Self::deflection`] from the coordinates `q`, `u` (of every DOF the element reads).
+    #[inline]
+    fn deflection_in(&self, e: usize, q: &[f64], u: &[f64], phi: f64, w: f64) -> (f64, f64) {
         let el = &self.sys.elements[e];
         let mut d = 0.0;
         let mut v = 0.0;
         for &(j, c) in &el.row {
-            d += c * self.q[j];
-            v += c * self.u[j];
+            d += c * q[j];
+            v += c * u[j];
         }
         for te in &el.te {
             let (s, c) = (te.rate * phi + te.phase).sin_cos();
@@ -619,8 +625,13 @@ impl<'a> Dynamics<'a> {
 
     /// Backlash deflection and rate of element e.
     pub fn gap(&mut self, e: usize, t: f64, y: &[f64]) -> (f64, f64) {
-        self.load_coordinates(t, y);
         let (phi, w, _) = self.sys.profile.state(t);
+        let nf = self.sys.n_free;
+        if nf == self.sys.dofs.len() {
+            // every DOF free: read q and u in place
+            return self.deflection_in(e, &y[..nf], &y[nf..2 * nf], phi, w);
+        }
+        self.load_coordinates(t, y);
         self.deflection(e, phi, w)
     }
 

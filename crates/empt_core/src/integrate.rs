@@ -30,18 +30,21 @@ pub enum Method {
     GAlpha { rho_inf: f64 },
     /// explicit Dormand-Prince 5(4), adaptive
     Dopri5,
+    /// explicit Tsitouras 5(4), adaptive (the same step control and events as `Dopri5`)
+    Tsit5,
 }
 
 impl Method {
-    /// Parse "galpha" (rho_inf 0.9), "galpha:0.5", "midpoint" (rho_inf 1), "dopri5".
+    /// Parse "galpha" (rho_inf 0.9), "galpha:0.5", "midpoint" (rho_inf 1), "dopri5", "tsit5".
     pub fn parse(s: &str) -> Result<Method, IntegrationError> {
         let bad = || IntegrationError::InvalidOption {
             field: "method".into(),
             value: s.into(),
-            allowed: "\"dopri5\", \"galpha\", \"galpha:RHO\" (RHO in [0, 1]), \"midpoint\"".into(),
+            allowed: "\"dopri5\", \"tsit5\", \"galpha\", \"galpha:RHO\" (RHO in [0, 1]), \"midpoint\"".into(),
         };
         match s {
             "dopri5" | "rk45" | "dp5" => Ok(Method::Dopri5),
+            "tsit5" => Ok(Method::Tsit5),
             "galpha" | "generalized-alpha" | "newmark" => Ok(Method::GAlpha { rho_inf: 0.9 }),
             "midpoint" | "trapezoidal" => Ok(Method::GAlpha { rho_inf: 1.0 }),
             _ => {
@@ -60,6 +63,7 @@ impl Method {
     pub fn name(&self) -> String {
         match self {
             Method::Dopri5 => "dopri5".into(),
+            Method::Tsit5 => "tsit5".into(),
             Method::GAlpha { rho_inf } => format!("galpha:{rho_inf}"),
         }
     }
@@ -396,55 +400,127 @@ trait Stepper {
     fn stats(&self, s: &mut Stats);
 }
 
-// ---------------------------------------------------------------- Dormand-Prince 5(4)
+// ---------------------------------------------------------------- explicit Runge-Kutta 5(4)
 
-const C2: f64 = 1.0 / 5.0;
-const C3: f64 = 3.0 / 10.0;
-const C4: f64 = 4.0 / 5.0;
-const C5: f64 = 8.0 / 9.0;
-const A21: f64 = 1.0 / 5.0;
-const A31: f64 = 3.0 / 40.0;
-const A32: f64 = 9.0 / 40.0;
-const A41: f64 = 44.0 / 45.0;
-const A42: f64 = -56.0 / 15.0;
-const A43: f64 = 32.0 / 9.0;
-const A51: f64 = 19372.0 / 6561.0;
-const A52: f64 = -25360.0 / 2187.0;
-const A53: f64 = 64448.0 / 6561.0;
-const A54: f64 = -212.0 / 729.0;
-const A61: f64 = 9017.0 / 3168.0;
-const A62: f64 = -355.0 / 33.0;
-const A63: f64 = 46732.0 / 5247.0;
-const A64: f64 = 49.0 / 176.0;
-const A65: f64 = -5103.0 / 18656.0;
-const A71: f64 = 35.0 / 384.0;
-const A73: f64 = 500.0 / 1113.0;
-const A74: f64 = 125.0 / 192.0;
-const A75: f64 = -2187.0 / 6784.0;
-const A76: f64 = 11.0 / 84.0;
-const E1: f64 = 71.0 / 57600.0;
-const E3: f64 = -71.0 / 16695.0;
-const E4: f64 = 71.0 / 1920.0;
-const E5: f64 = -17253.0 / 339200.0;
-const E6: f64 = 22.0 / 525.0;
-const E7: f64 = -1.0 / 40.0;
-const D1: f64 = -12715105075.0 / 11282082432.0;
-const D3: f64 = 87487479700.0 / 32700410799.0;
-const D4: f64 = -10690763975.0 / 1880347072.0;
-const D5: f64 = 701980252875.0 / 199316789632.0;
-const D6: f64 = -1453857185.0 / 822651844.0;
-const D7: f64 = 69997945.0 / 29380423.0;
-
-/// Hairer's dense output of DOPRI5 (contd5) for one state: `y0` and the step's coefficients
-/// `c` (rcont2..5) at `th` (`th1 = 1 - th`).
-#[inline(always)]
-fn contd5(y0: f64, c: [f64; 4], th: f64, th1: f64) -> f64 {
-    y0 + th * (c[0] + th1 * (c[1] + th * (c[2] + th1 * c[3])))
+/// A 7-stage FSAL explicit Runge-Kutta 5(4) pair with a 4th-order dense output: its tableau
+/// and interpolant. [`Rk`] runs any of them through the same stage loops and step control.
+trait Tableau {
+    /// c2..c6 (c7 = 1)
+    const C: [f64; 5];
+    /// `A[s][j]`: stage s + 2 from k_(j+1); row 5 is the 5th-order solution (b)
+    const A: [[f64; 6]; 6];
+    /// error weights (5th-order minus embedded 4th-order solution, either sign)
+    const E: [f64; 7];
+    /// One state's dense-output coefficients from its start and end values and stage rates.
+    fn cont(h: f64, y0: f64, y1: f64, k: [f64; 7]) -> [f64; 4];
+    /// One state's dense output at `th` from its start value and coefficients.
+    fn eval(y0: f64, c: [f64; 4], th: f64) -> f64;
 }
 
-struct Dopri5 {
+/// Dormand & Prince 5(4) (DOPRI5), with Hairer's dense output.
+struct Dp5;
+
+impl Tableau for Dp5 {
+    const C: [f64; 5] = [1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0, 1.0];
+    const A: [[f64; 6]; 6] = [
+        [1.0 / 5.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
+        [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0],
+        [19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0, 0.0, 0.0],
+        [9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0, 0.0],
+        [35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0],
+    ];
+    const E: [f64; 7] =
+        [71.0 / 57600.0, 0.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0, 22.0 / 525.0, -1.0 / 40.0];
+    #[inline(always)]
+    fn cont(h: f64, y0: f64, y1: f64, k: [f64; 7]) -> [f64; 4] {
+        const D: [f64; 7] = [
+            -12715105075.0 / 11282082432.0,
+            0.0,
+            87487479700.0 / 32700410799.0,
+            -10690763975.0 / 1880347072.0,
+            701980252875.0 / 199316789632.0,
+            -1453857185.0 / 822651844.0,
+            69997945.0 / 29380423.0,
+        ];
+        // Hairer's rcont2..5
+        let r2 = y1 - y0;
+        let r3 = h * k[0] - r2;
+        [
+            r2,
+            r3,
+            r2 - h * k[6] - r3,
+            h * (D[0] * k[0] + D[2] * k[2] + D[3] * k[3] + D[4] * k[4] + D[5] * k[5] + D[6] * k[6]),
+        ]
+    }
+    #[inline(always)]
+    fn eval(y0: f64, c: [f64; 4], th: f64) -> f64 {
+        let th1 = 1.0 - th;
+        y0 + th * (c[0] + th1 * (c[1] + th * (c[2] + th1 * c[3])))
+    }
+}
+
+/// Tsitouras 5(4) (Tsit5; Comput. Math. Appl. 62 (2011) 770), with his free 4th-order
+/// interpolant. Coefficients as in OrdinaryDiffEq's and diffrax's Tsit5.
+struct Ts5;
+
+impl Tableau for Ts5 {
+    const C: [f64; 5] = [0.161, 0.327, 0.9, 0.9800255409045097, 1.0];
+    const A: [[f64; 6]; 6] = [
+        [0.161, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [-0.008480655492356989, 0.335480655492357, 0.0, 0.0, 0.0, 0.0],
+        [2.897153057105493, -6.359448489975075, 4.3622954328695815, 0.0, 0.0, 0.0],
+        [5.325864828439257, -11.748883564062828, 7.4955393428898365, -0.09249506636175525, 0.0, 0.0],
+        [5.86145544294642, -12.92096931784711, 8.159367898576159, -0.071584973281401, -0.028269050394068383, 0.0],
+        [0.09646076681806523, 0.01, 0.4798896504144996, 1.379008574103742, -3.290069515436081, 2.324710524099774],
+    ];
+    const E: [f64; 7] = [
+        -0.00178001105222577714,
+        -0.0008164344596567469,
+        0.007880878010261995,
+        -0.1447110071732629,
+        0.5823571654525552,
+        -0.45808210592918697,
+        0.015151515151515152,
+    ];
+    #[inline(always)]
+    fn cont(h: f64, y0: f64, y1: f64, k: [f64; 7]) -> [f64; 4] {
+        // b_i(th) = r_i1 th + r_i2 th^2 + r_i3 th^3 + r_i4 th^4 (r_11 = 1, r_i1 = 0 otherwise)
+        const R2: [f64; 7] = [
+            -2.763706197274826,
+            0.13169999999999998,
+            3.9302962368947516,
+            -12.411077166933676,
+            37.50931341651104,
+            -27.896526289197286,
+            1.5,
+        ];
+        const R3: [f64; 7] = [
+            2.9132554618219126,
+            -0.2234,
+            -5.941033872131505,
+            30.33818863028232,
+            -88.1789048947664,
+            65.09189467479366,
+            -4.0,
+        ];
+        let dot = |r: &[f64; 7]| {
+            h * (r[0] * k[0] + r[1] * k[1] + r[2] * k[2] + r[3] * k[3] + r[4] * k[4] + r[5] * k[5] + r[6] * k[6])
+        };
+        let (c1, c2, c3) = (h * k[0], dot(&R2), dot(&R3));
+        // the th^4 coefficient from the end value (sum b_i(1) = b): the interpolant ends on y1
+        [c1, c2, c3, (y1 - y0) - c1 - c2 - c3]
+    }
+    #[inline(always)]
+    fn eval(y0: f64, c: [f64; 4], th: f64) -> f64 {
+        y0 + th * (c[0] + th * (c[1] + th * (c[2] + th * c[3])))
+    }
+}
+
+/// An adaptive explicit Runge-Kutta 5(4) stepper on tableau `T`.
+struct Rk<T: Tableau> {
     k: [Vec<f64>; 7],
-    /// dense-output coefficients of the last trial step (Hairer's rcont2..5), built by
+    /// dense-output coefficients of the last trial step ([`Tableau::cont`]), built by
     /// `try_step` so each interpolation costs four multiply-adds per state
     cont: [Vec<f64>; 4],
     tmp: Vec<f64>,
@@ -460,11 +536,12 @@ struct Dopri5 {
     /// previous accepted error (PI step control) and whether the last attempt was rejected
     err_old: f64,
     last_rejected: bool,
+    tableau: std::marker::PhantomData<T>,
 }
 
-impl Dopri5 {
+impl<T: Tableau> Rk<T> {
     fn new(n: usize, h0: f64, hmax: f64, rtol: f64, abs: Vec<f64>, rel: Vec<f64>) -> Self {
-        Dopri5 {
+        Rk {
             k: std::array::from_fn(|_| vec![0.0; n]),
             cont: std::array::from_fn(|_| vec![0.0; n]),
             tmp: vec![0.0; n],
@@ -481,11 +558,10 @@ impl Dopri5 {
             avx2: false,
             err_old: 1e-4,
             last_rejected: false,
+            tableau: std::marker::PhantomData,
         }
     }
-}
 
-impl Dopri5 {
     /// [`Stepper::try_step`] compiled for AVX2 (4-wide vectors in the stage loops).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
@@ -506,15 +582,14 @@ impl Dopri5 {
         self.dense(y, th, out)
     }
 
-    /// Hairer's dense output of DOPRI5 (contd5), coefficients from the last step.
+    /// The dense output of every state, coefficients from the last step.
     #[inline(always)]
     fn dense(&self, y: &[f64], th: f64, out: &mut [f64]) {
         let n = y.len();
-        let th1 = 1.0 - th;
-        let [c2, c3, c4, c5] = &self.cont;
-        let (c2, c3, c4, c5, out) = (&c2[..n], &c3[..n], &c4[..n], &c5[..n], &mut out[..n]);
+        let [c1, c2, c3, c4] = &self.cont;
+        let (c1, c2, c3, c4, out) = (&c1[..n], &c2[..n], &c3[..n], &c4[..n], &mut out[..n]);
         for i in 0..n {
-            out[i] = contd5(y[i], [c2[i], c3[i], c4[i], c5[i]], th, th1);
+            out[i] = T::eval(y[i], [c1[i], c2[i], c3[i], c4[i]], th);
         }
     }
 
@@ -522,43 +597,59 @@ impl Dopri5 {
     #[inline(always)]
     fn step(&mut self, dy: &mut Dynamics, t: f64, y: &[f64], h: f64, limited: bool) -> Result<bool, EmptError> {
         let n = y.len();
+        let (a, c, e) = (T::A, T::C, T::E);
         let [k1, k2, k3, k4, k5, k6, k7] = &mut self.k;
         // slices of one length, so the stage loops compile without bounds checks (and vectorise)
         let (k1, tmp, ynew) = (&mut k1[..n], &mut self.tmp[..n], &mut self.ynew[..n]);
         for i in 0..n {
-            tmp[i] = y[i] + h * A21 * k1[i];
+            tmp[i] = y[i] + h * a[0][0] * k1[i];
         }
-        dy.rhs(t + C2 * h, tmp, k2);
+        dy.rhs(t + c[0] * h, tmp, k2);
         let k2 = &k2[..n];
         for i in 0..n {
-            tmp[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]);
+            tmp[i] = y[i] + h * (a[1][0] * k1[i] + a[1][1] * k2[i]);
         }
-        dy.rhs(t + C3 * h, tmp, k3);
+        dy.rhs(t + c[1] * h, tmp, k3);
         let k3 = &k3[..n];
         for i in 0..n {
-            tmp[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
+            tmp[i] = y[i] + h * (a[2][0] * k1[i] + a[2][1] * k2[i] + a[2][2] * k3[i]);
         }
-        dy.rhs(t + C4 * h, tmp, k4);
+        dy.rhs(t + c[2] * h, tmp, k4);
         let k4 = &k4[..n];
         for i in 0..n {
-            tmp[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
+            tmp[i] = y[i] + h * (a[3][0] * k1[i] + a[3][1] * k2[i] + a[3][2] * k3[i] + a[3][3] * k4[i]);
         }
-        dy.rhs(t + C5 * h, tmp, k5);
+        dy.rhs(t + c[3] * h, tmp, k5);
         let k5 = &k5[..n];
         for i in 0..n {
-            tmp[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
+            tmp[i] =
+                y[i] + h * (a[4][0] * k1[i] + a[4][1] * k2[i] + a[4][2] * k3[i] + a[4][3] * k4[i] + a[4][4] * k5[i]);
         }
-        dy.rhs(t + h, tmp, k6);
+        dy.rhs(t + c[4] * h, tmp, k6);
         let k6 = &k6[..n];
+        // (DOPRI5's b2 = 0: adding 0 x k2 leaves every sum as it was)
         for i in 0..n {
-            ynew[i] = y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
+            ynew[i] = y[i]
+                + h * (a[5][0] * k1[i]
+                    + a[5][1] * k2[i]
+                    + a[5][2] * k3[i]
+                    + a[5][3] * k4[i]
+                    + a[5][4] * k5[i]
+                    + a[5][5] * k6[i]);
         }
         dy.rhs(t + h, ynew, k7);
         let k7 = &k7[..n];
         let (abs, rel) = (&self.abs[..n], &self.rel[..n]);
         let mut err = 0.0;
         for i in 0..n {
-            let e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+            let e = h
+                * (e[0] * k1[i]
+                    + e[1] * k2[i]
+                    + e[2] * k3[i]
+                    + e[3] * k4[i]
+                    + e[4] * k5[i]
+                    + e[5] * k6[i]
+                    + e[6] * k7[i]);
             let sc = self.rtol * (abs[i] + rel[i] * y[i].abs().max(ynew[i].abs()));
             err += (e / sc) * (e / sc);
         }
@@ -579,15 +670,14 @@ impl Dopri5 {
         let e = err.max(1e-10);
         let fac = (0.9 * e.powf(-0.2 + 0.75 * beta) * self.err_old.powf(beta)).clamp(0.2, 5.0);
         if err <= 1.0 {
-            let [c2, c3, c4, c5] = &mut self.cont;
-            let (c2, c3, c4, c5) = (&mut c2[..n], &mut c3[..n], &mut c4[..n], &mut c5[..n]);
+            let [c1, c2, c3, c4] = &mut self.cont;
+            let (c1, c2, c3, c4) = (&mut c1[..n], &mut c2[..n], &mut c3[..n], &mut c4[..n]);
             for i in 0..n {
-                let r2 = ynew[i] - y[i];
-                let r3 = h * k1[i] - r2;
-                c2[i] = r2;
-                c3[i] = r3;
-                c4[i] = r2 - h * k7[i] - r3;
-                c5[i] = h * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i]);
+                let c = T::cont(h, y[i], ynew[i], [k1[i], k2[i], k3[i], k4[i], k5[i], k6[i], k7[i]]);
+                c1[i] = c[0];
+                c2[i] = c[1];
+                c3[i] = c[2];
+                c4[i] = c[3];
             }
             // an event-cut step says little about the step the error allows
             if !limited || fac < 1.0 {
@@ -606,7 +696,7 @@ impl Dopri5 {
     }
 }
 
-impl Stepper for Dopri5 {
+impl<T: Tableau> Stepper for Rk<T> {
     fn proposed(&self) -> f64 {
         self.h.min(self.hmax)
     }
@@ -632,7 +722,7 @@ impl Stepper for Dopri5 {
     fn interpolate_some(&self, y: &[f64], th: f64, idx: &[usize], out: &mut [f64]) {
         let [c2, c3, c4, c5] = &self.cont;
         for &i in idx {
-            out[i] = contd5(y[i], [c2[i], c3[i], c4[i], c5[i]], th, 1.0 - th);
+            out[i] = T::eval(y[i], [c2[i], c3[i], c4[i], c5[i]], th);
         }
     }
     fn project(&self, y: &[f64], w: &[(usize, f64)]) -> [f64; 5] {
@@ -648,7 +738,7 @@ impl Stepper for Dopri5 {
         p
     }
     fn eval_projected(&self, p: &[f64; 5], th: f64) -> f64 {
-        contd5(p[0], [p[1], p[2], p[3], p[4]], th, 1.0 - th)
+        T::eval(p[0], [p[1], p[2], p[3], p[4]], th)
     }
     fn accept(&mut self) {
         self.k.swap(0, 6); // FSAL
@@ -1035,9 +1125,14 @@ pub fn simulate(
     dy.set_modes(0.0, &y);
     let (abs, rel) = state_scales(sys);
     let mut stepper: Box<dyn Stepper> = match opts.method {
-        Method::Dopri5 => {
+        Method::Dopri5 | Method::Tsit5 => {
             let hmax = opts.dt.unwrap_or(f64::INFINITY);
-            Box::new(Dopri5::new(n, (1.0 / opts.fs).min(hmax).min(1e-5), hmax, opts.rtol, abs, rel))
+            let h0 = (1.0 / opts.fs).min(hmax).min(1e-5);
+            if opts.method == Method::Dopri5 {
+                Box::new(Rk::<Dp5>::new(n, h0, hmax, opts.rtol, abs, rel))
+            } else {
+                Box::new(Rk::<Ts5>::new(n, h0, hmax, opts.rtol, abs, rel))
+            }
         }
         Method::GAlpha { rho_inf } => {
             let h = opts.dt.unwrap_or((1.0 / opts.fs).min(2e-5));

@@ -121,9 +121,11 @@ fn two_inertia_frequency_and_free_response() {
     // the implicit midpoint rule (galpha, rho_inf = 1) rotates by exactly 2 atan(w h / 2) a step
     let th0 = 1e-3;
     let h = 2e-6;
-    for (method, wd, tol) in
-        [(Method::Dopri5, w, 1e-5), (Method::GAlpha { rho_inf: 1.0 }, 2.0 / h * (w * h / 2.0).atan(), 1e-8)]
-    {
+    for (method, wd, tol) in [
+        (Method::Dopri5, w, 1e-5),
+        (Method::Tsit5, w, 1e-5),
+        (Method::GAlpha { rho_inf: 1.0 }, 2.0 / h * (w * h / 2.0).atan(), 1e-8),
+    ] {
         let mut o = opts(0.05, 20000.0, method, &["shaft.twist"]);
         o.initial_deviation = vec![("a".into(), th0 * j2 / (j1 + j2), 0.0), ("b".into(), -th0 * j1 / (j1 + j2), 0.0)];
         o.rtol = 1e-9;
@@ -172,7 +174,7 @@ fn energy_is_conserved_without_damping() {
     for el in &sys.elements {
         names.push(format!("{}.{}", el.name, if el.name.contains('.') { "dte" } else { "twist" }));
     }
-    for (method, tol) in [(Method::GAlpha { rho_inf: 1.0 }, 1e-9), (Method::Dopri5, 1e-6)] {
+    for (method, tol) in [(Method::GAlpha { rho_inf: 1.0 }, 1e-9), (Method::Dopri5, 1e-6), (Method::Tsit5, 1e-6)] {
         let o = SimOptions {
             duration: 0.05,
             fs: 10000.0,
@@ -220,6 +222,38 @@ fn both_methods_converge_at_their_order_on_the_testbed() {
     let e2 = testbed_error(Method::Dopri5, 20e-6, &r);
     let order = (e1 / e2).log2();
     assert!(order > 4.5, "dopri5 order {order} ({e1} -> {e2})");
+    // Tsitouras: fifth order too
+    let e1 = testbed_error(Method::Tsit5, 40e-6, &r);
+    let e2 = testbed_error(Method::Tsit5, 20e-6, &r);
+    let order = (e1 / e2).log2();
+    assert!(order > 4.5, "tsit5 order {order} ({e1} -> {e2})");
+}
+
+#[test]
+fn dense_output_between_steps_converges_on_the_free_response() {
+    // fixed steps of 10 samples: nine of every ten samples come from the interpolant, whose
+    // error (local O(h^5) for both 4th-order interpolants) must fall with h like the steps'
+    let (j1, j2, k) = (0.02, 0.005, 1.0e4);
+    let sys = common::build(&two_inertia(j1, j2, k, 0.0));
+    let w = (k * (1.0 / j1 + 1.0 / j2)).sqrt();
+    let th0 = 1e-3;
+    for method in [Method::Dopri5, Method::Tsit5] {
+        let err = |h: f64| {
+            let mut o = opts(0.02, 10.0 / h, method, &["shaft.twist"]);
+            o.initial_deviation =
+                vec![("a".into(), th0 * j2 / (j1 + j2), 0.0), ("b".into(), -th0 * j1 / (j1 + j2), 0.0)];
+            o.rtol = 1e-1; // error control off: dt fixes the step
+            o.dt = Some(h);
+            let out = simulate(&sys, &o, &mut |_| true).unwrap();
+            let tw = ch(&out, "shaft.twist");
+            // the samples strictly between steps
+            let between = |i: &usize| i % 10 != 0;
+            (0..tw.len()).filter(between).map(|i| (tw[i] - th0 * (w * out.t[i]).cos()).abs()).fold(0.0, f64::max)
+        };
+        let (e1, e2) = (err(2e-4), err(1e-4));
+        let order = (e1 / e2).log2();
+        assert!(order > 3.8 && e2 < 1e-3 * th0, "{method:?}: dense-output order {order} ({e1} -> {e2})");
+    }
 }
 
 #[test]
