@@ -453,6 +453,8 @@ impl<'a> Dynamics<'a> {
     }
 
     /// Machine equations at absolute mechanical speed `w_m`.
+    // inlined into the right-hand side, where only the torque and the rates are read
+    #[inline(always)]
     pub fn machine(&self, mi: usize, t: f64, y: &[f64], w_m: f64) -> MachineEval {
         let m = &self.sys.machines[mi];
         let p = &m.params;
@@ -484,7 +486,7 @@ impl<'a> Dynamics<'a> {
                 let (ld, lq) = (y[m.state], y[m.state + 1]);
                 let (i_d, i_q) = p.currents(ld, lq);
                 let (v_d, v_q) = (-resistance * i_d, -resistance * i_q);
-                let (dld, dlq) = p.flux_rates(ld, lq, v_d, v_q, w_r);
+                let (dld, dlq) = p.flux_rates_at(ld, lq, i_d, i_q, v_d, v_q, w_r);
                 MachineEval { i_d, i_q, v_d, v_q, torque: p.torque(i_d, i_q), rates: [dld, dlq, 0.0, 0.0, 0.0] }
             }
             MachineDrive::VectorControl { profile, speed_kp, speed_ki, kp_d, ki_d, kp_q, ki_q, v_max } => {
@@ -503,7 +505,7 @@ impl<'a> Dynamics<'a> {
                     v_d *= v_max / mag;
                     v_q *= v_max / mag;
                 }
-                let (dld, dlq) = p.flux_rates(ld, lq, v_d, v_q, w_r);
+                let (dld, dlq) = p.flux_rates_at(ld, lq, i_d, i_q, v_d, v_q, w_r);
                 MachineEval {
                     i_d,
                     i_q,
@@ -574,8 +576,9 @@ impl<'a> Dynamics<'a> {
             let wm = sys.kappa[m.dof] * w + u[m.dof];
             let ev = self.machine(mi, t, y, wm);
             self.force[m.dof] += ev.torque;
-            for k in 0..m.n_states() {
-                ydot[m.state + k] = ev.rates[k];
+            let ns = m.n_states();
+            for (d, r) in ydot[m.state..m.state + ns].iter_mut().zip(ev.rates) {
+                *d = r;
             }
         }
         ydot[..nf].copy_from_slice(&y[nf..2 * nf]);

@@ -640,7 +640,8 @@ impl<T: Tableau> Rk<T> {
         dy.rhs(t + h, ynew, k7);
         let k7 = &k7[..n];
         let (abs, rel) = (&self.abs[..n], &self.rel[..n]);
-        let mut err = 0.0;
+        // the scaled errors into tmp (a vector loop), then their sum of squares in four lanes
+        // (a single running sum would keep the loop scalar)
         for i in 0..n {
             let e = h
                 * (e[0] * k1[i]
@@ -650,9 +651,9 @@ impl<T: Tableau> Rk<T> {
                     + e[4] * k5[i]
                     + e[5] * k6[i]
                     + e[6] * k7[i]);
-            let sc = self.rtol * (abs[i] + rel[i] * y[i].abs().max(ynew[i].abs()));
-            err += (e / sc) * (e / sc);
+            tmp[i] = e / (self.rtol * (abs[i] + rel[i] * y[i].abs().max(ynew[i].abs())));
         }
+        let err = sum_sq(tmp);
         let err = (err / n as f64).sqrt();
         if !err.is_finite() {
             self.h = h * 0.2;
@@ -753,6 +754,35 @@ impl<T: Tableau> Stepper for Rk<T> {
 }
 
 // ---------------------------------------------------------------- generalized-alpha
+
+/// Sum of squares in four interleaved partial sums (vectorises; the order is fixed, so the
+/// result is reproducible).
+#[inline(always)]
+fn sum_sq(x: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let mut chunks = x.chunks_exact(4);
+    for c in &mut chunks {
+        for j in 0..4 {
+            acc[j] += c[j] * c[j];
+        }
+    }
+    let tail: f64 = chunks.remainder().iter().map(|v| v * v).sum();
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+/// Whether every entry is finite: `x * 0` is 0 for a finite `x` and NaN otherwise, summed in
+/// four lanes without a branch per entry.
+fn all_finite(x: &[f64]) -> bool {
+    let mut acc = [0.0f64; 4];
+    let mut chunks = x.chunks_exact(4);
+    for c in &mut chunks {
+        for j in 0..4 {
+            acc[j] += c[j] * 0.0;
+        }
+    }
+    let tail: f64 = chunks.remainder().iter().map(|v| v * 0.0).sum();
+    (acc[0] + acc[1] + acc[2] + acc[3] + tail) == 0.0
+}
 
 /// Cubic Hermite basis at `th`: weights of the start value, start rate x h, end value and end
 /// rate x h.
@@ -1263,22 +1293,21 @@ pub fn simulate(
         t = t_new;
         stats.steps += 1;
         // divergence: non-finite state, or a speed deviation 100x the nominal speed
-        for i in 0..n {
-            if !y[i].is_finite() {
-                return Err(
-                    IntegrationError::Diverged { t, dof: dy.state_name(i), cause: "non-finite state".into() }.into()
-                );
-            }
+        if !all_finite(&y) {
+            let i = y.iter().position(|v| !v.is_finite()).unwrap_or(0);
+            return Err(
+                IntegrationError::Diverged { t, dof: dy.state_name(i), cause: "non-finite state".into() }.into()
+            );
         }
-        for i in 0..sys.n_free {
-            if y[sys.n_free + i].abs() > speed_limit[i] {
-                return Err(IntegrationError::Diverged {
-                    t,
-                    dof: sys.dofs[i].name.clone(),
-                    cause: format!("speed deviation {:.3e} rad/s exceeds 100x the nominal speed", y[sys.n_free + i]),
-                }
-                .into());
+        let speeds = &y[sys.n_free..2 * sys.n_free];
+        if speeds.iter().zip(&speed_limit).fold(false, |over, (u, lim)| over | (u.abs() > *lim)) {
+            let i = speeds.iter().zip(&speed_limit).position(|(u, lim)| u.abs() > *lim).unwrap_or(0);
+            return Err(IntegrationError::Diverged {
+                t,
+                dof: sys.dofs[i].name.clone(),
+                cause: format!("speed deviation {:.3e} rad/s exceeds 100x the nominal speed", speeds[i]),
             }
+            .into());
         }
         let at_breakpoint = breakpoints.iter().any(|&b| (b - t).abs() < 1e-13);
         // modes can change only where an event function reached a boundary (check_step sees

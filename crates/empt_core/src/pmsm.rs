@@ -33,6 +33,23 @@ impl PmsmParams {
     }
 
     /// Flux derivatives (5.1) for dq voltages and electrical speed `w_r`.
+    /// [`Self::flux_rates`] with the currents already known (`rs i_d` for `rs (lambda_d - psi) /
+    /// L_d`): one division fewer in the right-hand side.
+    #[must_use]
+    #[inline]
+    pub fn flux_rates_at(
+        &self,
+        lambda_d: f64,
+        lambda_q: f64,
+        i_d: f64,
+        i_q: f64,
+        v_d: f64,
+        v_q: f64,
+        w_r: f64,
+    ) -> (f64, f64) {
+        (v_d - self.rs * i_d + w_r * lambda_q, v_q - self.rs * i_q - w_r * lambda_d)
+    }
+
     #[must_use]
     pub fn flux_rates(&self, lambda_d: f64, lambda_q: f64, v_d: f64, v_q: f64, w_r: f64) -> (f64, f64) {
         let dld = v_d - self.rs * (lambda_d - self.flux) / self.ld + w_r * lambda_q;

@@ -85,8 +85,12 @@ impl SpeedProfile {
 
     /// Nominal angle, speed and acceleration at `t` with one segment lookup.
     #[must_use]
-    #[inline]
+    #[inline(always)]
     pub fn state(&self, t: f64) -> (f64, f64, f64) {
+        if self.t.len() == 1 && t >= self.t[0] {
+            // a constant speed (the common case): no segment search
+            return (self.phi[0] + self.w[0] * (t - self.t[0]), self.w[0], 0.0);
+        }
         let i = self.segment(t);
         if i == usize::MAX {
             return (self.w[0] * t, self.w[0], 0.0);
