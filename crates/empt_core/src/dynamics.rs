@@ -51,10 +51,13 @@ pub struct Dynamics<'a> {
     /// predicted absolute time of each switch's next boundary; a prediction far ahead of the
     /// step is reused (the nominal rotation dominates every switch angle), NaN = stale
     t_next: Vec<f64>,
-    /// how far the prediction may be off: 5% of its horizon (the switch-angle rate deviates
-    /// from the nominal by a fraction of a percent under vibration), plus what the nominal
-    /// acceleration gains over it
-    t_unc: Vec<f64>,
+    /// the earliest the switch may be reached: the prediction less how far it may be off (5%
+    /// of its horizon, for the switch-angle rate deviates from the nominal by a fraction of a
+    /// percent under vibration, plus what the nominal acceleration gains over it); NaN = stale
+    t_near: Vec<f64>,
+    /// the least `t_near` of the active switches after the last complete scan (-inf: unknown);
+    /// a step that ends well before it checks no switch
+    near_min: f64,
     /// deflection rows flattened (element e: entries row_start[e]..row_start[e+1])
     row_start: Vec<usize>,
     row_dof: Vec<usize>,
@@ -285,7 +288,8 @@ impl<'a> Dynamics<'a> {
             u: vec![0.0; n],
             force: vec![0.0; n],
             t_next: vec![f64::NAN; sys.switches.len()],
-            t_unc: vec![0.0; sys.switches.len()],
+            t_near: vec![f64::NAN; sys.switches.len()],
+            near_min: f64::NEG_INFINITY,
             row_start: std::iter::once(0)
                 .chain(sys.elements.iter().scan(0, |acc, e| {
                     *acc += e.row.len();
@@ -597,6 +601,8 @@ impl<'a> Dynamics<'a> {
     /// Drop every switch-time prediction (the nominal acceleration jumped: a profile breakpoint).
     pub fn forget_predictions(&mut self) {
         self.t_next.iter_mut().for_each(|x| *x = f64::NAN);
+        self.t_near.iter_mut().for_each(|x| *x = f64::NAN);
+        self.near_min = f64::NEG_INFINITY;
     }
 
     /// Unreduced switch angle and its rate.
@@ -654,6 +660,8 @@ impl<'a> Dynamics<'a> {
                 // a switch's prediction is of its angle, which a mode change elsewhere does not
                 // move by more than the margin: only this one is stale
                 self.t_next[s] = f64::NAN;
+                self.t_near[s] = f64::NAN;
+                self.near_min = f64::NEG_INFINITY;
             }
             self.modes.seg[s] = seg;
         }
@@ -744,12 +752,18 @@ impl<'a> Dynamics<'a> {
         let mut worst = Crossing::None;
         let (p0, w0, alpha0) = self.sys.profile.state(t0);
         let (p1, w1, _) = self.sys.profile.state(t1);
-        for s in 0..self.sys.switches.len() {
+        // a prediction errs by far less than a step: a switch predicted beyond two steps even
+        // at its earliest is not checked, and when every switch is, none is
+        let horizon = 2.0 * (t1 - t0);
+        let skip_all = self.near_min - t0 > horizon;
+        let mut near_min = f64::INFINITY;
+        let n_scan = if skip_all { 0 } else { self.sys.switches.len() };
+        for s in 0..n_scan {
             if !self.sys.switches[s].active {
                 continue;
             }
-            // a prediction errs by far less than a step
-            if self.t_next[s] - t0 > 2.0 * (t1 - t0) + self.t_unc[s] {
+            if self.t_near[s] - t0 > horizon {
+                near_min = near_min.min(self.t_near[s]);
                 continue;
             }
             let (a0, r0) = self.switch_angle_at(s, t0, p0, w0, y0);
@@ -763,8 +777,9 @@ impl<'a> Dynamics<'a> {
             let gain =
                 if r0 == 0.0 { 0.0 } else { (self.sys.switches[s].kappa_coef * alpha0).abs() * dt_lin / r0.abs() };
             self.t_next[s] = t0 + dt_lin;
-            self.t_unc[s] = (0.05 + gain) * dt_lin;
-            if dt_lin > 2.0 * (t1 - t0) + self.t_unc[s] {
+            self.t_near[s] = self.t_next[s] - (0.05 + gain) * dt_lin;
+            near_min = near_min.min(self.t_near[s]);
+            if self.t_near[s] - t0 > horizon {
                 continue; // as far as a cached prediction that would have been skipped
             }
             let (a1, _) = self.switch_angle_at(s, t1, p1, w1, y1);
@@ -786,9 +801,16 @@ impl<'a> Dynamics<'a> {
             worst = worse(worst, c);
             match (&mut passed, ev) {
                 (Some(list), Some(ev)) => list.push(ev),
-                (None, _) if worst == Crossing::Passed => return worst,
+                (None, _) if worst == Crossing::Passed => {
+                    // the scan stops short: the least prediction is not known
+                    self.near_min = f64::NEG_INFINITY;
+                    return worst;
+                }
                 _ => {}
             }
+        }
+        if !skip_all {
+            self.near_min = near_min;
         }
         for e in 0..self.sys.elements.len() {
             let b = self.sys.elements[e].half_backlash;

@@ -412,9 +412,30 @@ trait Tableau {
     /// error weights (5th-order minus embedded 4th-order solution, either sign)
     const E: [f64; 7];
     /// One state's dense-output coefficients from its start and end values and stage rates.
-    fn cont(h: f64, y0: f64, y1: f64, k: [f64; 7]) -> [f64; 4];
+    fn cont<const F: bool>(h: f64, y0: f64, y1: f64, k: [f64; 7]) -> [f64; 4];
     /// One state's dense output at `th` from its start value and coefficients.
-    fn eval(y0: f64, c: [f64; 4], th: f64) -> f64;
+    fn eval<const F: bool>(y0: f64, c: [f64; 4], th: f64) -> f64;
+}
+
+/// `a b + c`, fused (one rounding) in the variants compiled for FMA (`F`), else as written.
+#[inline(always)]
+fn madd<const F: bool>(a: f64, b: f64, c: f64) -> f64 {
+    if F {
+        a.mul_add(b, c)
+    } else {
+        a * b + c
+    }
+}
+
+/// `sum_j w_j k_j` as a chain of [`madd`] from `w_0 k_0` (without FMA: the plain left-to-right
+/// sum).
+#[inline(always)]
+fn dot<const F: bool, const N: usize>(w: &[f64], k: [f64; N]) -> f64 {
+    let mut s = w[0] * k[0];
+    for j in 1..N {
+        s = madd::<F>(w[j], k[j], s);
+    }
+    s
 }
 
 /// Dormand & Prince 5(4) (DOPRI5), with Hairer's dense output.
@@ -433,10 +454,9 @@ impl Tableau for Dp5 {
     const E: [f64; 7] =
         [71.0 / 57600.0, 0.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0, 22.0 / 525.0, -1.0 / 40.0];
     #[inline(always)]
-    fn cont(h: f64, y0: f64, y1: f64, k: [f64; 7]) -> [f64; 4] {
-        const D: [f64; 7] = [
+    fn cont<const F: bool>(h: f64, y0: f64, y1: f64, k: [f64; 7]) -> [f64; 4] {
+        const D: [f64; 6] = [
             -12715105075.0 / 11282082432.0,
-            0.0,
             87487479700.0 / 32700410799.0,
             -10690763975.0 / 1880347072.0,
             701980252875.0 / 199316789632.0,
@@ -445,18 +465,13 @@ impl Tableau for Dp5 {
         ];
         // Hairer's rcont2..5
         let r2 = y1 - y0;
-        let r3 = h * k[0] - r2;
-        [
-            r2,
-            r3,
-            r2 - h * k[6] - r3,
-            h * (D[0] * k[0] + D[2] * k[2] + D[3] * k[3] + D[4] * k[4] + D[5] * k[5] + D[6] * k[6]),
-        ]
+        let r3 = madd::<F>(h, k[0], -r2);
+        [r2, r3, madd::<F>(-h, k[6], r2) - r3, h * dot::<F, 6>(&D, [k[0], k[2], k[3], k[4], k[5], k[6]])]
     }
     #[inline(always)]
-    fn eval(y0: f64, c: [f64; 4], th: f64) -> f64 {
+    fn eval<const F: bool>(y0: f64, c: [f64; 4], th: f64) -> f64 {
         let th1 = 1.0 - th;
-        y0 + th * (c[0] + th1 * (c[1] + th * (c[2] + th1 * c[3])))
+        madd::<F>(th, madd::<F>(th1, madd::<F>(th, madd::<F>(th1, c[3], c[2]), c[1]), c[0]), y0)
     }
 }
 
@@ -484,7 +499,7 @@ impl Tableau for Ts5 {
         0.015151515151515152,
     ];
     #[inline(always)]
-    fn cont(h: f64, y0: f64, y1: f64, k: [f64; 7]) -> [f64; 4] {
+    fn cont<const F: bool>(h: f64, y0: f64, y1: f64, k: [f64; 7]) -> [f64; 4] {
         // b_i(th) = r_i1 th + r_i2 th^2 + r_i3 th^3 + r_i4 th^4 (r_11 = 1, r_i1 = 0 otherwise)
         const R2: [f64; 7] = [
             -2.763706197274826,
@@ -504,16 +519,13 @@ impl Tableau for Ts5 {
             65.09189467479366,
             -4.0,
         ];
-        let dot = |r: &[f64; 7]| {
-            h * (r[0] * k[0] + r[1] * k[1] + r[2] * k[2] + r[3] * k[3] + r[4] * k[4] + r[5] * k[5] + r[6] * k[6])
-        };
-        let (c1, c2, c3) = (h * k[0], dot(&R2), dot(&R3));
+        let (c1, c2, c3) = (h * k[0], h * dot::<F, 7>(&R2, k), h * dot::<F, 7>(&R3, k));
         // the th^4 coefficient from the end value (sum b_i(1) = b): the interpolant ends on y1
         [c1, c2, c3, (y1 - y0) - c1 - c2 - c3]
     }
     #[inline(always)]
-    fn eval(y0: f64, c: [f64; 4], th: f64) -> f64 {
-        y0 + th * (c[0] + th * (c[1] + th * (c[2] + th * c[3])))
+    fn eval<const F: bool>(y0: f64, c: [f64; 4], th: f64) -> f64 {
+        madd::<F>(th, madd::<F>(th, madd::<F>(th, madd::<F>(th, c[3], c[2]), c[1]), c[0]), y0)
     }
 }
 
@@ -531,7 +543,7 @@ struct Rk<T: Tableau> {
     abs: Vec<f64>,
     rel: Vec<f64>,
     rejected: u64,
-    /// the CPU has AVX2: the stage loops run in the variant compiled for it
+    /// the CPU has AVX2 and FMA: the stage loops run in the variant compiled for them
     avx2: bool,
     /// previous accepted error (PI step control) and whether the last attempt was rejected
     err_old: f64,
@@ -553,7 +565,7 @@ impl<T: Tableau> Rk<T> {
             rel,
             rejected: 0,
             #[cfg(target_arch = "x86_64")]
-            avx2: std::arch::is_x86_feature_detected!("avx2"),
+            avx2: std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma"),
             #[cfg(not(target_arch = "x86_64"))]
             avx2: false,
             err_old: 1e-4,
@@ -562,9 +574,10 @@ impl<T: Tableau> Rk<T> {
         }
     }
 
-    /// [`Stepper::try_step`] compiled for AVX2 (4-wide vectors in the stage loops).
+    /// [`Stepper::try_step`] compiled for AVX2 and FMA (4-wide fused multiply-adds in the stage
+    /// loops).
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     unsafe fn try_step_avx2(
         &mut self,
         dy: &mut Dynamics,
@@ -573,69 +586,81 @@ impl<T: Tableau> Rk<T> {
         h: f64,
         limited: bool,
     ) -> Result<bool, EmptError> {
-        self.step(dy, t, y, h, limited)
+        self.step::<true>(dy, t, y, h, limited)
     }
 
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     unsafe fn dense_avx2(&self, y: &[f64], th: f64, out: &mut [f64]) {
-        self.dense(y, th, out)
+        self.dense::<true>(y, th, out)
+    }
+
+    /// One state's dense output, rounded as in the variant the CPU runs (the scalar paths:
+    /// event functions, single entries).
+    #[inline]
+    fn eval(&self, y0: f64, c: [f64; 4], th: f64) -> f64 {
+        if self.avx2 {
+            T::eval::<true>(y0, c, th)
+        } else {
+            T::eval::<false>(y0, c, th)
+        }
     }
 
     /// The dense output of every state, coefficients from the last step.
     #[inline(always)]
-    fn dense(&self, y: &[f64], th: f64, out: &mut [f64]) {
+    fn dense<const F: bool>(&self, y: &[f64], th: f64, out: &mut [f64]) {
         let n = y.len();
         let [c1, c2, c3, c4] = &self.cont;
         let (c1, c2, c3, c4, out) = (&c1[..n], &c2[..n], &c3[..n], &c4[..n], &mut out[..n]);
         for i in 0..n {
-            out[i] = T::eval(y[i], [c1[i], c2[i], c3[i], c4[i]], th);
+            out[i] = T::eval::<F>(y[i], [c1[i], c2[i], c3[i], c4[i]], th);
         }
     }
 
-    /// One trial step (the body of [`Stepper::try_step`], inlined into each compiled variant).
+    /// One trial step (the body of [`Stepper::try_step`], inlined into each compiled variant;
+    /// `F`: fused multiply-adds).
     #[inline(always)]
-    fn step(&mut self, dy: &mut Dynamics, t: f64, y: &[f64], h: f64, limited: bool) -> Result<bool, EmptError> {
+    fn step<const F: bool>(
+        &mut self,
+        dy: &mut Dynamics,
+        t: f64,
+        y: &[f64],
+        h: f64,
+        limited: bool,
+    ) -> Result<bool, EmptError> {
         let n = y.len();
         let (a, c, e) = (T::A, T::C, T::E);
         let [k1, k2, k3, k4, k5, k6, k7] = &mut self.k;
         // slices of one length, so the stage loops compile without bounds checks (and vectorise)
         let (k1, tmp, ynew) = (&mut k1[..n], &mut self.tmp[..n], &mut self.ynew[..n]);
         for i in 0..n {
-            tmp[i] = y[i] + h * a[0][0] * k1[i];
+            tmp[i] = madd::<F>(h, a[0][0] * k1[i], y[i]);
         }
         dy.rhs(t + c[0] * h, tmp, k2);
         let k2 = &k2[..n];
         for i in 0..n {
-            tmp[i] = y[i] + h * (a[1][0] * k1[i] + a[1][1] * k2[i]);
+            tmp[i] = madd::<F>(h, dot::<F, 2>(&a[1], [k1[i], k2[i]]), y[i]);
         }
         dy.rhs(t + c[1] * h, tmp, k3);
         let k3 = &k3[..n];
         for i in 0..n {
-            tmp[i] = y[i] + h * (a[2][0] * k1[i] + a[2][1] * k2[i] + a[2][2] * k3[i]);
+            tmp[i] = madd::<F>(h, dot::<F, 3>(&a[2], [k1[i], k2[i], k3[i]]), y[i]);
         }
         dy.rhs(t + c[2] * h, tmp, k4);
         let k4 = &k4[..n];
         for i in 0..n {
-            tmp[i] = y[i] + h * (a[3][0] * k1[i] + a[3][1] * k2[i] + a[3][2] * k3[i] + a[3][3] * k4[i]);
+            tmp[i] = madd::<F>(h, dot::<F, 4>(&a[3], [k1[i], k2[i], k3[i], k4[i]]), y[i]);
         }
         dy.rhs(t + c[3] * h, tmp, k5);
         let k5 = &k5[..n];
         for i in 0..n {
-            tmp[i] =
-                y[i] + h * (a[4][0] * k1[i] + a[4][1] * k2[i] + a[4][2] * k3[i] + a[4][3] * k4[i] + a[4][4] * k5[i]);
+            tmp[i] = madd::<F>(h, dot::<F, 5>(&a[4], [k1[i], k2[i], k3[i], k4[i], k5[i]]), y[i]);
         }
         dy.rhs(t + c[4] * h, tmp, k6);
         let k6 = &k6[..n];
         // (DOPRI5's b2 = 0: adding 0 x k2 leaves every sum as it was)
         for i in 0..n {
-            ynew[i] = y[i]
-                + h * (a[5][0] * k1[i]
-                    + a[5][1] * k2[i]
-                    + a[5][2] * k3[i]
-                    + a[5][3] * k4[i]
-                    + a[5][4] * k5[i]
-                    + a[5][5] * k6[i]);
+            ynew[i] = madd::<F>(h, dot::<F, 6>(&a[5], [k1[i], k2[i], k3[i], k4[i], k5[i], k6[i]]), y[i]);
         }
         dy.rhs(t + h, ynew, k7);
         let k7 = &k7[..n];
@@ -643,15 +668,8 @@ impl<T: Tableau> Rk<T> {
         // the scaled errors into tmp (a vector loop), then their sum of squares in four lanes
         // (a single running sum would keep the loop scalar)
         for i in 0..n {
-            let e = h
-                * (e[0] * k1[i]
-                    + e[1] * k2[i]
-                    + e[2] * k3[i]
-                    + e[3] * k4[i]
-                    + e[4] * k5[i]
-                    + e[5] * k6[i]
-                    + e[6] * k7[i]);
-            tmp[i] = e / (self.rtol * (abs[i] + rel[i] * y[i].abs().max(ynew[i].abs())));
+            let err = h * dot::<F, 7>(&e, [k1[i], k2[i], k3[i], k4[i], k5[i], k6[i], k7[i]]);
+            tmp[i] = err / (self.rtol * madd::<F>(rel[i], y[i].abs().max(ynew[i].abs()), abs[i]));
         }
         let err = sum_sq(tmp);
         let err = (err / n as f64).sqrt();
@@ -674,7 +692,7 @@ impl<T: Tableau> Rk<T> {
             let [c1, c2, c3, c4] = &mut self.cont;
             let (c1, c2, c3, c4) = (&mut c1[..n], &mut c2[..n], &mut c3[..n], &mut c4[..n]);
             for i in 0..n {
-                let c = T::cont(h, y[i], ynew[i], [k1[i], k2[i], k3[i], k4[i], k5[i], k6[i], k7[i]]);
+                let c = T::cont::<F>(h, y[i], ynew[i], [k1[i], k2[i], k3[i], k4[i], k5[i], k6[i], k7[i]]);
                 c1[i] = c[0];
                 c2[i] = c[1];
                 c3[i] = c[2];
@@ -704,10 +722,10 @@ impl<T: Tableau> Stepper for Rk<T> {
     fn try_step(&mut self, dy: &mut Dynamics, t: f64, y: &[f64], h: f64, limited: bool) -> Result<bool, EmptError> {
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
-            // SAFETY: the CPU has AVX2 (checked at run time in `new`)
+            // SAFETY: the CPU has AVX2 and FMA (checked at run time in `new`)
             return unsafe { self.try_step_avx2(dy, t, y, h, limited) };
         }
-        self.step(dy, t, y, h, limited)
+        self.step::<false>(dy, t, y, h, limited)
     }
     fn y_new(&self) -> &[f64] {
         &self.ynew
@@ -718,12 +736,12 @@ impl<T: Tableau> Stepper for Rk<T> {
             // SAFETY: as in `try_step`
             return unsafe { self.dense_avx2(y, th, out) };
         }
-        self.dense(y, th, out)
+        self.dense::<false>(y, th, out)
     }
     fn interpolate_some(&self, y: &[f64], th: f64, idx: &[usize], out: &mut [f64]) {
         let [c2, c3, c4, c5] = &self.cont;
         for &i in idx {
-            out[i] = T::eval(y[i], [c2[i], c3[i], c4[i], c5[i]], th);
+            out[i] = self.eval(y[i], [c2[i], c3[i], c4[i], c5[i]], th);
         }
     }
     fn project(&self, y: &[f64], w: &[(usize, f64)]) -> [f64; 5] {
@@ -739,7 +757,7 @@ impl<T: Tableau> Stepper for Rk<T> {
         p
     }
     fn eval_projected(&self, p: &[f64; 5], th: f64) -> f64 {
-        T::eval(p[0], [p[1], p[2], p[3], p[4]], th)
+        self.eval(p[0], [p[1], p[2], p[3], p[4]], th)
     }
     fn accept(&mut self) {
         self.k.swap(0, 6); // FSAL
