@@ -553,13 +553,14 @@ def summary(rows, targets=(1e-3, 1e-5)):
         out.append(entry)
     for tg in targets:
         key = f"{tg:g}"
-        emp = [e for e in out if e["family"] == "empt dopri5"]
         peers = [e for e in out if not e["family"].startswith("empt") and e[key]["wall_s"]]
-
-        if emp and peers:
-            best = min(peers, key=lambda e: e[key]["wall_s"])
-            emp[0][key]["best_peer"] = best["family"]
-            emp[0][key]["speedup"] = best[key]["wall_s"] / emp[0][key]["wall_s"]
+        if not peers:
+            continue
+        best = min(peers, key=lambda e: e[key]["wall_s"])
+        for emp in out:
+            if emp["family"].startswith("empt") and emp[key]["wall_s"]:
+                emp[key]["best_peer"] = best["family"]
+                emp[key]["speedup"] = best[key]["wall_s"] / emp[key]["wall_s"]
     return out
 
 
@@ -577,12 +578,12 @@ def _table(summ, rows):
     for r in rows:
         if "skipped" in r:
             lines.append(f"| {r['solver']} | {r['skipped']} | | |")
-    emp = next((e for e in summ if e["family"] == "empt dopri5"), None)
     notes = []
     for key, name in (("0.001", "1e-3"), ("1e-05", "1e-5")):
-        if emp and "speedup" in emp[key]:
-            notes.append(f"at error {name} empt dopri5 is {emp[key]['speedup']:.2f}x faster than the best peer "
-                         f"({emp[key]['best_peer']})")
+        for emp in summ:
+            if emp["family"].startswith("empt") and "speedup" in emp[key]:
+                notes.append(f"at error {name} {emp['family']} is {emp[key]['speedup']:.2f}x faster than the best "
+                             f"peer ({emp[key]['best_peer']})")
     notes_head = ("Wall at an error is read off each solver's work-precision front: log-log interpolation "
                   "between the two runs that bracket it, or, marked <=, the cheapest run at least that "
                   "accurate (an upper bound; numba's coarsest step is the 20 us output period)")

@@ -261,6 +261,28 @@ def test_testbed_short_run(tmp_path):
 
 
 @needs_simulate
+def test_tsit5_agrees_with_dopri5_on_the_cracked_testbed():
+    # a second method as the independent value: both converge to the same mesh force, and at a
+    # loose tolerance each is within its own error of the tight-tolerance other
+    m = make_testbed().with_faults(ToothFault(stage=2, gear="annulus", stiffness_drop=2e7))
+    ch = ["stage2.ring_planet1.force"]
+    ref = simulate(m, 0.1, 20_000.0, method="dopri5", rtol=1e-9, channels=ch)[ch[0]]
+    tight = simulate(m, 0.1, 20_000.0, method="tsit5", rtol=1e-9, channels=ch)[ch[0]]
+    loose = simulate(m, 0.1, 20_000.0, method="tsit5", rtol=1e-4, channels=ch)
+    ripple = np.std(ref)
+    assert np.sqrt(np.mean((tight - ref) ** 2)) < 1e-7 * ripple
+    # rtol 1e-4 gives ~5e-5 of the ripple over 1 s on the benchmark (docs/benchmarks.md)
+    assert np.sqrt(np.mean((loose[ch[0]] - ref) ** 2)) < 5e-4 * ripple
+    assert loose.stats["steps"] > 0 and loose.stats["method"] == "tsit5"
+
+
+@needs_simulate
+def test_unknown_method_names_the_choices():
+    with pytest.raises(InvalidOptionError, match="tsit5"):
+        simulate(make_testbed(), 0.01, 1000.0, method="rk4")
+
+
+@needs_simulate
 def test_unknown_channel_from_core():
     with pytest.raises(UnknownChannelError):
         simulate(make_testbed(), 0.01, 1000.0, channels=["generator.warp"])
