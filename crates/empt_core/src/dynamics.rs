@@ -48,12 +48,11 @@ pub struct Dynamics<'a> {
     q: Vec<f64>,
     u: Vec<f64>,
     force: Vec<f64>,
-    /// predicted absolute time of each switch's next boundary; a prediction far ahead of the
-    /// step is reused (the nominal rotation dominates every switch angle), NaN = stale
-    t_next: Vec<f64>,
-    /// the earliest the switch may be reached: the prediction less how far it may be off (5%
-    /// of its horizon, for the switch-angle rate deviates from the nominal by a fraction of a
-    /// percent under vibration, plus what the nominal acceleration gains over it); NaN = stale
+    /// the earliest absolute time each switch may reach its next boundary: the prediction at
+    /// the present rate less how far it may be off (5% of its horizon, for the switch-angle rate
+    /// deviates from the nominal by a fraction of a percent under vibration, plus what the
+    /// nominal acceleration gains over it). A prediction far ahead of the step is reused (the
+    /// nominal rotation dominates every switch angle); NaN = stale
     t_near: Vec<f64>,
     /// the least `t_near` of the active switches after the last complete scan (-inf: unknown);
     /// a step that ends well before it checks no switch
@@ -287,7 +286,6 @@ impl<'a> Dynamics<'a> {
             q: vec![0.0; n],
             u: vec![0.0; n],
             force: vec![0.0; n],
-            t_next: vec![f64::NAN; sys.switches.len()],
             t_near: vec![f64::NAN; sys.switches.len()],
             near_min: f64::NEG_INFINITY,
             row_start: std::iter::once(0)
@@ -600,7 +598,6 @@ impl<'a> Dynamics<'a> {
 
     /// Drop every switch-time prediction (the nominal acceleration jumped: a profile breakpoint).
     pub fn forget_predictions(&mut self) {
-        self.t_next.iter_mut().for_each(|x| *x = f64::NAN);
         self.t_near.iter_mut().for_each(|x| *x = f64::NAN);
         self.near_min = f64::NEG_INFINITY;
     }
@@ -659,7 +656,6 @@ impl<'a> Dynamics<'a> {
                 changed = true;
                 // a switch's prediction is of its angle, which a mode change elsewhere does not
                 // move by more than the margin: only this one is stale
-                self.t_next[s] = f64::NAN;
                 self.t_near[s] = f64::NAN;
                 self.near_min = f64::NEG_INFINITY;
             }
@@ -776,8 +772,7 @@ impl<'a> Dynamics<'a> {
             let dt_lin = if r0 == 0.0 { 0.0 } else { dist / r0.abs() };
             let gain =
                 if r0 == 0.0 { 0.0 } else { (self.sys.switches[s].kappa_coef * alpha0).abs() * dt_lin / r0.abs() };
-            self.t_next[s] = t0 + dt_lin;
-            self.t_near[s] = self.t_next[s] - (0.05 + gain) * dt_lin;
+            self.t_near[s] = t0 + (1.0 - 0.05 - gain) * dt_lin;
             near_min = near_min.min(self.t_near[s]);
             if self.t_near[s] - t0 > horizon {
                 continue; // as far as a cached prediction that would have been skipped

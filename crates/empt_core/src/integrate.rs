@@ -665,13 +665,12 @@ impl<T: Tableau> Rk<T> {
         dy.rhs(t + h, ynew, k7);
         let k7 = &k7[..n];
         let (abs, rel) = (&self.abs[..n], &self.rel[..n]);
-        // the scaled errors into tmp (a vector loop), then their sum of squares in four lanes
-        // (a single running sum would keep the loop scalar)
+        // the scaled errors into tmp (a vector loop), then their sum of squares
         for i in 0..n {
             let err = h * dot::<F, 7>(&e, [k1[i], k2[i], k3[i], k4[i], k5[i], k6[i], k7[i]]);
             tmp[i] = err / (self.rtol * madd::<F>(rel[i], y[i].abs().max(ynew[i].abs()), abs[i]));
         }
-        let err = sum_sq(tmp);
+        let err = lane_sum(tmp, |v| v * v);
         let err = (err / n as f64).sqrt();
         if !err.is_finite() {
             self.h = h * 0.2;
@@ -739,20 +738,20 @@ impl<T: Tableau> Stepper for Rk<T> {
         self.dense::<false>(y, th, out)
     }
     fn interpolate_some(&self, y: &[f64], th: f64, idx: &[usize], out: &mut [f64]) {
-        let [c2, c3, c4, c5] = &self.cont;
+        let [c1, c2, c3, c4] = &self.cont;
         for &i in idx {
-            out[i] = self.eval(y[i], [c2[i], c3[i], c4[i], c5[i]], th);
+            out[i] = self.eval(y[i], [c1[i], c2[i], c3[i], c4[i]], th);
         }
     }
     fn project(&self, y: &[f64], w: &[(usize, f64)]) -> [f64; 5] {
-        let [c2, c3, c4, c5] = &self.cont;
+        let [c1, c2, c3, c4] = &self.cont;
         let mut p = [0.0; 5];
         for &(j, c) in w {
             p[0] += c * y[j];
-            p[1] += c * c2[j];
-            p[2] += c * c3[j];
-            p[3] += c * c4[j];
-            p[4] += c * c5[j];
+            p[1] += c * c1[j];
+            p[2] += c * c2[j];
+            p[3] += c * c3[j];
+            p[4] += c * c4[j];
         }
         p
     }
@@ -773,33 +772,25 @@ impl<T: Tableau> Stepper for Rk<T> {
 
 // ---------------------------------------------------------------- generalized-alpha
 
-/// Sum of squares in four interleaved partial sums (vectorises; the order is fixed, so the
-/// result is reproducible).
+/// `sum_i f(x_i)` in four interleaved partial sums: it vectorises, where one running sum keeps
+/// the loop scalar, and the order is fixed, so the result is reproducible.
 #[inline(always)]
-fn sum_sq(x: &[f64]) -> f64 {
+fn lane_sum(x: &[f64], f: impl Fn(f64) -> f64) -> f64 {
     let mut acc = [0.0f64; 4];
     let mut chunks = x.chunks_exact(4);
     for c in &mut chunks {
         for j in 0..4 {
-            acc[j] += c[j] * c[j];
+            acc[j] += f(c[j]);
         }
     }
-    let tail: f64 = chunks.remainder().iter().map(|v| v * v).sum();
+    let tail: f64 = chunks.remainder().iter().map(|&v| f(v)).sum();
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
-/// Whether every entry is finite: `x * 0` is 0 for a finite `x` and NaN otherwise, summed in
-/// four lanes without a branch per entry.
+/// Whether every entry is finite, without a branch per entry: `x * 0` is 0 for a finite `x`
+/// and NaN otherwise.
 fn all_finite(x: &[f64]) -> bool {
-    let mut acc = [0.0f64; 4];
-    let mut chunks = x.chunks_exact(4);
-    for c in &mut chunks {
-        for j in 0..4 {
-            acc[j] += c[j] * 0.0;
-        }
-    }
-    let tail: f64 = chunks.remainder().iter().map(|v| v * 0.0).sum();
-    (acc[0] + acc[1] + acc[2] + acc[3] + tail) == 0.0
+    lane_sum(x, |v| v * 0.0) == 0.0
 }
 
 /// Cubic Hermite basis at `th`: weights of the start value, start rate x h, end value and end

@@ -32,7 +32,6 @@ impl PmsmParams {
         ((lambda_d - self.flux) / self.ld, lambda_q / self.lq)
     }
 
-    /// Flux derivatives (5.1) for dq voltages and electrical speed `w_r`.
     /// [`Self::flux_rates`] with the currents already known (`rs i_d` for `rs (lambda_d - psi) /
     /// L_d`): one division fewer in the right-hand side.
     #[must_use]
@@ -50,11 +49,11 @@ impl PmsmParams {
         (v_d - self.rs * i_d + w_r * lambda_q, v_q - self.rs * i_q - w_r * lambda_d)
     }
 
+    /// Flux derivatives (5.1) for dq voltages and electrical speed `w_r`.
     #[must_use]
     pub fn flux_rates(&self, lambda_d: f64, lambda_q: f64, v_d: f64, v_q: f64, w_r: f64) -> (f64, f64) {
-        let dld = v_d - self.rs * (lambda_d - self.flux) / self.ld + w_r * lambda_q;
-        let dlq = v_q - self.rs * lambda_q / self.lq - w_r * lambda_d;
-        (dld, dlq)
+        let (i_d, i_q) = self.currents(lambda_d, lambda_q);
+        self.flux_rates_at(lambda_d, lambda_q, i_d, i_q, v_d, v_q, w_r)
     }
 
     /// Steady currents of the generator into a star resistor `r_load` per phase at mechanical

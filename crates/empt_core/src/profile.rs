@@ -70,35 +70,22 @@ impl SpeedProfile {
         Ok(Self { t, w, phi })
     }
 
-    fn segment(&self, t: f64) -> usize {
-        // index i such that t[i] <= t < t[i+1]; past the last breakpoint (a constant speed,
-        // the end of a ramp) is the common case
-        let last = self.t.len() - 1;
-        if t >= self.t[last] {
-            return last;
-        }
-        match self.t.partition_point(|&ti| ti <= t) {
-            0 => usize::MAX,
-            i => i - 1,
-        }
-    }
-
     /// Nominal angle, speed and acceleration at `t` with one segment lookup.
     #[must_use]
     #[inline(always)]
     pub fn state(&self, t: f64) -> (f64, f64, f64) {
-        if self.t.len() == 1 && t >= self.t[0] {
-            // a constant speed (the common case): no segment search
-            return (self.phi[0] + self.w[0] * (t - self.t[0]), self.w[0], 0.0);
+        // past the last breakpoint (a constant speed, the end of a ramp) is the common case:
+        // one comparison
+        let last = self.t.len() - 1;
+        if t >= self.t[last] {
+            return (self.phi[last] + self.w[last] * (t - self.t[last]), self.w[last], 0.0);
         }
-        let i = self.segment(t);
-        if i == usize::MAX {
-            return (self.w[0] * t, self.w[0], 0.0);
-        }
+        // otherwise the segment i with t[i] <= t < t[i+1], or before the first breakpoint
+        let i = match self.t.partition_point(|&ti| ti <= t) {
+            0 => return (self.w[0] * t, self.w[0], 0.0),
+            i => i - 1,
+        };
         let dt = t - self.t[i];
-        if i + 1 >= self.t.len() {
-            return (self.phi[i] + self.w[i] * dt, self.w[i], 0.0);
-        }
         let a = (self.w[i + 1] - self.w[i]) / (self.t[i + 1] - self.t[i]);
         (self.phi[i] + self.w[i] * dt + 0.5 * a * dt * dt, self.w[i] + a * dt, a)
     }
