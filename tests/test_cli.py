@@ -10,7 +10,7 @@ import empt
 import empt._empt as core
 from empt import cli
 from empt.presets import testbed as make_testbed
-from empt.result import load_result
+from empt.results import load_result
 from empt.scenario import load_scenario
 
 from test_simulate import FakeCore
@@ -79,16 +79,11 @@ def test_errors_become_exit_codes(capsys, tmp_path):
     assert code == 2 and "missing.toml" in err
 
 
-def test_extension_commands_are_registered(monkeypatch, capsys):
-    mod = types.ModuleType("empt.sweep")
-
-    def add_sweep_command(sub):
-        p = sub.add_parser("sweep", help="parameter sweep")
-        p.set_defaults(func=lambda args: 7)
-
-    mod.add_sweep_command = add_sweep_command
-    monkeypatch.setitem(sys.modules, "empt.sweep", mod)
-    assert cli.main(["sweep"]) == 7
+def test_every_command_group_is_registered():
+    # imported normally (empt.cli.GROUPS), not looked up by name at run time
+    sub = next(a for a in cli.build_parser()._actions if a.dest == "command")
+    assert set(sub.choices) == {"demo", "simulate", "modes", "info", "detect", "rattle",
+                                "sweep", "reproduce"}
 
 
 @pytest.fixture
@@ -145,7 +140,7 @@ def test_demo_with_stand_in_core(fake, monkeypatch, capsys, tmp_path):
                                              fault_frequency_hz))
         return types.SimpleNamespace(fi=1e-3 * len(seen["calls"]), fi_existing=2e-3)
 
-    monkeypatch.setattr(empt, "resonance_residual", resonance_residual, raising=False)
+    monkeypatch.setattr(empt.cli.simulation, "resonance_residual", resonance_residual)
     out_dir = tmp_path / "demo"
     code, out, _ = run(["demo", "--duration", "1.5", "--fs", "2000", "--out", str(out_dir),
                         "--no-progress", "--save"], capsys)

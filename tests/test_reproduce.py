@@ -8,6 +8,7 @@ import pytest
 import empt
 import empt.detect as det
 from empt import realism, reproduce
+from empt.cli.reproduce import add_reproduce_command
 
 FS = 50_000.0
 
@@ -160,7 +161,7 @@ def test_crack_is_the_thesis_fault():
 def test_cli_parser():
     parser = argparse.ArgumentParser()
     sub = parser.add_subparsers(dest="command")
-    reproduce.add_reproduce_command(sub)
+    add_reproduce_command(sub)
     args = parser.parse_args(["reproduce", "--quick", "--out", "x"])
     assert args.quick and args.out == "x" and callable(args.func)
 

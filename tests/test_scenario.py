@@ -158,7 +158,7 @@ def test_missing_file_is_a_scenario_error(tmp_path):
 def test_model_load_alias(tmp_path):
     path = tmp_path / "m.toml"
     make_testbed("II").save(path)
-    assert Model.load(path) == make_testbed("II")
+    assert load_scenario(path) == make_testbed("II")
 
 
 def test_shipped_scenarios_load():

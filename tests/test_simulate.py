@@ -10,8 +10,9 @@ import empt._empt as core
 from empt.errors import EmptError, InvalidOptionError, UnknownChannelError
 from empt.model import Model, ToothFault
 from empt.presets import testbed as make_testbed
-from empt.result import (FrequencyResponse, ModalResult, ProgressBar, SimulationResult,
-                         frf, load_result, modes, simulate, two_mass, two_mass_tf)
+from empt._progress import ProgressBar
+from empt.results import FrequencyResponse, ModalResult, SimulationResult, load_result
+from empt.run import frf, modes, simulate, two_mass, two_mass_tf
 
 HAVE_SIMULATE = hasattr(core, "simulate")
 HAVE_MODES = hasattr(core, "modes")

@@ -148,7 +148,7 @@ class ResidualResult:
 
         ``fig``: a matplotlib Figure to draw into (default: a new ``pyplot`` figure).
         """
-        from .plotting_detect import plot_result
+        from .plotting.detect import plot_result
 
         return plot_result(self, fig=fig, max_freq_hz=max_freq_hz)
 

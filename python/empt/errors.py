@@ -1,8 +1,9 @@
 """Exception hierarchy of empt.
 
-Every error raised by the Rust core arrives as one of these classes, with the structured fields
-of the core error as attributes (``field``, ``value``, ``allowed``, ``t``, ``dof`` ...). Argument
-and shape errors also derive from :class:`ValueError`, as python-control does.
+Every error of empt is one of these classes, all under :class:`EmptError`. Errors raised by the
+Rust core arrive as them, with the structured fields of the core error as attributes (``field``,
+``value``, ``allowed``, ``t``, ``dof`` ...). Argument and shape errors also derive from
+:class:`ValueError`, as python-control does.
 """
 
 from __future__ import annotations
@@ -107,6 +108,27 @@ class ScenarioError(ModelError, ValueError):
 
 class DataError(SignalError, ValueError):
     """A measurement file is missing a column or has unusable data."""
+
+
+# --- Monte Carlo sweeps (raised by the core's sweep kernel and by empt.sweep)
+class SweepError(ScenarioError):
+    """A sweep description is wrong; ``.field`` names the path, parameter or setting."""
+
+
+class SweepPathError(SweepError):
+    """A parameter path addresses nothing in the model or the settings (``.field`` = path)."""
+
+
+class SweepDistributionError(SweepError):
+    """A parameter's distribution is malformed (``.field`` = parameter name)."""
+
+
+class SweepSettingError(SweepError):
+    """A sweep setting is wrong (``.field`` = the setting), or ``out`` holds another sweep."""
+
+
+class RocError(EmptError, ValueError):
+    """An ROC curve cannot be computed (no positives, no negatives, unknown column)."""
 
 
 __all__ = [name for name, obj in list(globals().items()) if isinstance(obj, type) and issubclass(obj, Exception)]

@@ -21,6 +21,7 @@ from typing import Mapping, Optional
 
 import numpy as np
 
+from . import _empt
 from .errors import DataError, NonFiniteError, NonMonotonicError, WrongLengthError
 
 __all__ = ["Measurement", "read_measurement"]
@@ -215,9 +216,9 @@ def read_measurement(
             raise DataError(f"angle_unit {angle_unit!r}: expected 'rad', 'deg' or 'rev'", field="angle_unit")
         ang = np.unwrap(ang * scale)
     elif "tacho" in mapping:
-        from .detect import angle_from_tacho
-
-        ang = angle_from_tacho(_column(data, "tacho", mapping["tacho"], path), pulses_per_rev)
+        # the core's function, as empt.detect.angle_from_tacho wraps it (io sits below detect)
+        ang = _empt.angle_from_tacho(_column(data, "tacho", mapping["tacho"], path),
+                                     int(pulses_per_rev), threshold=None)
     else:
         raise DataError(f"{path}: no 'angle' or 'tacho' column; available: {sorted(data)}",
                         field="angle", known=sorted(data))

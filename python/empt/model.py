@@ -5,6 +5,9 @@ A :class:`Model` wraps the serialisable description that the Rust core reads (th
 core as JSON. Python only edits and stores it; the core validates it, assembles it and derives
 every number from it (operating point, mesh and fault frequencies, modes).
 
+Reading scenario files is :mod:`empt.scenario`'s, running a model :mod:`empt.run`'s
+(``empt.load_scenario(path)``, ``empt.simulate(model, ...)``, ``empt.modes(model)``).
+
 Overrides address parameters by component name and path::
 
     model.with_overrides(coupling2={"stiffness": 6e4})
@@ -21,6 +24,8 @@ import os
 from dataclasses import dataclass
 from typing import Any, Iterable, Mapping, Sequence, Tuple, Union
 
+from . import _toml
+from ._core import core as _core
 from .errors import ScenarioError, UnknownComponentError
 
 __all__ = ["Model", "ToothFault", "SIMULATION_KEYS"]
@@ -46,7 +51,8 @@ _DRIVE = {
     "torque_source": {"torque"},
     "resistive_load": {"resistance", "torque", "power"},
 }
-_MESH = {"stiffness", "damping_ratio", "damping", "half_backlash", "transmission_error"}
+_MESH = {"stiffness", "damping_ratio", "damping", "half_backlash", "damping_in_gap",
+         "transmission_error"}
 _SHAFT = {"shear_modulus", "outer_diameter", "inner_diameter", "length"}
 _COMPONENT = {
     "inertia": {"inertia"},
@@ -63,11 +69,14 @@ _COMPONENT = {
     "speed_source": {"speed", "fluctuation", "fluctuation_order"},
     "torque_source": {"port", "mean", "harmonics"},
     "drag": {"port", "model"},
+    "engine": {"inertia", "speed", "gain", "gain_deviation", "delay", "time_constant",
+               "governor_kp", "governor_ki", "friction", "pulsation"},
 }
 # Which schema a nested dict follows: (parent schema tag, key) -> child schema tag.
 _CHILD = {
     ("pmsm", "drive"): "drive",
     ("speed_source", "speed"): "profile",
+    ("engine", "speed"): "profile",
     ("vector_control", "speed"): "profile",
     ("coupling", "shaft"): "shaft",
     ("planetary", "sun_mesh"): "mesh",
@@ -76,26 +85,13 @@ _CHILD = {
     ("mesh", "stiffness"): "stiffness",
 }
 _TAGGED = {"drive": _DRIVE, "profile": _PROFILE, "stiffness": _STIFFNESS}
-# Alternatives of which the core wants exactly one: setting one removes the others.
+# Alternatives of which the core wants exactly one: setting one removes the others. The core's
+# sweep paths apply the same table (EXCLUSIVE in crates/empt_core/src/sweep/path.rs);
+# tests/test_model.py checks that the two agree.
 _EXCLUSIVE = {
     "resistive_load": ({"resistance", "torque", "power"},),
     "coupling": ({"stiffness", "shaft"},),
 }
-
-
-def _core(function: str):
-    """The named function of the compiled core, or a clear error if this build lacks it."""
-    try:
-        from . import _empt
-    except ImportError as exc:  # pragma: no cover - depends on the build
-        raise ImportError(
-            "empt's compiled core (empt._empt) is not built: run `maturin develop` in the "
-            "source tree or install a wheel"
-        ) from exc
-    fn = getattr(_empt, function, None)
-    if fn is None:
-        raise NotImplementedError(f"this build of empt._empt has no {function}()")
-    return fn
 
 
 def _suggest(word: str, choices: Iterable[str]) -> str:
@@ -188,13 +184,6 @@ class Model:
     def from_json(cls, text: str, *, simulation: Mapping[str, Any] | None = None) -> "Model":
         """Model from the core's JSON description."""
         return cls(json.loads(text), simulation=simulation)
-
-    @classmethod
-    def load(cls, path: Union[str, os.PathLike]) -> "Model":
-        """Same as :func:`empt.load_scenario`."""
-        from .scenario import load_scenario
-
-        return load_scenario(path)
 
     # --- access
     @property
@@ -312,13 +301,11 @@ class Model:
 
     def to_toml(self) -> str:
         """A scenario file holding the full component list and the run options."""
-        from .scenario import dumps_toml
-
         doc = {k: v for k, v in self.spec.items() if k != "components"}
         doc["components"] = self.spec["components"]
         if self.simulation:
             doc["simulation"] = self.simulation
-        return dumps_toml(doc)
+        return _toml.dumps(doc)
 
     def save(self, path: Union[str, os.PathLike]) -> None:
         """Write the model as a scenario TOML (``.json`` suffix: the core's JSON)."""
@@ -352,18 +339,6 @@ class Model:
     def operating_point(self) -> dict:
         """The core's steady operating point (``summary()["operating_point"]``)."""
         return dict(self.summary().get("operating_point", {}))
-
-    def simulate(self, duration: float | None = None, fs: float | None = None, **kw):
-        """Same as ``empt.simulate(self, duration, fs, ...)``."""
-        from .result import simulate
-
-        return simulate(self, duration, fs, **kw)
-
-    def modes(self):
-        """Same as ``empt.modes(self)``."""
-        from .result import modes
-
-        return modes(self)
 
 
 class ModelSummary(dict):

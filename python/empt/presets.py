@@ -7,20 +7,20 @@ shipped ``empt/data/testbed.toml``, which holds every one of its numbers.
 from __future__ import annotations
 
 from importlib import resources
-from typing import Any, Callable, Dict, Iterable, Optional, Union
+from typing import Any, Callable, Dict, Iterable, Mapping, Optional, Union
 
-from .errors import ScenarioError
-from .model import Model, ToothFault
+from . import _toml
+from .errors import ScenarioError, UnknownComponentError
+from .model import Model, ToothFault, _suggest
 
-__all__ = ["testbed", "testbed_document", "PRESETS", "CONDITIONS", "SPEED_PROFILES"]
+__all__ = ["testbed", "testbed_document", "apply_variants", "PRESETS", "CONDITIONS",
+           "SPEED_PROFILES"]
 
 _ROMAN = {"1": "I", "2": "II", "3": "III"}
 
 
 def testbed_document() -> dict:
     """The parsed ``testbed.toml`` (components, conditions, speed profiles, run options)."""
-    from .scenario import _toml
-
     text = resources.files("empt").joinpath("data", "testbed.toml").read_text(encoding="utf-8")
     return _toml.loads(text)
 
@@ -64,8 +64,6 @@ def testbed(
         named ``"testbed-I"`` etc., with default run options (4 s at 50 kHz) in
         ``model.simulation``.
     """
-    from .scenario import apply_variants
-
     doc = testbed_document()
     key = _ROMAN.get(str(condition), str(condition).upper())
     conditions = doc.get("conditions", {})
@@ -84,6 +82,41 @@ def testbed(
     if overrides:
         model = model.with_overrides(**overrides)
     return model
+
+
+def apply_variants(model: Model, doc: Mapping[str, Any], *, condition=None, speed_profile=None,
+                   source: str = "<dict>") -> Model:
+    """Apply a document's named ``[conditions.X]`` / ``[speed_profiles.Y]`` override sets."""
+    for table, choice in (("conditions", condition), ("speed_profiles", speed_profile)):
+        if choice is None:
+            continue
+        sets = doc.get(table, {})
+        key = str(choice)
+        if key not in sets:
+            raise ScenarioError(
+                f"{source}: unknown {table[:-1].replace('_', ' ')} {key!r}"
+                f"{_suggest(key, sets)}; available: {', '.join(sets) or 'none'}",
+                field=f"model.{'condition' if table == 'conditions' else 'speed_profile'}",
+                known=list(sets))
+        model = model.with_overrides(flatten_overrides(sets[key], model))
+    return model
+
+
+def flatten_overrides(tree: Mapping[str, Any], model: Model) -> dict:
+    """TOML nests dotted bare keys (``stage2.ring_mesh.k = 1`` becomes tables): turn the tree
+    back into path -> value, keeping a component-level table as one merge."""
+    flat: dict = {}
+    for key, value in tree.items():
+        if key in ("name", "simulation"):
+            flat[key] = value
+            continue
+        head = key.split(".")[0].split("__")[0]
+        if head not in model:
+            raise UnknownComponentError(
+                f"override {key!r}: no component named {head!r}{_suggest(head, model.components)}",
+                field=key, name=head, known=model.components)
+        flat[key] = value
+    return flat
 
 
 # Named test*, but not tests: keep pytest from collecting them where users import them.

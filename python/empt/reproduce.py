@@ -20,7 +20,6 @@ Python only orchestrates: simulation, modes, FRFs and the detection pipeline are
 
 from __future__ import annotations
 
-import argparse
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,9 +31,9 @@ from . import detect as det
 from . import realism
 from .model import ToothFault
 from .presets import testbed
-from .result import frf, modes, simulate, two_mass_tf
+from .run import frf, modes, simulate, two_mass_tf
 
-__all__ = ["ReproConfig", "reproduce", "crack", "indicators", "add_reproduce_command", "THESIS"]
+__all__ = ["ReproConfig", "reproduce", "crack", "indicators", "THESIS"]
 
 #: The thesis's numbers this module is compared against.
 THESIS = {
@@ -389,34 +388,9 @@ def reproduce(out: "str | Path" = "thesis-repro", *, quick: bool = False,
     return numbers
 
 
-def add_reproduce_command(subparsers) -> argparse.ArgumentParser:
-    """``empt reproduce [--quick] [--out DIR]``."""
-    p = subparsers.add_parser(
-        "reproduce", help="reproduce the thesis's fault-detection results (Ch. 5)",
-        description="Regenerate the thesis-reproduction tables (printed and DIR/tables.md) and "
-                    "figures (Figs 5.12, 5.14-5.16) of docs/thesis-reproduction.md.")
-    p.add_argument("--quick", action="store_true", help="short runs (under a minute)")
-    p.add_argument("--out", default="thesis-repro", help="output directory (default thesis-repro)")
-    p.add_argument("--no-figures", action="store_true", help="tables only")
-    p.set_defaults(func=_cmd_reproduce)
-    return p
+if __name__ == "__main__":  # python -m empt.reproduce [--quick] [--out DIR] [--no-figures]
+    import sys
 
+    from empt.cli import main
 
-def _cmd_reproduce(args) -> int:
-    cfg = ReproConfig.quick_config() if args.quick else ReproConfig()
-    cfg.figures = not args.no_figures
-    reproduce(args.out, config=cfg)
-    return 0
-
-
-def main(argv: Optional[Sequence[str]] = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m empt.reproduce")
-    sub = parser.add_subparsers(dest="command", required=True)
-    add_reproduce_command(sub)
-    args = parser.parse_args(["reproduce", *(argv if argv is not None else [])] if argv is None or
-                             (argv and argv[0] != "reproduce") else argv)
-    return args.func(args)
-
-
-if __name__ == "__main__":
-    raise SystemExit(main(__import__("sys").argv[1:]))
+    raise SystemExit(main(["reproduce", *sys.argv[1:]]))

@@ -35,18 +35,14 @@ A full description may carry named override sets, ``[conditions.NAME]`` and
 
 from __future__ import annotations
 
-import math
+import json
 import os
-import re
 from typing import Any, Mapping, Union
 
-from .errors import ScenarioError, UnknownComponentError
+from . import _toml
+from .errors import ScenarioError
 from .model import SIMULATION_KEYS, Model, ToothFault, _suggest
-
-try:  # Python >= 3.11
-    import tomllib as _toml
-except ImportError:  # pragma: no cover
-    import tomli as _toml  # type: ignore[no-redef]
+from .presets import PRESETS, apply_variants, flatten_overrides
 
 __all__ = ["load_scenario", "loads_scenario", "dumps_toml", "apply_variants"]
 
@@ -82,8 +78,6 @@ def load_scenario(path: Union[str, os.PathLike]) -> Model:
     except OSError as exc:
         raise ScenarioError(f"cannot read scenario {path!r}: {exc.strerror}", field="") from exc
     if path.endswith(".json"):
-        import json
-
         try:
             return Model(json.loads(raw.decode("utf-8")))
         except ValueError as exc:
@@ -132,8 +126,6 @@ def scenario_from_dict(doc: Mapping[str, Any], *, source: str = "<dict>") -> Mod
             raise ScenarioError(
                 f"{source}: give either [model] preset or [[components]], not both",
                 field="model.preset")
-        from .presets import PRESETS
-
         if preset not in PRESETS:
             raise ScenarioError(
                 f"{source}: unknown preset {preset!r}{_suggest(str(preset), PRESETS)}; "
@@ -157,7 +149,7 @@ def scenario_from_dict(doc: Mapping[str, Any], *, source: str = "<dict>") -> Mod
     if not isinstance(overrides, Mapping):
         raise ScenarioError(f"{source}: model.overrides must be a table", field="model.overrides")
     if overrides:
-        model = model.with_overrides(_flatten_overrides(overrides, model))
+        model = model.with_overrides(flatten_overrides(overrides, model))
     faults = section.get("faults", [])
     if not isinstance(faults, list):
         raise ScenarioError(f"{source}: model.faults must be an array of tables ([[model.faults]])",
@@ -169,111 +161,5 @@ def scenario_from_dict(doc: Mapping[str, Any], *, source: str = "<dict>") -> Mod
     return model
 
 
-def apply_variants(model: Model, doc: Mapping[str, Any], *, condition=None, speed_profile=None,
-                   source: str = "<dict>") -> Model:
-    """Apply a document's named ``[conditions.X]`` / ``[speed_profiles.Y]`` override sets."""
-    for table, choice in (("conditions", condition), ("speed_profiles", speed_profile)):
-        if choice is None:
-            continue
-        sets = doc.get(table, {})
-        key = str(choice)
-        if key not in sets:
-            raise ScenarioError(
-                f"{source}: unknown {table[:-1].replace('_', ' ')} {key!r}"
-                f"{_suggest(key, sets)}; available: {', '.join(sets) or 'none'}",
-                field=f"model.{'condition' if table == 'conditions' else 'speed_profile'}",
-                known=list(sets))
-        model = model.with_overrides(_flatten_overrides(sets[key], model))
-    return model
-
-
-def _flatten_overrides(tree: Mapping[str, Any], model: Model) -> dict:
-    """TOML nests dotted bare keys (``stage2.ring_mesh.k = 1`` becomes tables): turn the tree
-    back into path -> value, keeping a component-level table as one merge."""
-    flat: dict = {}
-    for key, value in tree.items():
-        if key in ("name", "simulation"):
-            flat[key] = value
-            continue
-        head = key.split(".")[0].split("__")[0]
-        if head not in model:
-            raise UnknownComponentError(
-                f"override {key!r}: no component named {head!r}{_suggest(head, model.components)}",
-                field=key, name=head, known=model.components)
-        flat[key] = value
-    return flat
-
-
-# --- TOML writing (tomllib reads only)
-_BARE = re.compile(r"[A-Za-z0-9_-]+")
-
-
-def _key(k: str) -> str:
-    return k if _BARE.fullmatch(k) else _string(k)
-
-
-_ESCAPES = {"\\": "\\\\", '"': '\\"', "\n": "\\n", "\t": "\\t", "\r": "\\r"}
-
-
-def _string(s: str) -> str:
-    out = "".join(_ESCAPES.get(ch) or (f"\\u{ord(ch):04x}" if ord(ch) < 0x20 or ord(ch) == 0x7F
-                                       else ch) for ch in s)
-    return f'"{out}"'
-
-
-def _value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return repr(v)
-    if isinstance(v, str):
-        return _string(v)
-    if isinstance(v, Mapping):
-        inner = ", ".join(f"{_key(k)} = {_value(x)}" for k, x in v.items() if x is not None)
-        return "{ " + inner + " }" if inner else "{}"
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_value(x) for x in v) + "]"
-    if hasattr(v, "tolist"):  # numpy scalars and arrays
-        return _value(v.tolist())
-    raise TypeError(f"cannot write {type(v).__name__} to TOML")
-
-
-def _is_table_array(v: Any) -> bool:
-    return isinstance(v, list) and len(v) > 0 and all(isinstance(x, Mapping) for x in v)
-
-
-def _write_table(lines: list, prefix: str, table: Mapping[str, Any], header: str | None) -> None:
-    if header is not None:
-        lines.append("")
-        lines.append(header)
-    subtables = []
-    for k, v in table.items():
-        if v is None:  # TOML has no null: an absent key is the core's default
-            continue
-        if isinstance(v, Mapping) or _is_table_array(v):
-            subtables.append((k, v))
-        else:
-            lines.append(f"{_key(k)} = {_value(v)}")
-    for k, v in subtables:
-        path = f"{prefix}.{_key(k)}" if prefix else _key(k)
-        if isinstance(v, Mapping):
-            only_tables = bool(v) and all(
-                isinstance(x, Mapping) or _is_table_array(x) for x in v.values() if x is not None)
-            # a table holding only tables needs no header of its own
-            _write_table(lines, path, v, None if only_tables else f"[{path}]")
-        else:
-            for item in v:
-                _write_table(lines, path, item, f"[[{path}]]")
-
-
-def dumps_toml(doc: Mapping[str, Any]) -> str:
-    """Write a document of dicts, lists, strings and numbers as TOML (``None`` values omitted)."""
-    lines: list = []
-    _write_table(lines, "", doc, None)
-    return "\n".join(lines).lstrip("\n") + "\n"
+#: The TOML writer (:func:`empt._toml.dumps`), which :meth:`Model.to_toml` uses too.
+dumps_toml = _toml.dumps

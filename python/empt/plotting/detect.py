@@ -1,7 +1,9 @@
-"""Figures for :mod:`empt.detect` (matplotlib imported here only)."""
+"""Figures of :mod:`empt.detect` (the resonance-residual result)."""
 from __future__ import annotations
 
 import numpy as np
+
+__all__ = ["plot_result"]
 
 
 def plot_result(res, fig=None, *, max_freq_hz=None):

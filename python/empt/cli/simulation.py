@@ -1,28 +1,19 @@
-"""The ``empt`` command line.
-
-Commands: ``demo``, ``simulate``, ``modes``, ``info``; other modules add theirs. A module that
-wants a command defines ``add_<name>_command(subparsers)``, which adds a parser with
-``subparsers.add_parser(...)`` and sets ``func=`` (a function of the parsed ``args`` returning an
-exit code) with ``set_defaults``; :func:`build_parser` registers ``empt.detect``, ``empt.rattle`` and
-``empt.sweep`` this way when they provide it.
-"""
+"""Commands on one model: ``demo``, ``simulate``, ``modes``, ``info``."""
 
 from __future__ import annotations
 
-import argparse
-import importlib
-import os
-import sys
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence
+from typing import Any, Dict, List, Optional
 
-from .errors import CancelledError, EmptError
+from ..detect import resonance_residual
+from ..model import ToothFault
+from ..plotting import plot_spectra_compare
+from ..presets import testbed
+from ..run import modes, simulate
+from ._common import (SCENARIO_HELP, add_run_options, channels_arg, close, model_from_arg,
+                      parse_assignment)
 
-__all__ = ["main", "build_parser", "parse_assignment", "model_from_arg"]
-
-#: Optional command providers: (module, function).
-EXTENSIONS = (("detect", "add_detect_command"), ("rattle", "add_rattle_command"),
-              ("sweep", "add_sweep_command"), ("reproduce", "add_reproduce_command"))
+__all__ = ["register", "cmd_demo", "cmd_simulate", "cmd_modes", "cmd_info", "DEMO_CHANNELS"]
 
 # Channels the demo keeps (of those the model has): what the figures and the indicator need.
 DEMO_CHANNELS = ("t", "motor.speed", "generator.speed", "generator.theta", "generator.encoder",
@@ -30,96 +21,13 @@ DEMO_CHANNELS = ("t", "motor.speed", "generator.speed", "generator.theta", "gene
                  "coupling2.torque")
 
 
-def _err(msg: str) -> None:
-    print(f"empt: {msg}", file=sys.stderr)
-
-
-def parse_assignment(text: str):
-    """``KEY=VALUE`` with VALUE read as a TOML value (number, string, array, inline table);
-    a bare word that is not TOML is taken as a string."""
-    from .scenario import _toml
-
-    if "=" not in text:
-        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
-    key, value = text.split("=", 1)
-    key, value = key.strip(), value.strip()
-    try:
-        parsed = _toml.loads(f"v = {value}")["v"]
-    except _toml.TOMLDecodeError:
-        parsed = value
-    return key, parsed
-
-
-def model_from_arg(scenario: str, assignments: Sequence = ()):
-    """A scenario path, a preset name (``testbed``, ``testbed:II``) or a scenario shipped in
-    ``empt/data`` (``testbed-cracked``), plus ``--set`` overrides."""
-    from .presets import PRESETS
-    from .scenario import load_scenario
-
-    name, _, condition = scenario.partition(":")
-    if not os.path.exists(scenario) and name in PRESETS:
-        model = PRESETS[name](condition) if condition else PRESETS[name]()
-    elif not os.path.exists(scenario) and _shipped(scenario) is not None:
-        from importlib import resources
-
-        with resources.as_file(_shipped(scenario)) as path:
-            model = load_scenario(path)
-    else:
-        model = load_scenario(scenario)
-    if assignments:
-        model = model.with_overrides(dict(assignments))
-    return model
-
-
-def _shipped(name: str):
-    """A scenario shipped in empt/data (``testbed-cracked`` or ``testbed-cracked.toml``)."""
-    from importlib import resources
-
-    if os.sep in name or "/" in name:
-        return None
-    data = resources.files("empt").joinpath("data")
-    for candidate in (name, f"{name}.toml"):
-        entry = data.joinpath(candidate)
-        if candidate.endswith(".toml") and entry.is_file():
-            return entry
-    return None
-
-
-def _channels_arg(text: Optional[str]) -> Optional[List[str]]:
-    if text is None:
-        return None
-    return [c.strip() for c in text.split(",") if c.strip()]
-
-
-def _add_run_options(p: argparse.ArgumentParser, *, defaults_note: str) -> None:
-    p.add_argument("--duration", type=float, help=f"simulated time, s ({defaults_note})")
-    p.add_argument("--fs", type=float, help=f"output sample rate, Hz ({defaults_note})")
-    p.add_argument("--dt", type=float, help="integration step, s (default: the core's choice)")
-    p.add_argument("--method", choices=("galpha", "dopri5", "tsit5"),
-                   help="integrator (default: the core's)")
-    p.add_argument("--rtol", type=float, help="relative tolerance of the adaptive method")
-    p.add_argument("--no-progress", dest="progress", action="store_false",
-                   help="no progress bar")
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser, with every available command registered."""
-    parser = argparse.ArgumentParser(
-        prog="empt",
-        description="Electro-mechanical power-train dynamics and gearbox fault detection "
-                    "from stator current.")
-    try:
-        from ._empt import __version__ as core_version
-    except ImportError:  # pragma: no cover - unbuilt source tree
-        core_version = "not built"
-    parser.add_argument("--version", action="version", version=f"empt core {core_version}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-
-    p = sub.add_parser(
+def register(subparsers) -> None:
+    """Add ``demo``, ``simulate``, ``modes`` and ``info``."""
+    p = subparsers.add_parser(
         "demo", help="simulate the thesis testbed healthy and with a cracked annulus tooth",
         description="Testbed condition I (600 rpm, 12.1 N.m), healthy and with an annulus tooth "
                     "fault on stage 2 (stiffness drop 2e7 N/m): natural frequencies, the two-mass "
-                    "resonance, fault indicators (if empt.resonance_residual is available) and "
+                    "resonance, fault indicators (resonance residual) and "
                     "figures.")
     p.add_argument("--duration", type=float, default=4.0, help="simulated time, s (default 4)")
     p.add_argument("--fs", type=float, default=50_000.0,
@@ -138,13 +46,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="no progress bar")
     p.set_defaults(func=cmd_demo)
 
-    p = sub.add_parser("simulate", help="run a scenario and save the result (.npz)",
+    p = subparsers.add_parser("simulate", help="run a scenario and save the result (.npz)",
                        description="Run a scenario TOML (or a preset: 'testbed', 'testbed:II') "
                                    "and save every channel to an .npz, with a waveform PNG.")
-    p.add_argument("scenario", help="scenario .toml/.json, a preset name (testbed, testbed:II) "
-                                    "or a shipped scenario (testbed-cracked, testbed-runup)")
+    p.add_argument("scenario", help=SCENARIO_HELP)
     p.add_argument("-o", "--output", default="run.npz", help="result file (default run.npz)")
-    _add_run_options(p, defaults_note="default: the scenario's [simulation]")
+    add_run_options(p, defaults_note="default: the scenario's [simulation]")
     p.add_argument("--channels", help="comma-separated output channels (default: the core's)")
     p.add_argument("--set", dest="assignments", action="append", type=parse_assignment,
                    default=[], metavar="PATH=VALUE",
@@ -155,11 +62,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="no figure")
     p.set_defaults(func=cmd_simulate)
 
-    p = sub.add_parser("modes", help="natural frequencies and mode shapes of a scenario",
+    p = subparsers.add_parser("modes", help="natural frequencies and mode shapes of a scenario",
                        description="Print the natural frequencies (mean mesh stiffness), the "
                                    "two-mass reduction, and write a mode-shape PNG.")
-    p.add_argument("scenario", help="scenario .toml/.json, a preset name (testbed, testbed:II) "
-                                    "or a shipped scenario (testbed-cracked, testbed-runup)")
+    p.add_argument("scenario", help=SCENARIO_HELP)
     p.add_argument("--set", dest="assignments", action="append", type=parse_assignment,
                    default=[], metavar="PATH=VALUE", help="override a parameter (repeatable)")
     p.add_argument("--png", help="mode-shape figure (default: <scenario>-modes.png)")
@@ -167,51 +73,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="no figure")
     p.set_defaults(func=cmd_modes)
 
-    p = sub.add_parser("info", help="validate a scenario and print what the core derives",
+    p = subparsers.add_parser("info", help="validate a scenario and print what the core derives",
                        description="Components, DOFs, operating point (load resistance, mesh "
                                    "and fault frequencies) and channels of a scenario.")
-    p.add_argument("scenario", help="scenario .toml/.json, a preset name (testbed, testbed:II) "
-                                    "or a shipped scenario (testbed-cracked, testbed-runup)")
+    p.add_argument("scenario", help=SCENARIO_HELP)
     p.add_argument("--set", dest="assignments", action="append", type=parse_assignment,
                    default=[], metavar="PATH=VALUE", help="override a parameter (repeatable)")
     p.add_argument("--toml", action="store_true", help="print the resolved scenario TOML")
     p.set_defaults(func=cmd_info)
 
-    for module, function in EXTENSIONS:
-        try:
-            mod = importlib.import_module(f"{__package__}.{module}")
-        except ImportError:
-            continue
-        add = getattr(mod, function, None)
-        if callable(add):
-            add(sub)
-    return parser
 
-
-def main(argv: Optional[Sequence[str]] = None) -> int:
-    """Entry point of the ``empt`` command; returns the exit code."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if getattr(args, "func", None) is None:
-        parser.print_help()
-        return 0
-    from .plotting import use_agg
-
-    use_agg()
-    try:
-        return int(args.func(args) or 0)
-    except (KeyboardInterrupt, CancelledError):
-        _err("interrupted")
-        return 130
-    except EmptError as exc:
-        _err(f"{type(exc).__name__}: {exc}")
-        return 2
-    except (ImportError, NotImplementedError, OSError) as exc:
-        _err(str(exc))
-        return 1
-
-
-# --- commands
 def cmd_info(args) -> int:
     model = model_from_arg(args.scenario, args.assignments)
     if args.toml:
@@ -222,8 +93,6 @@ def cmd_info(args) -> int:
 
 
 def cmd_modes(args) -> int:
-    from .result import modes
-
     model = model_from_arg(args.scenario, args.assignments)
     modal = modes(model)
     print(f"modes of {model.name or args.scenario!r} (mean mesh stiffness)")
@@ -234,17 +103,15 @@ def cmd_modes(args) -> int:
     if png:
         fig = modal.plot()
         fig.savefig(png, dpi=120)
-        _close(fig)
+        close(fig)
         print(f"wrote {png}")
     return 0
 
 
 def cmd_simulate(args) -> int:
-    from .result import simulate
-
     model = model_from_arg(args.scenario, args.assignments)
     res = simulate(model, args.duration, args.fs, dt=args.dt, method=args.method,
-                   channels=_channels_arg(args.channels), rtol=args.rtol,
+                   channels=channels_arg(args.channels), rtol=args.rtol,
                    progress=args.progress or None)
     res.save(args.output)
     print(f"wrote {args.output}: {res}")
@@ -252,15 +119,9 @@ def cmd_simulate(args) -> int:
         png = args.plot or str(Path(args.output).with_suffix(".png"))
         fig = res.plot()
         fig.savefig(png, dpi=120)
-        _close(fig)
+        close(fig)
         print(f"wrote {png}")
     return 0
-
-
-def _close(fig) -> None:
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
 
 
 def _demo_channels(model) -> Optional[List[str]]:
@@ -273,12 +134,8 @@ def _demo_channels(model) -> Optional[List[str]]:
 
 
 def _indicator(res, op: Dict[str, Any], settle: float, stage: str = "stage2"):
-    """Resonance-residual indicators of a run, or None if that pipeline is not available."""
-    import empt
-
-    rr = getattr(empt, "resonance_residual", None)
-    if rr is None:
-        return None
+    """Resonance-residual indicators of a run, or None without the generator's current and
+    angle channels."""
     part = res.window(settle)
     angle_channel = next((c for c in ("generator.encoder", "generator.theta") if c in part), None)
     if "generator.i_abc" not in part or angle_channel is None:
@@ -290,15 +147,10 @@ def _indicator(res, op: Dict[str, Any], settle: float, stage: str = "stage2"):
         kwargs["mesh_frequency_hz"] = op[f"{stage}.mesh_frequency_hz"]
     if f"{stage}.fault_frequency_hz" in op:
         kwargs["fault_frequency_hz"] = op[f"{stage}.fault_frequency_hz"]
-    return rr(current, angle, res.fs, **kwargs)
+    return resonance_residual(current, angle, res.fs, **kwargs)
 
 
 def cmd_demo(args) -> int:
-    from . import plotting
-    from .model import ToothFault
-    from .presets import testbed
-    from .result import modes, simulate
-
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     fault = ToothFault(stage=2, gear="annulus", stiffness_drop=args.stiffness_drop)
@@ -319,7 +171,7 @@ def cmd_demo(args) -> int:
               f"(thesis: 449 Hz simulated, 446 Hz measured)")
     fig = modal.plot()
     fig.savefig(out / "mode_shapes.png", dpi=120)
-    _close(fig)
+    close(fig)
 
     channels = _demo_channels(healthy)
     runs = {}
@@ -345,8 +197,8 @@ def cmd_demo(args) -> int:
         print(f"  {'ratio':10} {ratio:12.3g} {ratio_e:12.3g}")
         print("  (thesis, simulation condition I: FI 2.8e-3 healthy, 8.9e-3 faulty)")
     else:
-        print("\n(fault indicators skipped: needs empt.resonance_residual and the generator's "
-              "i_abc and encoder channels)")
+        print("\n(fault indicators skipped: they need the generator's i_abc and encoder "
+              "channels)")
 
     marks = {}
     for key, lab in (("stage2.mesh_frequency_hz", "f_GM"),):
@@ -359,17 +211,17 @@ def cmd_demo(args) -> int:
                           ("generator.i_abc", "current_spectrum_phase_a.png")):
         if channel not in runs["healthy"]:
             continue
-        fig = plotting.plot_spectra_compare(
+        fig = plot_spectra_compare(
             runs, channel, fmin=0.0, fmax=1000.0, start=args.settle, band=(400.0, 500.0),
             marks=marks, title=f"{channel}{' (phase a)' if channel.endswith('abc') else ''}: "
                                f"healthy vs cracked annulus tooth, condition {args.condition}")
         fig.savefig(out / name, dpi=120)
-        _close(fig)
+        close(fig)
         written.append(name)
     for label, res in runs.items():
         fig = res.plot(start=args.settle, title=f"{label}, condition {args.condition}")
         fig.savefig(out / f"waveforms_{label}.png", dpi=120)
-        _close(fig)
+        close(fig)
         written.append(f"waveforms_{label}.png")
     print(f"\nwrote to {out}/: mode_shapes.png, " + ", ".join(written))
     return 0

@@ -1,200 +1,24 @@
-"""Running a model, and the objects that hold what comes back.
+"""What a run returns: :class:`SimulationResult`, :class:`ModalResult`, :class:`FrequencyResponse`.
 
-:func:`simulate`, :func:`modes`, :func:`frf`, :func:`two_mass` and :func:`two_mass_tf` pass the
-model's JSON to the compiled core and wrap its answer; no physics is computed here. Result
-objects unpack (``t, data = res``), index by channel name and plot through
-:mod:`empt.plotting` (matplotlib imported only when a plot is asked for).
+Result objects unpack (``t, data = res``), index by channel name and plot through
+:mod:`empt.plotting` (imported, with matplotlib, only when a plot is asked for). Spectra are the
+core's (``empt_core::signal::AmplitudeSpectrum``).
 """
 
 from __future__ import annotations
 
+import difflib
 import json
 import os
-import sys
-import time
-from typing import Any, Callable, Dict, Iterator, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, Iterator, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from .errors import InvalidOptionError, ScenarioError, UnknownChannelError
-from .model import Model, _core
+from ._core import core as _core
+from .errors import ScenarioError, UnknownChannelError
+from .model import Model
 
-__all__ = [
-    "simulate", "modes", "frf", "two_mass", "two_mass_tf", "load_result",
-    "SimulationResult", "ModalResult", "FrequencyResponse", "ProgressBar",
-]
-
-ModelLike = Union[Model, Mapping[str, Any], str, os.PathLike]
-
-
-def as_model(model: ModelLike) -> Model:
-    """A :class:`Model` from a Model, a spec dict or a scenario path."""
-    if isinstance(model, Model):
-        return model
-    if isinstance(model, Mapping):
-        return Model(model)
-    if isinstance(model, (str, os.PathLike)):
-        from .scenario import load_scenario
-
-        return load_scenario(model)
-    raise TypeError(f"expected an empt.Model, a spec dict or a scenario path, "
-                    f"not {type(model).__name__}")
-
-
-# --- progress
-class ProgressBar:
-    """Text progress bar for ``simulate(..., progress=True)``: percent, rate, ETA on stderr.
-
-    Parameters
-    ----------
-    duration : float
-        Simulated time of the run (s), to report the rate in simulated seconds per second.
-    stream : file, optional
-        Where to write (default ``sys.stderr``).
-    width : int
-        Bar width in characters.
-    min_interval : float
-        Minimum wall time (s) between redraws.
-    """
-
-    def __init__(self, duration: float, *, stream=None, width: int = 30,
-                 min_interval: float = 0.2, label: str = "simulating"):
-        self.duration = float(duration)
-        self.stream = stream if stream is not None else sys.stderr
-        self.width = width
-        self.min_interval = min_interval
-        self.label = label
-        self.start = time.perf_counter()
-        self._last = -np.inf
-        self._fraction = 0.0
-        self.closed = False
-
-    def __call__(self, fraction: float) -> None:
-        self._fraction = min(max(float(fraction), 0.0), 1.0)
-        now = time.perf_counter()
-        if now - self._last < self.min_interval and self._fraction < 1.0:
-            return
-        self._last = now
-        self.stream.write("\r" + self.line(now))
-        self.stream.flush()
-
-    def line(self, now: Optional[float] = None) -> str:
-        """The bar as a string (without carriage return)."""
-        now = time.perf_counter() if now is None else now
-        f = self._fraction
-        elapsed = max(now - self.start, 1e-9)
-        filled = int(round(f * self.width))
-        bar = "#" * filled + "-" * (self.width - filled)
-        rate = f * self.duration / elapsed
-        eta = elapsed * (1.0 - f) / f if f > 0 else float("inf")
-        eta_s = _hms(eta) if np.isfinite(eta) else "--:--"
-        return (f"{self.label} [{bar}] {100 * f:5.1f}%  {rate:.3g} s/s  "
-                f"elapsed {_hms(elapsed)}  ETA {eta_s}")
-
-    def close(self) -> None:
-        if not self.closed:
-            self.closed = True
-            if self._last > -np.inf:
-                self.stream.write("\r" + self.line() + "\n")
-                self.stream.flush()
-
-
-def _hms(seconds: float) -> str:
-    seconds = int(round(seconds))
-    h, rem = divmod(seconds, 3600)
-    m, s = divmod(rem, 60)
-    return f"{h}:{m:02d}:{s:02d}" if h else f"{m:02d}:{s:02d}"
-
-
-# --- simulation
-def simulate(
-    model: ModelLike,
-    duration: Optional[float] = None,
-    fs: Optional[float] = None,
-    dt: Optional[float] = None,
-    method: Optional[str] = None,
-    channels: Optional[Sequence[str]] = None,
-    *,
-    rtol: Optional[float] = None,
-    progress: Union[None, bool, Callable[[float], None]] = None,
-    initial: Optional[Mapping[str, Any]] = None,
-) -> "SimulationResult":
-    """Integrate a model in time.
-
-    Parameters
-    ----------
-    model : Model, dict or path
-        The power-train (a scenario path is loaded with :func:`empt.load_scenario`).
-    duration : float, optional
-        Simulated time (s). Default: ``model.simulation["duration"]``.
-    fs : float, optional
-        Output sample rate (Hz). Default: ``model.simulation["fs"]``.
-    dt : float, optional
-        Integration step (s); default chosen by the core.
-    method : {"galpha", "dopri5", "tsit5"}, optional
-        Integrator (core default if None): generalized-alpha implicit, Dormand-Prince 5(4) or
-        Tsitouras 5(4). ``"tsit5"`` takes the same tolerances and events as ``"dopri5"`` and is
-        the cheaper of the two at a given accuracy (about 12% fewer evaluations on the testbed).
-    channels : list of str, optional
-        Output channels (``model.summary()["channels"]`` lists them); default the core's set.
-    rtol : float, optional
-        Relative tolerance of the adaptive method.
-    progress : bool or callable, optional
-        ``True`` draws a text progress bar on stderr; a callable gets the completed fraction
-        (raise ``KeyboardInterrupt`` in it to cancel).
-    initial : dict, optional
-        ``{port: (angle_offset, speed_offset)}`` added to the steady operating point, e.g. to
-        start a free vibration.
-
-    Returns
-    -------
-    SimulationResult
-
-    Raises
-    ------
-    empt.errors.ModelError, empt.errors.IntegrationError
-        (subclasses) from the core; ``CancelledError`` if interrupted.
-    """
-    m = as_model(model)
-    opts = dict(m.simulation)
-    given = {"duration": duration, "fs": fs, "dt": dt, "method": method, "channels": channels,
-             "rtol": rtol}
-    opts.update({k: v for k, v in given.items() if v is not None})
-    for key in ("duration", "fs"):
-        if opts.get(key) is None:
-            raise InvalidOptionError(
-                f"simulate() needs {key} (argument or the model's [simulation] table)",
-                field=key, value=None, allowed="> 0")
-    if opts.get("channels") is not None:
-        if isinstance(opts["channels"], str):
-            opts["channels"] = [c.strip() for c in opts["channels"].split(",") if c.strip()]
-        opts["channels"] = list(opts["channels"])
-    bar = None
-    if progress is True:
-        bar = ProgressBar(float(opts["duration"]))
-        callback: Optional[Callable[[float], None]] = bar
-    elif progress is None or progress is False:
-        callback = None
-    elif callable(progress):
-        callback = progress
-    else:
-        raise InvalidOptionError("progress must be a bool or a callable", field="progress",
-                                 value=repr(progress), allowed="bool or callable")
-    spec_json = m.to_json()
-    sim = _core("simulate")
-    start = time.perf_counter()
-    try:
-        data = sim(spec_json, float(opts["duration"]), float(opts["fs"]),
-                   dt=opts.get("dt"), method=opts.get("method"),
-                   channels=opts.get("channels"), rtol=opts.get("rtol"), progress=callback,
-                   initial=[(str(p), float(v[0]), float(v[1])) for p, v in (initial or {}).items()] or None)
-    finally:
-        if bar is not None:
-            bar.close()
-    wall = time.perf_counter() - start
-    options = {k: v for k, v in opts.items() if v is not None}
-    options["wall_time"] = wall
-    return SimulationResult(data, fs=float(opts["fs"]), spec=spec_json, options=options)
+__all__ = ["SimulationResult", "ModalResult", "FrequencyResponse", "load_result"]
 
 
 class SimulationResult:
@@ -253,8 +77,6 @@ class SimulationResult:
         try:
             return self._data[channel]
         except KeyError:
-            import difflib
-
             close = difflib.get_close_matches(channel, self.channels, n=3)
             hint = f" (did you mean {', '.join(map(repr, close))}?)" if close else ""
             raise UnknownChannelError(
@@ -294,7 +116,7 @@ class SimulationResult:
     def spectrum(self, channel: str, *, start: Optional[float] = None,
                  stop: Optional[float] = None, window: Optional[str] = None,
                  detrend: bool = True) -> Tuple[np.ndarray, np.ndarray]:
-        """One-sided amplitude spectrum of a channel.
+        """One-sided amplitude spectrum of a channel (the core's ``amplitude_spectrum``).
 
         Parameters
         ----------
@@ -309,7 +131,7 @@ class SimulationResult:
         Returns
         -------
         freq : ndarray
-            Hz, ``np.fft.rfftfreq(n, 1/fs)``.
+            Hz, ``k fs / n``.
         amplitude : ndarray
             0-to-peak amplitude of each sinusoid (``2 |X_k| / n``, DC and Nyquist not doubled);
             2-D channels give one column per component.
@@ -321,18 +143,22 @@ class SimulationResult:
         if detrend:
             x = x - x.mean(axis=0)
         if window is None:
-            w = np.ones(n)
+            w, gain = None, 1.0
         elif window == "hann":
             w = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(n) / n)  # periodic Hann
+            gain = n / w.sum()  # the core scales by 1/n; a taper's coherent gain is sum(w)/n
         else:
             raise ValueError(f"window must be None or 'hann', not {window!r}")
-        shape = (n,) + (1,) * (x.ndim - 1)
-        spec = np.fft.rfft(x * w.reshape(shape), axis=0)
-        amp = np.abs(spec) / w.sum()
-        amp[1:] *= 2.0
-        if n % 2 == 0:
-            amp[-1] /= 2.0
-        return np.fft.rfftfreq(n, 1.0 / self.fs), amp
+        spectrum = _core("amplitude_spectrum")
+        columns = x.reshape(n, -1)
+        freq = None
+        amps = []
+        for k in range(columns.shape[1]):
+            col = columns[:, k] if w is None else columns[:, k] * w
+            freq, amp = spectrum(np.ascontiguousarray(col), self.fs)
+            amps.append(np.asarray(amp) * gain)
+        amp = amps[0] if x.ndim == 1 else np.column_stack(amps).reshape((len(amps[0]),) + x.shape[1:])
+        return np.asarray(freq), amp
 
     def plot(self, channels: Union[None, str, Sequence[str]] = None, **kw):
         """Time waveforms; see :func:`empt.plotting.plot_time`. Returns the figure."""
@@ -367,7 +193,7 @@ def load_result(path: Union[str, os.PathLike]) -> SimulationResult:
     return SimulationResult(data, fs=meta["fs"], spec=spec, options=meta.get("options"))
 
 
-# --- modes
+
 class ModalResult:
     """Natural frequencies and mode shapes of the linearised model (mean mesh stiffness).
 
@@ -436,17 +262,7 @@ class ModalResult:
         return plotting.plot_modes(self, modes, **kw)
 
 
-def modes(model: ModelLike) -> ModalResult:
-    """Modal analysis of a model at its mean mesh stiffness (core ``modes``)."""
-    return ModalResult(_core("modes")(as_model(model).to_json()))
 
-
-def two_mass(model: ModelLike) -> dict:
-    """Two-mass reduction (5.6-5.9) of a model: ``j_eq``, ``j_l``, ``k``, ``f_n_hz``."""
-    return modes(model).two_mass
-
-
-# --- frequency responses
 class FrequencyResponse:
     """Complex responses on a frequency axis: ``fr.f``, ``fr["generator.speed"]``."""
 
@@ -480,27 +296,3 @@ class FrequencyResponse:
         return plotting.plot_frf(self, outputs, **kw)
 
 
-def frf(model: ModelLike, input_port: str, freqs_hz: Any) -> FrequencyResponse:
-    """Frequency response from a torque at ``input_port`` to the generator outputs (core ``frf``).
-
-    Parameters
-    ----------
-    model : Model, dict or path
-    input_port : str
-        Port where a unit harmonic torque is applied, e.g. ``"stage2.sun"``.
-    freqs_hz : array_like
-        Frequencies (Hz).
-    """
-    f = np.asarray(freqs_hz, dtype=float)
-    out = _core("frf")(as_model(model).to_json(), input_port, f)
-    return FrequencyResponse(f, dict(out["outputs"]), input=input_port)
-
-
-def two_mass_tf(model: ModelLike, freqs_hz: Any) -> FrequencyResponse:
-    """Transfer functions of the two-mass reduction: ``G1`` (5.8) and ``G2`` (5.17)."""
-    f = np.asarray(freqs_hz, dtype=float)
-    out = _core("two_mass_tf")(as_model(model).to_json(), f)
-    fr = FrequencyResponse(f, {"G1": out["g1"], "G2": out["g2"]}, input="two_mass")
-    #: the reduction's numbers: j_eq, j_l, k, f_n_hz, coupling
-    fr.two_mass = {k: out[k] for k in ("j_eq", "j_l", "k", "f_n_hz", "coupling")}
-    return fr
