@@ -242,3 +242,39 @@ def test_repr_names_components(tb):
 def test_unknown_component_type_is_left_to_the_core():
     m = Model({"components": [{"type": "flywheel_v2", "name": "f", "anything": 1}]})
     assert m.with_overrides(f__anything=2)["f"]["anything"] == 2
+
+
+def test_exclusive_alternatives_agree_with_the_core_sweep_paths():
+    # Model.with_overrides (merge) and the core's sweep paths (replace) each clear the
+    # alternatives of a field they set; the two tables must be the same (the binding does not
+    # expose the core's, so it is read from the source).
+    import pathlib
+    import re
+
+    from empt import model as model_module
+
+    src = pathlib.Path(__file__).resolve().parents[1] / "crates/empt_core/src/sweep/path.rs"
+    if not src.exists():
+        pytest.skip("no Rust sources next to the tests")
+    text = src.read_text(encoding="utf-8")
+    table = re.search(r"const EXCLUSIVE[^=]*=\s*&\[(.*?)\];", text, re.S).group(1)
+    rust = {tag: {frozenset(re.findall(r'"(\w+)"', fields))}
+            for tag, fields in re.findall(r'\("(\w+)",\s*&\[([^\]]*)\]\)', table)}
+    python = {tag: {frozenset(g) for g in groups}
+              for tag, groups in model_module._EXCLUSIVE.items()}
+    assert rust == python
+
+
+def test_engine_component_fields_are_known():
+    spec = {"name": "e", "components": [
+        {"type": "engine", "name": "engine", "inertia": 1.0,
+         "speed": {"kind": "constant", "rpm": 1500.0}, "gain": 100.0, "time_constant": 0.01},
+        {"type": "inertia", "name": "load", "inertia": 2.0},
+        {"type": "coupling", "name": "shaft", "between": ["engine", "load"], "stiffness": 1e4}]}
+    m = Model(spec).with_overrides(**{"engine.speed.rpm": 1200.0, "engine.governor_kp": 0.1,
+                                      "engine.pulsation": [[3.0, 10.0, 0.0]]})
+    assert m["engine"]["speed"] == {"kind": "constant", "rpm": 1200.0}
+    with pytest.raises(ScenarioError, match="did you mean 'gain'"):
+        m.with_overrides(**{"engine.gian": 1.0})
+    with pytest.raises(ScenarioError, match="rpm"):
+        m.with_overrides(**{"engine.speed.rmp": 1.0})

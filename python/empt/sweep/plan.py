@@ -12,14 +12,14 @@ import copy
 import json
 import math
 import os
+import re
 from typing import Any, List, Mapping, Union
 
 import numpy as np
 
-from .. import _toml
+from .. import _empt, _toml
 from ..detect import TESTBED_MACHINE_HARMONICS
-from ..errors import (ScenarioError, SweepDistributionError, SweepPathError, SweepSettingError,
-                      UnknownComponentError)
+from ..errors import SweepDistributionError, SweepPathError, SweepSettingError
 from ..model import Model
 from ..presets import PRESETS, testbed_document
 from ..scenario import load_scenario
@@ -27,14 +27,10 @@ from ..scenario import load_scenario
 __all__ = ["load_sweep_spec", "SweepPlan"]
 
 
-_DIST_FIELDS = {
-    "fixed": ("value",),
-    "grid": ("values",),
-    "uniform": ("low", "high"),
-    "normal": ("mean", "std"),
-    "log_normal": ("mu", "sigma"),
-    "choice": ("values", "weights"),
-}
+# A core error at the JSON path of a parameter's distribution (see SweepPlan.kernel), and the
+# position in the JSON text that serde appends to its messages.
+_DIST_FIELD = re.compile(r"parameters\[(\d+)\]\.dist\b")
+_AT_JSON = re.compile(r" at line \d+ column \d+$")
 _TOP_KEYS = ("base", "parameters", "runs", "replicates", "seed", "chunk_size", "simulation",
              "measurement", "detection", "report", "description")
 _BASE_KEYS = ("preset", "condition", "speed_profile", "faults", "overrides", "scenario", "model")
@@ -66,19 +62,6 @@ def load_sweep_spec(spec: Union[str, os.PathLike, Mapping[str, Any]]) -> dict:
 def _dotted(path: str) -> str:
     """``stage2.faults[0].k`` -> ``stage2.faults.0.k`` (the form Model.with_overrides reads)."""
     return path.replace("[", ".").replace("]", "")
-
-
-def _representative(dist: dict):
-    kind = dist["kind"]
-    if kind == "fixed":
-        return [dist["value"]]
-    if kind in ("grid", "choice"):
-        return list(dist["values"])
-    if kind == "uniform":
-        return [0.5 * (dist["low"] + dist["high"])]
-    if kind == "normal":
-        return [dist["mean"]]
-    return [math.exp(dist["mu"])]
 
 
 class SweepPlan:
@@ -122,8 +105,9 @@ class SweepPlan:
             kp, info = self._parameter(p, i)
             kernel_params.append(kp)
             self.parameters.append(info)
-            if kp["dist"]["kind"] == "grid":
-                grid *= len(kp["dist"]["values"])
+            values = kp["dist"].get("values")
+            if kp["dist"].get("kind") == "grid" and isinstance(values, list):
+                grid *= len(values)
         self.grid_size = grid
         runs = doc.get("runs")
         reps = doc.get("replicates")
@@ -170,6 +154,7 @@ class SweepPlan:
             "report": dict(doc.get("report") or {}),
         }
         self._kernel = None
+        self.kernel()  # the core validates the description now, before anything runs
 
     def _parameter(self, p: Any, i: int):
         where = f"parameters[{i}]"
@@ -185,30 +170,12 @@ class SweepPlan:
         if kind is None:
             kind = ("fixed" if "value" in p else "grid" if "values" in p or "num" in p else None)
         kind = {"lognormal": "log_normal", "gaussian": "normal", "constant": "fixed"}.get(kind, kind)
-        if kind not in _DIST_FIELDS:
-            raise SweepDistributionError(
-                f"parameter {name!r}: kind {kind!r} is not one of {', '.join(_DIST_FIELDS)}",
-                field=name)
         if kind == "grid" and "values" not in p and {"start", "stop", "num"} <= set(p):
             p["values"] = [float(v) for v in np.linspace(p.pop("start"), p.pop("stop"), int(p.pop("num")))]
         if kind == "log_normal" and "median" in p and "mu" not in p:
             p["mu"] = math.log(p.pop("median"))
-        allowed = _DIST_FIELDS[kind]
-        for key in p:
-            if key not in allowed:
-                raise SweepDistributionError(
-                    f"parameter {name!r}: {kind} takes {', '.join(allowed)}, not {key!r}", field=name)
-        for key in allowed:
-            if key not in p and key != "weights":
-                raise SweepDistributionError(f"parameter {name!r}: {kind} needs `{key}`", field=name)
-        for key in ("low", "high", "mean", "std", "mu", "sigma"):
-            if key in p and (not isinstance(p[key], (int, float)) or isinstance(p[key], bool)):
-                raise SweepDistributionError(f"parameter {name!r}: `{key}` must be a number",
-                                             field=name)
+        # The core checks the distribution (kind, fields, numbers); see SweepPlan.kernel().
         dist = {"kind": kind, **p}
-        if kind in ("grid", "choice") and (not isinstance(p["values"], list) or not p["values"]):
-            raise SweepDistributionError(f"parameter {name!r}: `values` must be a non-empty list",
-                                         field=name)
         labels = None
         kernel = {"name": name, "path": path, "dist": dist, "integer": integer}
         if path in ("condition", "base.condition"):
@@ -232,15 +199,8 @@ class SweepPlan:
             else:
                 raise SweepDistributionError("`condition` takes fixed, grid or choice", field=name)
             kernel = {"name": name, "path": None, "dist": dist, "integer": False}
-        elif not (path.startswith("measurement.") or path.startswith("detection.")):
-            for rep in _representative(dist):
-                try:
-                    self.model.with_overrides({_dotted(path): rep})
-                except (ScenarioError, UnknownComponentError) as exc:
-                    raise SweepPathError(f"parameter path {path!r}: {exc}", field=path,
-                                         detail=str(exc)) from None
-        if labels is None and kind in ("grid", "choice", "fixed"):
-            vals = dist["values"] if kind != "fixed" else [dist["value"]]
+        vals = dist.get("values") if kind != "fixed" else [dist.get("value")]
+        if labels is None and kind in ("grid", "choice", "fixed") and isinstance(vals, list):
             if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals):
                 labels = [v if isinstance(v, str) else json.dumps(v, sort_keys=True) for v in vals]
         return kernel, {"name": name, "path": path, "labels": labels}
@@ -250,11 +210,23 @@ class SweepPlan:
         return json.dumps(self.kernel_spec, sort_keys=True)
 
     def kernel(self):
-        """The core's validated ``SweepKernel`` (raises the Sweep*Error of a bad description)."""
-        if self._kernel is None:
-            from .. import _empt
+        """The core's validated ``SweepKernel`` (raises the Sweep*Error of a bad description).
 
-            self._kernel = _empt.SweepKernel(self.kernel_json)
+        The core reports a malformed distribution (unknown kind, a missing or unknown field, a
+        value of the wrong type) as a setting at its JSON path, ``parameters[i].dist``; it is
+        raised here as the :class:`SweepDistributionError` of parameter ``i``'s name.
+        """
+        if self._kernel is None:
+            try:
+                self._kernel = _empt.SweepKernel(self.kernel_json)
+            except SweepSettingError as exc:
+                m = _DIST_FIELD.match(str(getattr(exc, "field", "")))
+                if m is None or int(m.group(1)) >= len(self.parameters):
+                    raise
+                name = self.parameters[int(m.group(1))]["name"]
+                detail = _AT_JSON.sub("", str(getattr(exc, "detail", exc)))
+                raise SweepDistributionError(f"parameter {name!r}: {detail}", field=name,
+                                             detail=detail) from None
         return self._kernel
 
     def chunks(self) -> List[range]:
