@@ -37,7 +37,7 @@ def test_testbed_table_values(tb):
     # Table 5.3
     assert (tb["coupling1"]["stiffness"], tb["coupling1"]["inertia"]) == (1.29e3, 8.7e-4)
     assert (tb["coupling2"]["stiffness"], tb["coupling2"]["inertia"]) == (54e3, 8.8e-3)
-    for name in ("stage1", "stage2"):  # Table 5.2 with MODEL.md's base radii
+    for name in ("stage1", "stage2"):  # Table 5.2 with the base radii of docs/model.md §1
         s = tb[name]
         assert (s["teeth_sun"], s["teeth_planet"], s["teeth_ring"], s["planets"]) == (28, 28, 84, 4)
         assert s["base_radius_sun"] == s["base_radius_planet"] == pytest.approx(51.74e-3 / 2)

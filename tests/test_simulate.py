@@ -212,7 +212,7 @@ def test_testbed_validates_with_core():
     op = s["operating_point"]
     assert op["stage2.mesh_frequency_hz"] == pytest.approx(210.0)  # Table 5.4, 600 rpm
     assert op["stage2.fault_frequency_hz"] == pytest.approx(10.0)
-    assert op["generator.resistance"] == pytest.approx(16.69, rel=2e-3)  # NUMERICS.md
+    assert op["generator.resistance"] == pytest.approx(16.69, rel=2e-3)  # docs/model.md §3, load generator
     op3 = make_testbed("III").summary()["operating_point"]
     assert op3["stage1.mesh_frequency_hz"] == pytest.approx(525.0)
     assert op3["stage2.fault_frequency_hz"] == pytest.approx(25.0)
@@ -233,7 +233,7 @@ def test_testbed_modes_rigid_mode_and_two_mass():
     assert np.all(np.diff(mr.frequencies_hz) >= 0)
     assert mr.shapes.shape == (len(mr.dofs), len(mr.frequencies_hz)) == (13, 13)
     tm = mr.two_mass
-    # (5.6), (5.9) with Tables 5.1-5.3 and the base radii of MODEL.md
+    # (5.6), (5.9) with Tables 5.1-5.3 and the base radii of docs/model.md §1 (Table 5.2)
     js, jp, jc, mp, P = 2.25e-4, 2.25e-4, 1.32e-2, 0.576, 4
     rbs = rbp = 25.87e-3
     rbc = 51.74e-3
@@ -311,8 +311,8 @@ def _iq_spectrum(model, rtol):
 @needs_validate
 def test_healthy_spectrum_is_converged_in_the_step():
     # the healthy testbed's current spectrum does not move when the tolerance drops 100x, and
-    # its 400-500 Hz content stays far below the cracked one's (MODEL.md §5: an unlocated
-    # integrator puts the healthy band at 0.6x the cracked one)
+    # its 400-500 Hz content stays far below the cracked one's (docs/model.md §5: stepping over
+    # the mesh switches unlocated injects sidebands of the size of the fault signature)
     healthy = make_testbed()
     cracked = healthy.with_faults(ToothFault(stage=2, gear="annulus", stiffness_drop=2e7))
     f, a1 = _iq_spectrum(healthy, 1e-5)
