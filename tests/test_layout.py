@@ -5,8 +5,8 @@ level and inside functions, relative and absolute, ``from . import x`` resolved 
 ``x`` where there is one. Two kinds of import are left out, and only these:
 
 - imports inside a ``plot*`` method of a class (result objects' lazy delegation to
-  :mod:`empt.plotting`, which imports the result types it draws) and imports made by the
-  modules of ``empt/plotting`` themselves;
+  :mod:`empt.plotting`, whose modules import the result types they draw; the modules of
+  ``empt/plotting`` are checked like any other);
 - imports under ``if __name__ == "__main__":``, which run only when a file is executed as a
   script (a separate ``__main__`` module), never on import.
 
@@ -106,9 +106,6 @@ def _imports(module: str, path: Path, *, exclude_lazy: bool):
 def import_graph(*, exclude_lazy: bool = True) -> dict:
     graph = {}
     for module, path in MODULES.items():
-        if exclude_lazy and module.startswith("empt.plotting"):
-            graph[module] = {}
-            continue
         graph[module] = {}
         for t, line in _imports(module, path, exclude_lazy=exclude_lazy):
             graph[module].setdefault(t, line)
