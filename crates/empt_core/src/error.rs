@@ -71,6 +71,51 @@ pub enum EmptError {
 
 pub type Result<T, E = EmptError> = std::result::Result<T, E>;
 
+impl ModelError {
+    /// The path of the offending field, where the variant has one.
+    #[must_use]
+    pub fn field(&self) -> Option<&str> {
+        match self {
+            Self::InvalidParameter { field, .. }
+            | Self::Parse { field, .. }
+            | Self::UnknownComponent { field, .. }
+            | Self::ToothCounts { field, .. }
+            | Self::Connectivity { field, .. } => Some(field),
+            Self::SteadyState { .. } => None,
+        }
+    }
+
+    fn field_mut(&mut self) -> Option<&mut String> {
+        match self {
+            Self::InvalidParameter { field, .. }
+            | Self::Parse { field, .. }
+            | Self::UnknownComponent { field, .. }
+            | Self::ToothCounts { field, .. }
+            | Self::Connectivity { field, .. } => Some(field),
+            Self::SteadyState { .. } => None,
+        }
+    }
+
+    /// Name the component the user wrote instead of its index: a field path that starts with
+    /// `components[i]` starts with the name of component `i` instead (`names[i]`), so
+    /// `components[5].stiffness` reads `coupling2.stiffness`.
+    #[must_use]
+    pub fn with_component_names(mut self, names: &[&str]) -> Self {
+        if let Some(field) = self.field_mut() {
+            if let Some(rest) = field.strip_prefix("components[") {
+                if let Some((idx, tail)) = rest.split_once(']') {
+                    if let Some(name) = idx.parse::<usize>().ok().and_then(|i| names.get(i)) {
+                        if !name.is_empty() {
+                            *field = format!("{name}{tail}");
+                        }
+                    }
+                }
+            }
+        }
+        self
+    }
+}
+
 /// Check that `value` is finite and in `[lo, hi]` (bounds inclusive; use infinities for open ends).
 pub(crate) fn check_range(field: &str, value: f64, lo: f64, hi: f64) -> Result<f64, ModelError> {
     if value.is_finite() && value >= lo && value <= hi {

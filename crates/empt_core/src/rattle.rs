@@ -2,7 +2,7 @@
 //! wheel acceleration, the closed-form single-DOF impact, and impact statistics of simulated
 //! dynamic-transmission-error records.
 //!
-//! Conventions (MODEL.md §6): `xi = r_bp th_p - r_bw th_w`, contact on the front flank when
+//! Conventions (docs/model.md, gear rattle): `xi = r_bp th_p - r_bw th_w`, contact on the front flank when
 //! `xi > b` (pinion drives the wheel), on the back flank when `xi < -b`; the mesh damping factor
 //! is the thesis's wheel-side one, `zeta = c_g r_bw / (2 sqrt(k_g I_w))`, and
 //! `w_n = sqrt(k_g r_bw^2 / I_w)`.
@@ -28,7 +28,8 @@
 
 use crate::drag::DragModel;
 use crate::error::{check_nonneg, check_positive, check_range, EmptError, ModelError, SignalError};
-use crate::spec::{Component, CouplingSpec, ModelSpec, Profile, SpeedSourceSpec, SpurSpec, Stiffness};
+use crate::model::{Element, ElementKind, Prescribed, StageInfo, System};
+use crate::spec::{Component, ModelSpec};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
@@ -723,8 +724,8 @@ pub fn rattle_statistics(
 // A rig read from a model description
 // ---------------------------------------------------------------------------------------------
 
-/// The quantities of a rattle rig (Fig 4.6) read from a [`ModelSpec`]: a speed source, an
-/// optional clutch to the pinion, a spur pair with backlash, and drag on the wheel.
+/// The quantities of a rattle rig (Fig 4.6) read from an assembled [`System`]: a speed source,
+/// an optional clutch to the pinion, a spur pair with backlash, and drag on the wheel.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RattleRig {
     pub gears: String,
@@ -742,141 +743,100 @@ pub struct RattleRig {
     /// source fluctuation dw (rad/s)
     pub fluctuation: f64,
     pub fluctuation_order: f64,
-    /// clutch (k N.m/rad, c N.m.s/rad, own inertia) between source and pinion, if any
-    pub clutch: Option<(f64, f64, f64)>,
+    /// clutch (k N.m/rad, c N.m.s/rad) between source and pinion, if any; its own inertia is
+    /// split half to the source and half to the pinion (`inertia_pinion`)
+    pub clutch: Option<(f64, f64)>,
     pub wheel_drag: Vec<DragModel>,
 }
 
-fn unknown(field: &str, name: &str, spec: &ModelSpec) -> EmptError {
-    let known: Vec<&str> = spec.components.iter().map(Component::name).collect();
+fn unknown(field: &str, name: &str, known: &[&str]) -> EmptError {
     ModelError::UnknownComponent { field: field.into(), name: name.into(), known: known.join(", ") }.into()
-}
-
-fn mean_stiffness(s: &Stiffness) -> f64 {
-    match s {
-        Stiffness::Constant { k } => *k,
-        Stiffness::Rectangular { k_min, k_max, contact_ratio } => k_min + (contact_ratio - 1.0) * (k_max - k_min),
-        Stiffness::Table { phase, k } => {
-            let mut sum = 0.0;
-            for i in 0..k.len().min(phase.len()) {
-                let end = phase.get(i + 1).copied().unwrap_or(1.0);
-                sum += k[i] * (end - phase[i]);
-            }
-            sum
-        }
-    }
 }
 
 impl RattleRig {
     /// Read the rig from a description. `gears` names the spur pair (default: the only one).
     ///
+    /// The description is assembled into a [`System`] first and every quantity is read from it
+    /// ([`RattleRig::from_system`]), so the analysis and the simulator share one interpretation.
+    ///
+    /// # Errors
+    /// Assembly errors (fields named by component), then as [`RattleRig::from_system`].
+    pub fn from_spec(spec: &ModelSpec, gears: Option<&str>) -> Result<Self> {
+        let names: Vec<&str> = spec.components.iter().map(Component::name).collect();
+        if !spec.components.iter().any(|c| matches!(c, Component::SpeedSource(_))) {
+            return Err(unknown("speed_source", "<a speed_source>", &names));
+        }
+        let sys = System::build(spec).map_err(|e| e.with_component_names(&names))?;
+        Self::from_system(&sys, gears)
+    }
+
+    /// Read the rig from an assembled system: the spur pair `gears` (default: the only one), the
+    /// speed source driving it (through an optional clutch coupling to the pinion) and the drag on
+    /// the wheel.
+    ///
+    /// Mesh stiffness (time average), mesh damping `c_g` (given, or from the damping ratio as the
+    /// assembly resolves it), base radii, and the pinion and wheel inertias (their DOFs' inertias,
+    /// so half a clutch's own inertia sits on the pinion as in the simulation) are the built
+    /// system's.
+    ///
     /// # Errors
     /// `UnknownComponent` when the spur pair or speed source is missing, `Parse` for a
-    /// non-constant speed profile, `InvalidParameter` for bad values.
-    pub fn from_spec(spec: &ModelSpec, gears: Option<&str>) -> Result<Self> {
-        let spurs: Vec<&SpurSpec> =
-            spec.components.iter().filter_map(|c| if let Component::Spur(s) = c { Some(s) } else { None }).collect();
-        let spur = match gears {
-            Some(g) => spurs.iter().find(|s| s.name == g).copied().ok_or_else(|| unknown("gears", g, spec))?,
+    /// non-constant speed profile.
+    pub fn from_system(sys: &System, gears: Option<&str>) -> Result<Self> {
+        let spurs: Vec<&StageInfo> = sys.stages.iter().filter(|s| s.kind == "spur").collect();
+        let spur_names: Vec<&str> = spurs.iter().map(|s| s.name.as_str()).collect();
+        let stage = match gears {
+            Some(g) => spurs.iter().find(|s| s.name == g).copied().ok_or_else(|| unknown("gears", g, &spur_names))?,
             None if spurs.len() == 1 => spurs[0],
-            None => return Err(unknown("gears", "<one spur pair>", spec)),
+            None => return Err(unknown("gears", "<one spur pair>", &spur_names)),
         };
-        let pinion = format!("{}.pinion", spur.name);
-        let wheel = format!("{}.wheel", spur.name);
-        let sources: Vec<&SpeedSourceSpec> = spec
-            .components
+        let mesh_name = format!("{}.mesh", stage.name);
+        let mesh = sys
+            .elements
             .iter()
-            .filter_map(|c| if let Component::SpeedSource(s) = c { Some(s) } else { None })
-            .collect();
-        let clutch_of = |src: &str| -> Option<&CouplingSpec> {
-            spec.components.iter().find_map(|c| match c {
-                Component::Coupling(k)
-                    if (k.between[0] == src && k.between[1] == pinion)
-                        || (k.between[1] == src && k.between[0] == pinion) =>
-                {
-                    Some(k)
-                }
-                _ => None,
-            })
+            .find(|e| e.kind == ElementKind::Mesh && e.name == mesh_name)
+            .ok_or_else(|| unknown("gears", &mesh_name, &spur_names))?;
+        let coefficient = |dof: usize| mesh.row.iter().find(|(d, _)| *d == dof).map_or(0.0, |(_, a)| *a);
+        // the mesh row is [(pinion, r_bp), (wheel, -r_bw)]: d = r_bp th_p - r_bw th_w
+        let (pinion, wheel) = (stage.sun, stage.carrier);
+        let (r_bp, r_bw) = (coefficient(pinion), -coefficient(wheel));
+        let (i_p, i_w) = (sys.dofs[pinion].inertia, sys.dofs[wheel].inertia);
+        let sources: Vec<usize> = (0..sys.dofs.len()).filter(|&d| sys.dofs[d].prescribed.is_some()).collect();
+        let couples = |e: &Element, a: usize, b: usize| {
+            e.kind == ElementKind::Coupling
+                && e.row.len() == 2
+                && e.row.iter().any(|r| r.0 == a)
+                && e.row.iter().any(|r| r.0 == b)
         };
+        let clutch_of = |src: usize| sys.elements.iter().find(|e| couples(e, src, pinion));
         let source = sources
             .iter()
-            .find(|s| clutch_of(&s.name).is_some())
-            .or(sources.first())
             .copied()
-            .ok_or_else(|| unknown("speed_source", "<a speed_source>", spec))?;
-        let mean_rpm = match &source.speed {
-            Profile::Constant { rpm } => *rpm,
-            _ => {
-                return Err(ModelError::Parse {
-                    field: format!("{}.speed", source.name),
-                    message: "rattle analysis needs a constant speed profile".into(),
-                }
-                .into())
+            .find(|&s| clutch_of(s).is_some() || s == pinion)
+            .or(sources.first().copied())
+            .ok_or_else(|| unknown("speed_source", "<a speed_source>", &spur_names))?;
+        if sys.reference != source || !sys.profile.breakpoints().is_empty() {
+            return Err(ModelError::Parse {
+                field: format!("{}.speed", sys.dofs[source].name),
+                message: "rattle analysis needs the speed source to set a constant speed profile".into(),
             }
-        };
-        let i_p = spur.inertia_pinion;
-        let clutch = match clutch_of(&source.name) {
-            None => None,
-            Some(c) => {
-                let k = match (c.stiffness, &c.shaft) {
-                    (Some(k), _) => k,
-                    (None, Some(g)) => {
-                        PI * g.shear_modulus * (g.outer_diameter.powi(4) - g.inner_diameter.powi(4)) / (32.0 * g.length)
-                    }
-                    (None, None) => {
-                        return Err(ModelError::Parse {
-                            field: format!("{}.stiffness", c.name),
-                            message: "give `stiffness` or `shaft`".into(),
-                        }
-                        .into())
-                    }
-                };
-                check_positive(&format!("{}.stiffness", c.name), k)?;
-                // (2.5) with the source side infinite: c = 2 xi sqrt(k J_pinion)
-                let damping = c.damping.unwrap_or(2.0 * c.damping_ratio * (k * (i_p + c.inertia / 2.0)).sqrt());
-                Some((k, damping, c.inertia))
-            }
-        };
-        let k_g = mean_stiffness(&spur.mesh.stiffness);
-        let (r_bp, r_bw, i_w) = (spur.base_radius_pinion, spur.base_radius_wheel, spur.inertia_wheel);
-        check_positive(&format!("{}.base_radius_pinion", spur.name), r_bp)?;
-        check_positive(&format!("{}.base_radius_wheel", spur.name), r_bw)?;
-        check_positive(&format!("{}.inertia_pinion", spur.name), i_p)?;
-        check_positive(&format!("{}.inertia_wheel", spur.name), i_w)?;
-        check_positive(&format!("{}.mesh.stiffness", spur.name), k_g)?;
-        check_nonneg(&format!("{}.mesh.half_backlash", spur.name), spur.mesh.half_backlash)?;
-        let c_g = match spur.mesh.damping {
-            Some(c) => check_nonneg(&format!("{}.mesh.damping", spur.name), c)?,
-            None => {
-                // spec: ratio of the mesh's own two-inertia mode
-                let m_eff = 1.0 / (r_bp * r_bp / i_p + r_bw * r_bw / i_w);
-                2.0 * spur.mesh.damping_ratio * (k_g * m_eff).sqrt()
-            }
-        };
-        let mut wheel_drag = Vec::new();
-        for c in &spec.components {
-            if let Component::Drag(d) = c {
-                if d.port == wheel {
-                    d.model.validate(&format!("{}.model", d.name))?;
-                    wheel_drag.push(d.model.clone());
-                }
-            }
+            .into());
         }
-        check_nonneg(&format!("{}.fluctuation", source.name), source.fluctuation)?;
-        check_nonneg(&format!("{}.fluctuation_order", source.name), source.fluctuation_order)?;
+        let prescribed = sys.dofs[source].prescribed.clone().unwrap_or(Prescribed { amplitude: 0.0, order: 1.0 });
+        let clutch = clutch_of(source).map(|e| (e.mean_k, e.damping));
+        let wheel_drag = sys.drags.iter().filter(|d| d.dof == wheel).map(|d| d.model.clone()).collect();
         Ok(RattleRig {
-            gears: spur.name.clone(),
+            gears: stage.name.clone(),
             base_radius_pinion: r_bp,
             base_radius_wheel: r_bw,
             inertia_pinion: i_p,
             inertia_wheel: i_w,
-            mesh_stiffness: k_g,
-            mesh_damping: c_g,
-            half_backlash: spur.mesh.half_backlash,
-            mean_speed: mean_rpm * PI / 30.0,
-            fluctuation: source.fluctuation,
-            fluctuation_order: source.fluctuation_order,
+            mesh_stiffness: mesh.mean_k,
+            mesh_damping: mesh.damping,
+            half_backlash: mesh.half_backlash,
+            mean_speed: sys.profile.initial_speed(),
+            fluctuation: prescribed.amplitude,
+            fluctuation_order: prescribed.order,
             clutch,
             wheel_drag,
         })
@@ -927,16 +887,16 @@ impl RattleRig {
     }
 
     /// Speed transmissibility source -> pinion at the excitation frequency, teeth in contact
-    /// (`J = I_p + I_clutch/2 + I_w (r_bp/r_bw)^2`); 1 without a clutch.
+    /// (`J = I_p + I_w (r_bp/r_bw)^2`, `I_p` holding half the clutch); 1 without a clutch.
     ///
     /// # Errors
     /// `InvalidParameter` from [`clutch_transmissibility`].
     pub fn transmissibility(&self) -> Result<f64> {
         match self.clutch {
             None => Ok(1.0),
-            Some((k, c, ic)) => {
+            Some((k, c)) => {
                 let ratio = self.base_radius_pinion / self.base_radius_wheel;
-                let j = self.inertia_pinion + ic / 2.0 + self.inertia_wheel * ratio * ratio;
+                let j = self.inertia_pinion + self.inertia_wheel * ratio * ratio;
                 clutch_transmissibility(k, c, j, self.excitation_frequency())
             }
         }
@@ -946,7 +906,7 @@ impl RattleRig {
     #[must_use]
     pub fn clutch_mode_frequency(&self) -> Option<f64> {
         let ratio = self.base_radius_pinion / self.base_radius_wheel;
-        self.clutch.map(|(k, _, ic)| (k / (self.inertia_pinion + ic / 2.0 + self.inertia_wheel * ratio * ratio)).sqrt())
+        self.clutch.map(|(k, _)| (k / (self.inertia_pinion + self.inertia_wheel * ratio * ratio)).sqrt())
     }
 
     /// Critical pinion deceleration (4.8) with the drag at the mean wheel speed.

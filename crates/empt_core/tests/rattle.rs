@@ -490,3 +490,92 @@ fn rig_errors_name_the_problem() {
     let neg = RIG.replace("\"half_backlash\":50e-6", "\"half_backlash\":-50e-6");
     assert_eq!(field_of(RattleRig::from_json(&neg, None).unwrap_err()), "gears.mesh.half_backlash");
 }
+
+// ------------------------------------------------------------------ one interpretation
+
+/// The Table 4.1 rig with its mesh (and clutch) written in `variant`.
+fn table_4_1_rig(mesh: &str, clutch: &str, wheel_extra: &str) -> String {
+    format!(
+        r#"{{"name":"rig","components":[
+ {{"type":"speed_source","name":"flywheel","speed":{{"kind":"constant","rpm":800}},"fluctuation":12.57,"fluctuation_order":3.0}},
+ {{"type":"coupling","name":"clutch","between":["flywheel","gears.pinion"],{clutch}}},
+ {{"type":"spur","name":"gears","teeth_pinion":25,"teeth_wheel":25,"base_radius_pinion":0.0469846,"base_radius_wheel":0.0469846,
+  "inertia_pinion":7.0e-3,"inertia_wheel":1.16e-3,"mesh":{mesh}}}
+ {wheel_extra}
+]}}"#
+    )
+}
+
+#[test]
+fn rattle_analysis_and_simulator_read_one_mesh() {
+    use empt_core::model::{ElementKind, System};
+    use empt_core::spec::ModelSpec;
+    let r_b = 0.0469846;
+    // every way a spec can state stiffness and damping, with and without extra wheel inertia
+    // and clutch inertia; (k_bar, zeta) are the independent values each must give
+    let k_rect = 1.4e8 + 0.6 * (2.0e8 - 1.4e8); // k_min + (eps - 1)(k_max - k_min)
+    let k_table = 0.25 * 2.0e8 + 0.75 * 1.4e8; // time average of the table
+    let cases: Vec<(String, f64, Option<f64>)> = vec![
+        (r#"{"stiffness":{"kind":"constant","k":2.4e8},"damping_ratio":0.06,"half_backlash":50e-6}"#.into(), 2.4e8, None),
+        (r#"{"stiffness":{"kind":"constant","k":2.4e8},"half_backlash":50e-6}"#.into(), 2.4e8, None),
+        (r#"{"stiffness":{"kind":"constant","k":2.4e8},"damping":1000.0,"half_backlash":50e-6}"#.into(), 2.4e8, Some(1000.0)),
+        (
+            r#"{"stiffness":{"kind":"rectangular","k_min":1.4e8,"k_max":2.0e8,"contact_ratio":1.6},"damping_ratio":0.06,"half_backlash":50e-6}"#
+                .into(),
+            k_rect,
+            None,
+        ),
+        (
+            r#"{"stiffness":{"kind":"table","phase":[0.0,0.25],"k":[2.0e8,1.4e8]},"damping_ratio":0.08,"half_backlash":50e-6}"#.into(),
+            k_table,
+            None,
+        ),
+    ];
+    for (mesh, k_bar, damping) in &cases {
+        let zeta_given = if mesh.contains("damping_ratio\":0.08") {
+            0.08
+        } else if mesh.contains("damping_ratio") {
+            0.06
+        } else {
+            0.05 // the documented default
+        };
+        for (clutch, i_clutch) in [
+            (r#""stiffness":1000.0,"damping":0.0"#, 0.0),
+            (r#""stiffness":1000.0,"damping_ratio":0.05,"inertia":2e-3"#, 2e-3),
+        ] {
+            for (extra, i_extra) in [
+                ("", 0.0),
+                (
+                    r#",{"type":"inertia","name":"hub","inertia":4e-4},{"type":"rigid","name":"key","between":["gears.wheel","hub"]}"#,
+                    4e-4,
+                ),
+            ] {
+                let text = table_4_1_rig(mesh, clutch, extra);
+                let spec = ModelSpec::from_json(&text).unwrap();
+                let sys = System::build(&spec).unwrap();
+                let el = sys.elements.iter().find(|e| e.kind == ElementKind::Mesh).unwrap();
+                let rig = RattleRig::from_spec(&spec, None).unwrap();
+                let i_w = 1.16e-3 + i_extra;
+                // independent: c_g = 2 zeta sqrt(k_bar I_w) / r_bw (docs/model.md, gear rattle)
+                let c_expected = damping.unwrap_or(2.0 * zeta_given * (k_bar * i_w).sqrt() / r_b);
+                assert!(close(el.damping, c_expected, 1e-9), "simulator c_g {} vs {c_expected}: {mesh}", el.damping);
+                assert!(close(rig.mesh_damping, c_expected, 1e-9), "rattle c_g {}: {mesh}", rig.mesh_damping);
+                assert!(close(rig.mesh_stiffness, *k_bar, 1e-12) && close(el.mean_k, *k_bar, 1e-12));
+                assert!(close(rig.inertia_wheel, i_w, 1e-12));
+                assert!(close(rig.inertia_pinion, 7.0e-3 + i_clutch / 2.0, 1e-12));
+                let zeta_expected = c_expected * r_b / (2.0 * (k_bar * i_w).sqrt());
+                assert!(close(rig.zeta(), zeta_expected, 1e-9), "zeta {} vs {zeta_expected}", rig.zeta());
+                if damping.is_none() {
+                    assert!(close(rig.zeta(), zeta_given, 1e-9));
+                }
+            }
+        }
+    }
+    // the Table 4.1 reference: zeta 0.06 on k_g 2.4e8, I_w 1.16e-3, r_bw 46.98 mm -> 1347.6 N.s/m
+    let rig = RattleRig::from_spec(
+        &ModelSpec::from_json(&table_4_1_rig(&cases[0].0, r#""stiffness":1000.0"#, "")).unwrap(),
+        None,
+    )
+    .unwrap();
+    assert!((rig.mesh_damping - 1347.6).abs() < 0.05, "{}", rig.mesh_damping);
+}
