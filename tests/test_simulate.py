@@ -28,9 +28,9 @@ class FakeCore:
         self.calls = []
 
     def simulate(self, spec_json, duration, fs, dt=None, method=None, channels=None, rtol=None,
-                 progress=None, initial=None):
+                 progress=None, initial=None, settle=0.0):
         self.calls.append(dict(spec=spec_json, duration=duration, fs=fs, dt=dt, method=method,
-                               channels=channels, rtol=rtol))
+                               channels=channels, rtol=rtol, settle=settle))
         n = int(round(duration * fs))
         t = np.arange(n) / fs
         if progress is not None:
@@ -45,6 +45,9 @@ class FakeCore:
         if channels is not None:
             out = {k: v for k, v in out.items() if k == "t" or k in channels}
         return out
+
+    def settle_time(self, spec_json):
+        return (0.5, 18.4, False)
 
     def modes(self, spec_json):
         return {"frequencies_hz": np.array([0.0, 100.0, 450.0]),

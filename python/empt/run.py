@@ -48,6 +48,7 @@ def simulate(
     rtol: Optional[float] = None,
     progress: Union[None, bool, Callable[[float], None]] = None,
     initial: Optional[Mapping[str, Any]] = None,
+    settle: Union[str, float] = "auto",
 ) -> "SimulationResult":
     """Integrate a model in time.
 
@@ -75,6 +76,14 @@ def simulate(
     initial : dict, optional
         ``{port: (angle_offset, speed_offset)}`` added to the steady operating point, e.g. to
         start a free vibration.
+    settle : "auto" or float, optional
+        Pre-roll (s) simulated before ``t = 0`` and not recorded, so that the first recorded
+        sample is already on the settled (periodic) response. ``"auto"`` (default) takes the
+        time for the slowest mode of the linearised drive to decay by 1e-4
+        (``empt_core::settle::settle_time``; 1.15 s for the testbed at condition I, capped at
+        10 s); ``0`` starts the record at the operating point, with its start-up transient
+        (about 1e-5 A in the testbed's generator ``i_q``). ``t`` always starts at 0. With
+        ``initial`` given, ``"auto"`` means 0.
 
     Returns
     -------
@@ -111,19 +120,32 @@ def simulate(
         raise InvalidOptionError("progress must be a bool or a callable", field="progress",
                                  value=repr(progress), allowed="bool or callable")
     spec_json = m.to_json()
+    if isinstance(settle, str):
+        if settle != "auto":
+            raise InvalidOptionError(f"settle must be 'auto' or seconds, not {settle!r}",
+                                     field="settle", value=settle, allowed="'auto' or >= 0 s")
+        # a free vibration from `initial` must not decay before the record starts
+        settle_s = 0.0 if initial else float(_core("settle_time")(spec_json)[0])
+    elif isinstance(settle, (int, float)) and not isinstance(settle, bool):
+        settle_s = float(settle)
+    else:
+        raise InvalidOptionError(f"settle must be 'auto' or seconds, not {settle!r}",
+                                 field="settle", value=repr(settle), allowed="'auto' or >= 0 s")
     sim = _core("simulate")
     start = time.perf_counter()
     try:
         data = sim(spec_json, float(opts["duration"]), float(opts["fs"]),
                    dt=opts.get("dt"), method=opts.get("method"),
                    channels=opts.get("channels"), rtol=opts.get("rtol"), progress=callback,
-                   initial=[(str(p), float(v[0]), float(v[1])) for p, v in (initial or {}).items()] or None)
+                   initial=[(str(p), float(v[0]), float(v[1])) for p, v in (initial or {}).items()] or None,
+                   settle=settle_s)
     finally:
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - start
     options = {k: v for k, v in opts.items() if v is not None}
     options["wall_time"] = wall
+    options["settle"] = settle_s
     return SimulationResult(data, fs=float(opts["fs"]), spec=spec_json, options=options)
 
 

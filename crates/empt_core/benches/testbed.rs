@@ -59,7 +59,7 @@ fn detection_channels() -> Vec<String> {
 }
 
 fn options(method: Method, duration: f64, dt: Option<f64>, rtol: f64, channels: Option<Vec<String>>) -> SimOptions {
-    SimOptions { duration, fs: 50_000.0, dt, method, rtol, channels, initial_deviation: vec![] }
+    SimOptions { duration, fs: 50_000.0, dt, method, rtol, channels, ..Default::default() }
 }
 
 fn whole_runs(cr: &mut Criterion) {

@@ -85,6 +85,10 @@ pub struct SimOptions {
     pub channels: Option<Vec<String>>,
     /// (port, angle offset rad, speed offset rad/s) added to the steady operating point
     pub initial_deviation: Vec<(String, f64, f64)>,
+    /// Pre-roll (s): the run starts at `t = -settle` from the operating point and records from
+    /// `t = 0`, so the recorded samples are on the settled (periodic) response. See
+    /// [`settle_time`] for the default the Python layer uses.
+    pub settle: f64,
 }
 
 impl Default for SimOptions {
@@ -97,6 +101,7 @@ impl Default for SimOptions {
             rtol: 1e-4,
             channels: None,
             initial_deviation: vec![],
+            settle: 0.0,
         }
     }
 }
@@ -360,7 +365,7 @@ pub fn initial_state(sys: &System) -> Result<Vec<f64>, ModelError> {
 }
 
 /// Per-state error scales (mechanical angles, speeds, fluxes, controller states).
-fn state_scales(sys: &System) -> (Vec<f64>, Vec<f64>) {
+pub(crate) fn state_scales(sys: &System) -> (Vec<f64>, Vec<f64>) {
     let nf = sys.n_free;
     let mut abs = vec![1e-5; sys.n_states];
     let mut rel = vec![0.0; sys.n_states];
@@ -1143,6 +1148,14 @@ pub fn simulate(
         }
         .into());
     }
+    if !(opts.settle.is_finite() && opts.settle >= 0.0 && opts.settle <= 1e4) {
+        return Err(IntegrationError::InvalidOption {
+            field: "settle".into(),
+            value: opts.settle.to_string(),
+            allowed: "finite, >= 0 and <= 1e4 s".into(),
+        }
+        .into());
+    }
     let n_out = n_out_f as usize;
     let mut rec = Recorder::new(sys, opts.channels.as_deref(), n_out)?;
     let mut y = initial_state(sys)?;
@@ -1161,7 +1174,6 @@ pub fn simulate(
     }
     let n = y.len();
     let mut dy = Dynamics::new(sys);
-    dy.set_modes(0.0, &y);
     let (abs, rel) = state_scales(sys);
     let mut stepper: Box<dyn Stepper> = match opts.method {
         Method::Dopri5 | Method::Tsit5 => {
@@ -1178,19 +1190,27 @@ pub fn simulate(
             Box::new(GAlpha::new(n, rho_inf, h, opts.rtol, &abs))
         }
     };
-    let mut t = 0.0;
+    // with a pre-roll the run starts at -settle; outputs are the samples at t >= 0
+    let mut t = -opts.settle;
+    dy.set_modes(t, &y);
     stepper.reset(&mut dy, t, &y);
     let mut stats = Stats::default();
     let mut t_out = Vec::with_capacity(n_out);
     let mut k_out = 0usize;
     let mut ys = vec![0.0; n];
     let mut y_cut = vec![0.0; n];
-    // record the t = 0 sample
-    rec.record(&mut dy, 0.0, &y);
-    t_out.push(0.0);
-    k_out += 1;
+    if opts.settle == 0.0 {
+        // record the t = 0 sample
+        rec.record(&mut dy, 0.0, &y);
+        t_out.push(0.0);
+        k_out += 1;
+    }
     let breakpoints: Vec<f64> = {
         let mut b: Vec<f64> = sys.profile.breakpoints().to_vec();
+        if opts.settle > 0.0 {
+            // a step ends on the first recorded sample
+            b.push(0.0);
+        }
         for m in &sys.machines {
             if let MachineDrive::VectorControl { profile, .. } | MachineDrive::Engine { profile, .. } = &m.drive {
                 b.extend_from_slice(profile.breakpoints());
@@ -1329,9 +1349,10 @@ pub fn simulate(
             stats.events += 1;
             stepper.reset(&mut dy, t, &y);
         }
-        if t >= next_progress * opts.duration {
-            next_progress = (t / opts.duration + 0.01).min(1.0 + 1e-9);
-            if !progress(t / opts.duration) {
+        let done = (t + opts.settle) / (opts.duration + opts.settle);
+        if done >= next_progress {
+            next_progress = (done + 0.01).min(1.0 + 1e-9);
+            if !progress(done) {
                 return Err(IntegrationError::Cancelled { t }.into());
             }
         }

@@ -20,6 +20,7 @@ pub mod model;
 pub mod pmsm;
 pub mod profile;
 pub mod rattle;
+pub mod settle;
 pub mod signal;
 pub mod spec;
 pub mod sweep;

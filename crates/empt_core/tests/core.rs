@@ -183,6 +183,7 @@ fn energy_is_conserved_without_damping() {
             dt: Some(5e-6),
             channels: Some(names.clone()),
             initial_deviation: vec![("drive".into(), 1e-3, 0.0), ("st.planet1".into(), 2e-5, 0.0)],
+            ..Default::default()
         };
         let out = simulate(&sys, &o, &mut |_| true).unwrap();
         let e0 = energy(&sys, &out, 0);

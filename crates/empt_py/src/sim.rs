@@ -2,8 +2,8 @@
 use crate::errors::to_py;
 use empt_core::error::{EmptError, IntegrationError};
 use empt_core::integrate::{available_channels, initial_state, simulate as core_simulate, Method, SimOptions};
-use empt_core::model::{MachineDrive, System};
 use empt_core::modal;
+use empt_core::model::{MachineDrive, System};
 use empt_core::spec::ModelSpec;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyReadonlyArray1};
@@ -13,16 +13,27 @@ use pyo3::types::{PyDict, PyList};
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(validate, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(settle_time, m)?)?;
     m.add_function(wrap_pyfunction!(modes, m)?)?;
     m.add_function(wrap_pyfunction!(frf, m)?)?;
     m.add_function(wrap_pyfunction!(two_mass_tf, m)?)?;
     Ok(())
 }
 
-/// Parse and assemble a JSON model description.
+/// Parse and assemble a JSON model description; errors name the component the user wrote
+/// (`coupling2.stiffness`), not its index.
 pub fn build(spec_json: &str) -> PyResult<System> {
     let spec = ModelSpec::from_json(spec_json).map_err(|e| to_py(e.into()))?;
-    System::build(&spec).map_err(|e| to_py(e.into()))
+    let names: Vec<&str> = spec.components.iter().map(|c| c.name()).collect();
+    System::build(&spec).map_err(|e| to_py(e.with_component_names(&names).into()))
+}
+
+/// The pre-roll a run needs to start settled: (seconds, slowest decay rate 1/s, capped).
+#[pyfunction]
+fn settle_time(py: Python<'_>, spec_json: &str) -> PyResult<(f64, f64, bool)> {
+    let sys = build(spec_json)?;
+    let s = py.detach(|| empt_core::settle::settle_time(&sys)).map_err(to_py)?;
+    Ok((s.time, s.slowest_decay_rate, s.capped))
 }
 
 /// Assemble a model and describe it: DOFs, ports, channels, components, operating point.
@@ -79,7 +90,10 @@ fn validate<'py>(py: Python<'py>, spec_json: &str) -> PyResult<Bound<'py, PyDict
                 op.set_item(format!("{}.fuel", m.name), y0[m.state] / gain)?;
             }
         }
-        op.set_item(format!("{}.electrical_frequency_hz", m.name), w * m.params.pole_pairs / (2.0 * std::f64::consts::PI))?;
+        op.set_item(
+            format!("{}.electrical_frequency_hz", m.name),
+            w * m.params.pole_pairs / (2.0 * std::f64::consts::PI),
+        )?;
     }
     for (s, f) in sys.mesh_frequencies_hz() {
         op.set_item(format!("{s}.mesh_frequency_hz"), f)?;
@@ -96,7 +110,7 @@ fn validate<'py>(py: Python<'py>, spec_json: &str) -> PyResult<Bound<'py, PyDict
 
 /// Simulate from the steady operating point; returns a dict of numpy arrays.
 #[pyfunction]
-#[pyo3(signature = (spec_json, duration, fs, dt=None, method=None, channels=None, rtol=None, progress=None, initial=None))]
+#[pyo3(signature = (spec_json, duration, fs, dt=None, method=None, channels=None, rtol=None, progress=None, initial=None, settle=0.0))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
@@ -109,13 +123,23 @@ fn simulate<'py>(
     rtol: Option<f64>,
     progress: Option<Py<PyAny>>,
     initial: Option<Vec<(String, f64, f64)>>,
+    settle: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
     let sys = build(spec_json)?;
     let method = match method {
         Some(m) => Method::parse(m).map_err(|e| to_py(e.into()))?,
         None => Method::Dopri5,
     };
-    let opts = SimOptions { duration, fs, dt, method, rtol: rtol.unwrap_or(1e-4), channels, initial_deviation: initial.unwrap_or_default() };
+    let opts = SimOptions {
+        duration,
+        fs,
+        dt,
+        method,
+        rtol: rtol.unwrap_or(1e-4),
+        channels,
+        initial_deviation: initial.unwrap_or_default(),
+        settle,
+    };
     let mut py_err: Option<PyErr> = None;
     let result = py.detach(|| {
         let mut cb = |frac: f64| -> bool {
@@ -208,7 +232,12 @@ fn modes<'py>(py: Python<'py>, spec_json: &str, coupling: Option<&str>) -> PyRes
 
 /// Full linearised FRF for a unit torque at `input_port`.
 #[pyfunction]
-fn frf<'py>(py: Python<'py>, spec_json: &str, input_port: &str, freqs_hz: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyDict>> {
+fn frf<'py>(
+    py: Python<'py>,
+    spec_json: &str,
+    input_port: &str,
+    freqs_hz: PyReadonlyArray1<'py, f64>,
+) -> PyResult<Bound<'py, PyDict>> {
     let sys = build(spec_json)?;
     let f = freqs_hz.as_slice().map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?.to_vec();
     let r = py.detach(|| modal::frf(&sys, input_port, &f)).map_err(to_py)?;
@@ -240,7 +269,9 @@ fn two_mass_tf<'py>(
     let tm = modal::two_mass(&sys, coupling).map_err(|e| to_py(e.into()))?;
     let g1 = modal::g1(&tm, &f);
     let g2 = modal::g2(&sys, machine, xi, &f).map_err(|e| to_py(e.into()))?;
-    let conv = |v: Vec<nalgebra::Complex<f64>>| -> Vec<num_complex::Complex64> { v.into_iter().map(|z| num_complex::Complex64::new(z.re, z.im)).collect() };
+    let conv = |v: Vec<nalgebra::Complex<f64>>| -> Vec<num_complex::Complex64> {
+        v.into_iter().map(|z| num_complex::Complex64::new(z.re, z.im)).collect()
+    };
     let d = PyDict::new(py);
     d.set_item("freqs_hz", f.into_pyarray(py))?;
     d.set_item("g1", conv(g1).into_pyarray(py))?;

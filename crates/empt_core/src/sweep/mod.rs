@@ -609,7 +609,9 @@ impl Kernel {
             method: self.method,
             rtol: sim.rtol.unwrap_or(SimOptions::default().rtol),
             channels: Some(channels),
-            initial_deviation: vec![],
+            // the record starts settled, as `empt.simulate` does by default
+            settle: crate::settle::settle_time(sys)?.time,
+            ..Default::default()
         };
         let out = simulate(sys, &opts, &mut |_| true)?;
         let n = out.t.len();
