@@ -35,6 +35,7 @@ from .io import read_measurement
 from .rattle import *  # noqa: F401,F403
 from .rattle import __all__ as _rattle_all
 from . import rattle, realism, reproduce
+from .detectability import DetectabilityResult, detectability
 from .sweep import *  # noqa: F401,F403  (binds empt.sweep to the function sweep())
 from .sweep import __all__ as _sweep_all
 from .plotting.roc import plot_auc_versus, plot_roc
@@ -47,4 +48,5 @@ __all__ = ["EmptError", "errors", "Model", "ToothFault", "testbed", "load_scenar
            "two_mass", "two_mass_tf", "FrequencyResponse", "rattle", "realism", "reproduce",
            "detect", "frequencies", "io", "read_measurement",
            "plot_roc", "plot_auc_versus", "add_sweep_command",
+           "detectability", "DetectabilityResult",
            ] + list(_detect_all) + list(_freq_all) + list(_rattle_all) + list(_sweep_all)

@@ -140,3 +140,61 @@ pub fn bearing_frequencies(
         ftf_hz: 0.5 * fr * (1.0 - g),
     })
 }
+
+fn gcd(a: u64, b: u64) -> u64 {
+    if b == 0 {
+        a
+    } else {
+        gcd(b, a % b)
+    }
+}
+
+/// Mesh cycles after which every tooth of a stage meets its partner again in the same place:
+/// the least common multiple of the tooth counts (the hunting-tooth period). For a planetary
+/// stage with the annulus fixed, `N_r` mesh cycles are one carrier revolution, `N_s` one sun
+/// revolution relative to the carrier and `N_p` one planet revolution: with 28/28/84 teeth the
+/// pattern repeats every 84 mesh cycles, one carrier revolution.
+///
+/// # Errors
+/// `InvalidParameter` for a zero tooth count or an empty list.
+pub fn hunting_mesh_cycles(teeth_counts: &[u32]) -> Result<u64, SignalError> {
+    if teeth_counts.is_empty() {
+        return Err(invalid("teeth", 0.0, "at least one tooth count"));
+    }
+    let mut l = 1u64;
+    for &n in teeth_counts {
+        let n = teeth("teeth", n)? as u64;
+        l = l / gcd(l, n) * n;
+    }
+    Ok(l)
+}
+
+/// The fundamental period (s) of each stage of `sys` at its initial nominal speed: the
+/// [`hunting_mesh_cycles`] of its tooth counts over its mesh frequency. Records of whole
+/// periods hold every gear-error and tooth-fault line of the stage on a bin.
+#[must_use]
+pub fn stage_periods_s(sys: &crate::model::System) -> Vec<(String, f64)> {
+    let f_mesh = sys.mesh_frequencies_hz();
+    sys.stages
+        .iter()
+        .zip(f_mesh)
+        .map(|(s, (_, f))| {
+            let counts: Vec<u32> = [s.teeth.0, s.teeth.1, s.teeth.2].into_iter().filter(|&n| n > 0).collect();
+            let cycles = hunting_mesh_cycles(&counts).map_or(f64::NAN, |c| c as f64);
+            (s.name.clone(), if f > 0.0 { cycles / f } else { f64::INFINITY })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod period_tests {
+    use super::*;
+
+    #[test]
+    fn hunting_tooth_period() {
+        assert_eq!(hunting_mesh_cycles(&[28, 28, 84]).unwrap(), 84); // one carrier revolution
+        assert_eq!(hunting_mesh_cycles(&[25, 25]).unwrap(), 25);
+        assert_eq!(hunting_mesh_cycles(&[24, 25]).unwrap(), 600);
+        assert!(hunting_mesh_cycles(&[0, 3]).is_err());
+    }
+}

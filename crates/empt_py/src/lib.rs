@@ -2,6 +2,7 @@
 use pyo3::prelude::*;
 
 mod errors;
+mod matched;
 mod rattle;
 mod signal;
 mod sim;
@@ -14,6 +15,7 @@ fn _empt(m: &Bound<'_, PyModule>) -> PyResult<()> {
     sim::register(m)?;
     signal::register(m)?;
     rattle::register(m)?;
+    matched::register(m)?;
     sweep::register(m)?;
     Ok(())
 }

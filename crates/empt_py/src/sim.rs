@@ -98,6 +98,9 @@ fn validate<'py>(py: Python<'py>, spec_json: &str) -> PyResult<Bound<'py, PyDict
     for (s, f) in sys.mesh_frequencies_hz() {
         op.set_item(format!("{s}.mesh_frequency_hz"), f)?;
     }
+    for (s, p) in empt_core::freq::stage_periods_s(&sys) {
+        op.set_item(format!("{s}.period_s"), p)?;
+    }
     for (s, g, f) in sys.fault_frequencies_hz() {
         op.set_item(format!("{s}.{g}_fault_frequency_hz"), f)?;
     }

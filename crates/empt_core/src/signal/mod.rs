@@ -5,17 +5,20 @@
 //!   encoder angle reconstruction;
 //! - [`spectrum`]: planned real FFT with a 0-peak amplitude convention;
 //! - [`residual`]: the pipeline object [`ResonanceResidual`], planned once and run many times;
+//! - [`matched`]: the model-based matched filter (a simulated fault signature as template);
 //! - [`measure`]: realism helpers (noise at an SNR, ADC and encoder quantisation, PMSM harmonics).
 //!
 //! Conventions used throughout: angles in rad, frequencies in Hz, shaft orders in cycles per
 //! mechanical revolution, amplitudes 0-peak.
 
+pub mod matched;
 pub mod measure;
 pub mod order;
 pub mod park;
 pub mod residual;
 pub mod spectrum;
 
+pub use matched::{MatchedFilter, MatchedResult};
 pub use order::{angle_from_encoder_counts, angle_from_tacho, OrderGrid, OrderResampler};
 pub use park::{abc_to_dq, abc_to_dq_sample, dq_to_abc, dq_to_abc_sample};
 pub use residual::{Band, Component, Current, Line, ResidualConfig, ResidualParams, ResidualResult, ResonanceResidual};

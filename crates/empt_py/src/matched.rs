@@ -1,0 +1,58 @@
+//! Bindings for empt_core::signal::matched: conversion only.
+use crate::errors::to_py;
+use empt_core::error::{EmptError, SignalError};
+use empt_core::signal::matched::MatchedFilter;
+use numpy::PyReadonlyArray1;
+use pyo3::prelude::*;
+
+fn sig_err(e: SignalError) -> PyErr {
+    to_py(EmptError::Signal(e))
+}
+
+fn vec1(field: &str, a: &PyReadonlyArray1<'_, f64>) -> PyResult<Vec<f64>> {
+    a.as_slice().map(<[f64]>::to_vec).map_err(|_| {
+        sig_err(SignalError::InvalidParameter {
+            field: field.into(),
+            value: f64::NAN,
+            allowed: "a C-contiguous 1-D float64 array".into(),
+        })
+    })
+}
+
+/// The matched filter planned once: template `faulty - healthy` on one grid.
+#[pyclass(name = "MatchedFilter", module = "empt._empt", frozen)]
+pub struct PyMatchedFilter {
+    inner: MatchedFilter,
+}
+
+#[pymethods]
+impl PyMatchedFilter {
+    #[new]
+    fn new(healthy: PyReadonlyArray1<'_, f64>, faulty: PyReadonlyArray1<'_, f64>) -> PyResult<Self> {
+        let h = vec1("healthy", &healthy)?;
+        let c = vec1("faulty", &faulty)?;
+        Ok(Self { inner: MatchedFilter::new(&h, &c).map_err(sig_err)? })
+    }
+
+    /// `(fraction, statistic, sigma, d_prime)` for a record on the template's grid.
+    fn apply(&self, py: Python<'_>, record: PyReadonlyArray1<'_, f64>) -> PyResult<(f64, f64, f64, f64)> {
+        let y = vec1("record", &record)?;
+        let r = py.detach(|| self.inner.apply(&y)).map_err(sig_err)?;
+        Ok((r.fraction, r.statistic, r.sigma, r.d_prime))
+    }
+
+    /// `||s||`.
+    #[getter]
+    fn signature_norm(&self) -> f64 {
+        self.inner.signature_norm()
+    }
+
+    fn __len__(&self) -> usize {
+        self.inner.len()
+    }
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyMatchedFilter>()?;
+    Ok(())
+}
