@@ -308,7 +308,7 @@ def detectability(
             _, _, grid = order_resample(th, th, fs, n_revs=n_revs)
             p_rev = int(grid["samples_per_rev"])
             mf = _empt.MatchedFilter(_dq_on_grid(h, th, fs, pole_pairs, p_rev, n_revs),
-                                     _dq_on_grid(c, thc, fs, pole_pairs, p_rev, n_revs))
+                                     _dq_on_grid(c, thc, fs, pole_pairs, p_rev, n_revs), segments=2)
         for i, sig in enumerate(sigma):
             dp["ideal"][i, j] = ideal_d_prime(h[:n_exact], c[:n_exact], sig)
             auc["ideal"][i, j] = auc_from_d_prime(dp["ideal"][i, j] / 1.0)

@@ -28,10 +28,11 @@ pub struct PyMatchedFilter {
 #[pymethods]
 impl PyMatchedFilter {
     #[new]
-    fn new(healthy: PyReadonlyArray1<'_, f64>, faulty: PyReadonlyArray1<'_, f64>) -> PyResult<Self> {
+    #[pyo3(signature = (healthy, faulty, segments=1))]
+    fn new(healthy: PyReadonlyArray1<'_, f64>, faulty: PyReadonlyArray1<'_, f64>, segments: usize) -> PyResult<Self> {
         let h = vec1("healthy", &healthy)?;
         let c = vec1("faulty", &faulty)?;
-        Ok(Self { inner: MatchedFilter::new(&h, &c).map_err(sig_err)? })
+        Ok(Self { inner: MatchedFilter::with_segments(&h, &c, segments).map_err(sig_err)? })
     }
 
     /// `(fraction, statistic, sigma, d_prime)` for a record on the template's grid.
@@ -39,12 +40,6 @@ impl PyMatchedFilter {
         let y = vec1("record", &record)?;
         let r = py.detach(|| self.inner.apply(&y)).map_err(sig_err)?;
         Ok((r.fraction, r.statistic, r.sigma, r.d_prime))
-    }
-
-    /// `||s||`.
-    #[getter]
-    fn signature_norm(&self) -> f64 {
-        self.inner.signature_norm()
     }
 
     fn __len__(&self) -> usize {
