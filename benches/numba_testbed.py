@@ -1,7 +1,7 @@
 """The strongest hand-written baseline: numba fixed-step RK4 on the testbed equations of
 :mod:`benches.numpy_testbed`, with every mesh-stiffness switch and fault-window edge located
 (the step is cut at the predicted crossing, stiffness held constant inside each sub-step), as the
-prototype of /work/shared/NUMERICS.md did.
+throw-away prototype of the testbed did (docs/model.md, numerics).
 
 ``run(tb, duration, fs, steps_per_sample)`` returns ``(t, y, k_elem)``: the state and the element
 stiffnesses at every output sample. Compile once with :func:`warm_up` before timing.

@@ -41,7 +41,7 @@ __all__ = [
 
 TAU = 2 * np.pi
 
-#: PMSM structural harmonics of the testbed, orders of f_e (thesis §5.2.4, MODEL.md §5).
+#: PMSM structural harmonics of the testbed, orders of f_e (thesis §5.2.4, docs/model.md detection).
 TESTBED_MACHINE_HARMONICS = (1, 2, 3, 4, 6, 12, 14, 16, 18, 21, 24)
 
 

@@ -159,7 +159,7 @@ def rattle_rig_spec(**overrides: Any) -> Dict[str, Any]:
 
 
 def rattle_rig(**overrides: Any) -> "Model":
-    """The Fig 4.6 rig (Table 4.1, MODEL.md §6) as an :class:`empt.Model`.
+    """The Fig 4.6 rig (Table 4.1, docs/model.md gear rattle) as an :class:`empt.Model`.
 
     Components: ``flywheel`` (speed source), ``clutch``, ``gears`` (spur pair with backlash),
     and the wheel's drag laws; ``overrides`` are the rig parameters of :func:`rattle_rig_spec`.

@@ -73,7 +73,7 @@ __all__ = ["manufacturing_errors", "measure", "machine_harmonic_amplitudes",
            "MACHINE_HARMONICS_REL", "MEASURE_CHANNELS", "DEFAULTS"]
 
 #: Relative (to the mean dq current magnitude) 0-pk amplitudes of the PMSM structural harmonics,
-#: orders of f_e as they appear in the dq spectrum (thesis §5.2.5.2 / MODEL.md §5 list). The
+#: orders of f_e as they appear in the dq spectrum (thesis §5.2.5.2, docs/model.md detection). The
 #: thesis shows them in Fig 5.20 without numbers; these decay from 0.5 % (orders 1-2: residual
 #: unbalance and eccentricity of the machine) to 0.05 % (slot and saturation harmonics 12-24),
 #: the usual range for a small industrial PMSM. Orders 21 and 24 land at 420 and 480 Hz in

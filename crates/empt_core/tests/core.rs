@@ -260,7 +260,7 @@ fn dense_output_between_steps_converges_on_the_free_response() {
 #[test]
 fn condition_one_steady_state() {
     let sys = common::build(&common::testbed_json(600.0, 12.1, None));
-    // NUMERICS.md: 16.69 ohm, i_q -3.534 A, i_d -3.964 A (independent PMSM simulator)
+    // 16.69 ohm, i_q -3.534 A, i_d -3.964 A: an independent PMSM simulator (docs/model.md, operating point)
     let y = initial_state(&sys).unwrap();
     let g = sys.machines.iter().find(|m| m.name == "generator").unwrap();
     let (i_d, i_q) = g.params.currents(y[g.state], y[g.state + 1]);
@@ -336,8 +336,8 @@ fn invalid_inputs_raise_typed_errors_naming_the_field() {
     let text = base.to_string().replacen("0.013", "NaN", 1);
     assert!(ModelSpec::from_json(&text).is_err());
     let mut v = base;
-    v["components"][3]["faults"] = json!([{"gear": "annulus", "tooth": 90, "stiffness_drop": 2e7}]);
-    expect_invalid(v, "components[3].faults[0].tooth");
+    v["components"][4]["faults"] = json!([{"gear": "annulus", "tooth": 90, "stiffness_drop": 2e7}]);
+    expect_invalid(v, "components[4].faults[0].tooth");
 }
 
 #[test]

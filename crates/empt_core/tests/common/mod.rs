@@ -4,33 +4,28 @@ use empt_core::model::System;
 use empt_core::spec::ModelSpec;
 use serde_json::{json, Value};
 
-/// The thesis testbed (Fig 5.8, Tables 5.1-5.4, MODEL.md §2) at a speed (rpm) and load (N.m).
+/// The shipped testbed description, the one place its numbers live (also read by
+/// `empt.testbed()`): Fig 5.8, Tables 5.1-5.4 with the conventions of docs/model.md.
+pub const TESTBED_TOML: &str = include_str!("../../../../python/empt/data/testbed.toml");
+
+/// The thesis testbed of `TESTBED_TOML` at a motor speed (rpm) and load torque (N.m), with an
+/// optional fault on stage 2.
 pub fn testbed_json(rpm: f64, torque: f64, fault: Option<Value>) -> Value {
-    let pmsm = |name: &str, drive: Value| {
-        json!({"type": "pmsm", "name": name, "pole_pairs": 2, "rs": 1.28, "ld": 0.039, "lq": 0.1604,
-               "flux_linkage": 0.66, "inertia": 0.013, "drive": drive})
-    };
-    let mesh = json!({"stiffness": {"kind": "rectangular", "k_min": 1.4e8, "k_max": 2e8, "contact_ratio": 1.6}});
-    let stage = |name: &str, faults: Value| {
-        json!({"type": "planetary", "name": name, "planets": 4, "teeth_sun": 28, "teeth_planet": 28,
-               "teeth_ring": 84, "base_radius_sun": 25.87e-3, "base_radius_planet": 25.87e-3,
-               "base_radius_carrier": 51.74e-3, "inertia_sun": 2.25e-4, "inertia_planet": 2.25e-4,
-               "inertia_carrier": 1.32e-2, "planet_mass": 0.576, "sun_mesh": mesh, "ring_mesh": mesh,
-               "faults": faults})
-    };
-    let faults2 = match fault {
-        Some(f) => json!([f]),
-        None => json!([]),
-    };
-    json!({"name": "testbed", "components": [
-        pmsm("motor", json!({"kind": "vector_control", "speed": {"kind": "constant", "rpm": rpm}})),
-        {"type": "coupling", "name": "coupling1", "between": ["motor", "stage1.sun"], "stiffness": 1290.0, "inertia": 8.7e-4},
-        stage("stage1", json!([])),
-        stage("stage2", faults2),
-        {"type": "rigid", "name": "spline", "between": ["stage1.carrier", "stage2.carrier"]},
-        {"type": "coupling", "name": "coupling2", "between": ["stage2.sun", "generator"], "stiffness": 54000.0, "inertia": 8.8e-3},
-        pmsm("generator", json!({"kind": "resistive_load", "torque": torque})),
-    ]})
+    let doc: Value = toml::from_str(TESTBED_TOML).expect("testbed.toml parses");
+    let mut components = doc["components"].clone();
+    for c in components.as_array_mut().expect("components is a list") {
+        match c["name"].as_str() {
+            Some("motor") => c["drive"]["speed"] = json!({"kind": "constant", "rpm": rpm}),
+            Some("generator") => c["drive"] = json!({"kind": "resistive_load", "torque": torque}),
+            Some("stage2") => {
+                if let Some(f) = &fault {
+                    c["faults"] = json!([f]);
+                }
+            }
+            _ => {}
+        }
+    }
+    json!({"name": doc["name"], "components": components})
 }
 
 pub fn build(v: &Value) -> System {
