@@ -254,7 +254,9 @@ def test_plot_and_cli(tmp_path, capsys):
     np.savez(path, ia=cur[:, 0], ib=cur[:, 1], ic=cur[:, 2], angle=theta)
     parser = argparse.ArgumentParser(prog="empt")
     sub = parser.add_subparsers(dest="command")
-    det.add_detect_command(sub)
+    from empt.cli.detect import add_detect_command
+
+    add_detect_command(sub)
     args = parser.parse_args(["detect", str(path), "--fs", str(fs), "--band", "400", "500",
                               "--mesh-frequency", "210", "--fault-frequency", "10", "--out", str(tmp_path / "fig")])
     assert args.func(args) == 0

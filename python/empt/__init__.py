@@ -40,6 +40,7 @@ from .sweep import *  # noqa: F401,F403  (binds empt.sweep to the function sweep
 from .sweep import __all__ as _sweep_all
 from .plotting.roc import plot_auc_versus, plot_roc
 from .cli.sweep import add_sweep_command
+from .cli.detect import add_detect_command
 
 __version__ = "0.1.0"
 
@@ -47,6 +48,6 @@ __all__ = ["EmptError", "errors", "Model", "ToothFault", "testbed", "load_scenar
            "simulate", "SimulationResult", "load_result", "modes", "ModalResult", "frf",
            "two_mass", "two_mass_tf", "FrequencyResponse", "rattle", "realism", "reproduce",
            "detect", "frequencies", "io", "read_measurement",
-           "plot_roc", "plot_auc_versus", "add_sweep_command",
+           "plot_roc", "plot_auc_versus", "add_sweep_command", "add_detect_command",
            "detectability", "DetectabilityResult",
            ] + list(_detect_all) + list(_freq_all) + list(_rattle_all) + list(_sweep_all)

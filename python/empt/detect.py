@@ -12,13 +12,14 @@ and draws figures. See ``docs/detection.md`` for the conventions:
 from __future__ import annotations
 
 import argparse
+import math
 import os
 from typing import NamedTuple, Optional, Sequence
 
 import numpy as np
 
 from . import _empt
-from .errors import WrongLengthError
+from .errors import SignalParameterError, WrongLengthError
 
 __all__ = [
     "resonance_residual",
@@ -36,7 +37,6 @@ __all__ = [
     "quantize_encoder",
     "inject_machine_harmonics",
     "TESTBED_MACHINE_HARMONICS",
-    "add_detect_command",
 ]
 
 TAU = 2 * np.pi
@@ -82,8 +82,21 @@ class ResidualResult:
         Amplitude at ``i f_GM + j f_GF``, ``j = -n..n`` (centre column: the mesh line).
     band_sidebands : ndarray, (2 n_sidebands + 1,)
         Amplitude at ``f_centre + j f_GF`` (band centre).
+    fi_tsa : float
+        (5.18) on the time-synchronous average over the record's ``n_periods`` whole gearbox
+        periods (``params["period_revs"]`` revolutions; one revolution when not given): its noise
+        falls as ``1/sqrt(n_periods)``.
+    comb_statistic, comb_p_value, comb_lines : float, float, int
+        Fault-order comb: power at the ``comb_lines`` fault-order bins of the comb band (mesh and
+        machine lines excluded) over the noise per bin from the band's other bins; p-value under
+        white Gaussian noise alone (F distribution). ``None`` without a fault frequency.
+    mesh_harmonics_used : tuple of int
+        The mesh harmonics summed in (5.18): those whose window holds a machine harmonic are left
+        out (``coincidences`` lists every bin shared by mesh, machine and fault lines).
+    warnings : list of str
+        A start-up trend in the record, lines sharing a bin; empty for a clean record.
     params : dict
-        Every value used (band, harmonics, zeroing width, grid, speeds, component ...).
+        Every value used (band, harmonics, zeroing width, grid, speeds, component, period ...).
 
     Iterating yields ``time, residual_time`` (so ``t, r = result``).
     """
@@ -109,6 +122,18 @@ class ResidualResult:
         sb = raw["sidebands"]
         self.sidebands = sb.reshape(-1, ns) if sb.size else sb.reshape(0, ns)
         self.band_sidebands = raw["band_sidebands"]
+        self.mesh_harmonics_used = tuple(raw.get("mesh_harmonics_used", ()))
+        self.coincidences = [dict(c) for c in raw.get("coincidences", ())]
+        self.fi_tsa = float(raw["fi_tsa"]) if raw.get("fi_tsa") is not None else float("nan")
+        self.peak_to_peak_tsa = raw.get("peak_to_peak_tsa")
+        self.residual_tsa = raw.get("residual_tsa")
+        self.comb_statistic = raw.get("comb_statistic")
+        self.comb_lines = raw.get("comb_lines")
+        self.comb_noise_bins = raw.get("comb_noise_bins")
+        self.comb_p_value = raw.get("comb_p_value")
+        self.comb_orders = raw.get("comb_orders")
+        #: notes on the record (a start-up trend, lines that share a bin); empty when clean
+        self.warnings: list = []
 
     @property
     def angle(self) -> np.ndarray:
@@ -184,8 +209,11 @@ class ResonanceResidual:
         n_sidebands: int = 3,
         pole_pairs: int = 2,
         component: str = "q",
+        period_revs: Optional[float] = None,
+        comb_band_hz: Optional[Sequence[float]] = None,
     ):
         lo, hi = band_hz
+        self._inner_fs = float(fs)
         self._inner = _empt.ResonanceResidual(
             float(fs),
             mesh_frequency_hz=None if mesh_frequency_hz is None else float(mesh_frequency_hz),
@@ -204,13 +232,26 @@ class ResonanceResidual:
             n_sidebands=int(n_sidebands),
             pole_pairs=int(pole_pairs),
             component=str(component),
+            period_revs=None if period_revs is None else float(period_revs),
+            comb_band_hz=None if comb_band_hz is None else (float(comb_band_hz[0]), float(comb_band_hz[1])),
         )
+        self._pole_pairs = int(pole_pairs)
 
-    def __call__(self, current, angle) -> ResidualResult:
-        """Run on ``current`` ((n, 3) phases or (n, 2) dq) and the mechanical ``angle`` (rad)."""
+    def __call__(self, current, angle, *, start: Optional[float] = None, fs: Optional[float] = None) -> ResidualResult:
+        """Run on ``current`` ((n, 3) phases or (n, 2) dq) and the mechanical ``angle`` (rad).
+
+        ``start`` (s, with the pipeline's ``fs``) drops the record before it, e.g. a start-up
+        transient of a record that did not start settled.
+        """
         cur = _f64(current, "current", 2)
         ang = _f64(angle, "angle", 1)
-        return ResidualResult(self._inner.run(cur, ang), ang)
+        if start is not None:
+            i0 = _start_index(start, self._inner_fs if fs is None else fs, ang.size)
+            cur, ang = np.ascontiguousarray(cur[i0:]), np.ascontiguousarray(ang[i0:])
+        # the result keeps its own copy: a caller mutating its array later cannot change it
+        res = ResidualResult(self._inner.run(cur, ang), ang.copy())
+        res.warnings.extend(_record_warnings(res, cur, ang, self._pole_pairs))
+        return res
 
     run = __call__
 
@@ -236,6 +277,9 @@ def resonance_residual(
     n_revs: Optional[int] = None,
     nominal_speed_hz: Optional[float] = None,
     n_sidebands: int = 3,
+    period_revs: Optional[float] = None,
+    comb_band_hz: Optional[Sequence[float]] = None,
+    start: Optional[float] = None,
 ) -> ResidualResult:
     """Resonance-residual fault indicator of a stator-current record (Fig 5.13, eq 5.18).
 
@@ -274,6 +318,18 @@ def resonance_residual(
         Shaft speed (rev/s) used for Hz <-> order conversion; default the record's mean.
     n_sidebands : int
         Sidebands ``+-1..n`` of ``f_GF`` reported.
+    period_revs : float, optional
+        The gearbox's fundamental period in revolutions of the measured shaft (4 for the
+        testbed's generator: one carrier revolution; ``operating_point["stage2.period_s"]`` x the
+        shaft speed). The window is then a whole number of periods, reported as
+        ``params["n_periods"]``, and ``fi_tsa`` averages over them. Without it, whole
+        revolutions of the measured shaft only, which leaves gear-error lines off their bins.
+    comb_band_hz : (lo, hi), optional
+        Band of the fault-order comb statistic (default ``band_hz``); e.g. ``(5, 190)`` for the
+        low band where most of the testbed crack's line energy is.
+    start : float, optional
+        Seconds dropped at the start of the record (a start-up transient). ``empt.simulate``
+        records start settled, so simulated records need none.
 
     Returns
     -------
@@ -304,8 +360,50 @@ def resonance_residual(
         n_sidebands=n_sidebands,
         pole_pairs=pole_pairs,
         component=component,
+        period_revs=period_revs,
+        comb_band_hz=comb_band_hz,
     )
-    return pipe(current, angle)
+    return pipe(current, angle, start=start)
+
+
+def _start_index(start: float, fs: float, n: int) -> int:
+    if not (isinstance(start, (int, float)) and not isinstance(start, bool) and math.isfinite(start) and start >= 0):
+        raise SignalParameterError(f"start must be a finite number of seconds >= 0, not {start!r}",
+                                   field="start", value=start, allowed=">= 0 s")
+    i0 = int(math.ceil(start * fs - 1e-9))
+    if i0 >= n - 4:
+        raise SignalParameterError(f"start = {start} s leaves fewer than 4 of the record's {n} samples",
+                                   field="start", value=start, allowed=f"< {(n - 4) / fs:.6g} s")
+    return max(i0, 0)
+
+
+#: a start-up trend is reported when the revolution means of i_q drift by more than this many
+#: times the residual's peak-to-peak over the record
+TREND_RATIO = 1.0
+
+
+def _record_warnings(res: ResidualResult, current: np.ndarray, angle: np.ndarray, pole_pairs: int) -> list:
+    """Notes a reader should see beside the indicator: a start-up trend, lines sharing a bin."""
+    out = []
+    if current.shape[1] == 3:
+        q = abc_to_dq(current, pole_pairs * angle)[:, 1]
+    else:
+        q = current[:, 1]
+    rev = np.floor((angle - angle[0]) / TAU).astype(np.int64)
+    n_rev = int(rev[-1])
+    if n_rev >= 4:
+        keep = rev < n_rev
+        means = np.bincount(rev[keep], weights=q[keep]) / np.bincount(rev[keep])
+        # a start-up transient decays: compare the first revolutions with the last half
+        drift = abs(float(np.mean(means[: max(1, n_rev // 10)]) - np.mean(means[n_rev // 2:])))
+        pp = res.peak_to_peak
+        if np.isfinite(pp) and drift > TREND_RATIO * pp:
+            out.append(f"start-up trend: the revolution means of i_q move by {drift:.3g} A over the record, "
+                       f"more than the residual's peak-to-peak ({pp:.3g} A); drop the start (start=...) "
+                       f"or simulate with settle='auto'")
+    for c in res.coincidences:
+        out.append(f"lines share bin {c['bin']} (order {c['order']:.6g}): {', '.join(c['lines'])}")
+    return out
 
 
 # ----------------------------------------------------------------- building blocks
@@ -401,81 +499,3 @@ def inject_machine_harmonics(current, theta_e, orders, amplitudes, phases=None, 
     phases = [0.0] * len(orders) if phases is None else [float(p) for p in phases]
     a, b, c = _empt.inject_harmonics(cur, _f64(theta_e, "theta_e", 1), orders, amplitudes, phases, frame=frame)
     return np.column_stack((a, b, c))
-
-
-# ----------------------------------------------------------------- CLI
-
-
-def _parse_columns(items: Optional[Sequence[str]]) -> Optional[dict]:
-    if not items:
-        return None
-    out = {}
-    for it in items:
-        key, sep, val = it.partition("=")
-        if not sep:
-            raise argparse.ArgumentTypeError(f"--column expects ROLE=NAME, got {it!r}")
-        out[key.strip()] = val.strip()
-    return out
-
-
-def add_detect_command(subparsers) -> argparse.ArgumentParser:
-    """Add ``empt detect FILE --fs ... --band LO HI [--mesh-frequency ...] [--out DIR]``."""
-    p = subparsers.add_parser(
-        "detect",
-        help="resonance-residual fault indicator of a measured current record",
-        description="Read a current + angle record (CSV, NPZ, MAT, TDMS), print the resonance-residual "
-        "and existing-method indicators and write PNG figures.",
-    )
-    p.add_argument("file", metavar="FILE")
-    p.add_argument("--fs", type=float, default=None, help="sample rate, Hz (default: from a time column)")
-    p.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), default=(400.0, 500.0))
-    g = p.add_mutually_exclusive_group(required=True)
-    g.add_argument("--mesh-frequency", type=float, help="mesh frequency, Hz at the nominal speed")
-    g.add_argument("--mesh-order", type=float, help="mesh frequency as a shaft order")
-    p.add_argument("--fault-frequency", type=float, default=None, help="f_GF, Hz at the nominal speed")
-    p.add_argument("--pole-pairs", type=int, default=2)
-    p.add_argument("--component", choices=("q", "d", "magnitude"), default="q")
-    p.add_argument("--machine-harmonics", type=float, nargs="*", default=(), help="orders of f_e to zero")
-    p.add_argument("--testbed-harmonics", action="store_true", help="zero the testbed's PMSM harmonics")
-    p.add_argument("--n-mesh-harmonics", type=int, default=None)
-    p.add_argument("--zero-width", type=int, default=1)
-    p.add_argument("--column", action="append", metavar="ROLE=NAME",
-                   help="column mapping, roles ia ib ic (or id iq), angle, time, tacho; repeatable")
-    p.add_argument("--pulses-per-rev", type=int, default=1, help="tachometer pulses per revolution")
-    p.add_argument("--out", default=None, metavar="DIR", help="directory for PNG figures")
-    p.set_defaults(func=_run_detect)
-    return p
-
-
-def _run_detect(args) -> int:
-    from .io import read_measurement
-
-    m = read_measurement(args.file, columns=_parse_columns(args.column), fs=args.fs,
-                         pulses_per_rev=args.pulses_per_rev)
-    harm = list(args.machine_harmonics) + (list(TESTBED_MACHINE_HARMONICS) if args.testbed_harmonics else [])
-    res = resonance_residual(
-        m.current, m.angle, m.fs,
-        mesh_frequency_hz=args.mesh_frequency, mesh_order=args.mesh_order,
-        fault_frequency_hz=args.fault_frequency, band_hz=tuple(args.band),
-        machine_harmonics=sorted(set(harm)), n_mesh_harmonics=args.n_mesh_harmonics,
-        pole_pairs=args.pole_pairs, component=args.component, zero_width=args.zero_width,
-    )
-    p = res.params
-    print(f"file               {args.file}")
-    print(f"nominal speed      {p['nominal_speed_hz'] * 60:.2f} rpm ({p['n_revs']} revolutions)")
-    print(f"mesh               {p['mesh_frequency_hz']:.3f} Hz (order {p['mesh_order']:.4f})")
-    print(f"band               {p['band_hz'][0]:g}-{p['band_hz'][1]:g} Hz, component i_{p['component']}")
-    print(f"sum A_GM           {float(np.sum(res.mesh_amplitudes)):.6g}")
-    print(f"FI (5.18)          {res.fi:.6g}")
-    if res.fi_existing is not None:
-        print(f"FI existing        {res.fi_existing:.6g}")
-    if args.out:
-        from matplotlib.figure import Figure
-
-        os.makedirs(args.out, exist_ok=True)
-        stem = os.path.splitext(os.path.basename(args.file))[0]
-        fig = res.plot(fig=Figure(figsize=(9, 8)))
-        path = os.path.join(args.out, f"{stem}_residual.png")
-        fig.savefig(path, dpi=120)
-        print(f"figure             {path}")
-    return 0
