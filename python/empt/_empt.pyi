@@ -84,8 +84,22 @@ def two_mass_tf(spec_json: str, freqs_hz: npt.ArrayLike, coupling: Optional[str]
 
 # signal processing (python/empt/detect.py wraps these)
 class ResonanceResidual:
-    def __init__(self, *args: Any, **kwargs: Any) -> None: ...
-    def run(self, *args: Any, **kwargs: Any) -> Dict[str, Any]: ...
+    """Fig 5.13 pipeline. Keywords (all optional but one of mesh_frequency_hz / mesh_order):
+    mesh_frequency_hz, mesh_order, fault_frequency_hz, fault_order, band_hz, band_center_hz,
+    band_half_width_hz, machine_harmonics, n_mesh_harmonics, zero_width, samples_per_rev,
+    n_revs, nominal_speed_hz, n_sidebands, pole_pairs, component, period_revs (gearbox period,
+    revolutions of the measured shaft: whole-period window and TSA period), comb_band_hz
+    ((lo, hi) Hz of the fault-order comb statistic; default band_hz)."""
+    def __init__(self, fs: float, *args: Any, period_revs: Optional[float] = ...,
+                 comb_band_hz: Optional[tuple[float, float]] = ..., **kwargs: Any) -> None: ...
+    def run(self, *args: Any, **kwargs: Any) -> Dict[str, Any]:
+        """Result dict: fi, fi_existing, peak_to_peak, fault_amplitude, orders, freq_hz,
+        amplitude, filtered_amplitude, theta0, residual, mesh_amplitudes, sidebands,
+        band_sidebands, mesh_harmonics_used (list of 1-based harmonics in the (5.18) sum),
+        coincidences (list of {bin, order, lines: ["mesh:2", "machine:21", "fault",
+        "sideband:1:+3"]}), fi_tsa, peak_to_peak_tsa, residual_tsa, comb_statistic, comb_lines,
+        comb_noise_bins, comb_p_value, comb_orders, params (adds period_revs, tsa_period_revs,
+        n_periods, band_bins, comb_band_hz, comb_band_bins)."""
 def abc_to_dq(*args: Any, **kwargs: Any) -> Any: ...
 def dq_to_abc(*args: Any, **kwargs: Any) -> Any: ...
 def residual_to_time(*args: Any, **kwargs: Any) -> Any: ...

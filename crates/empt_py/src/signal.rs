@@ -20,9 +20,7 @@ fn invalid(field: &str, value: f64, allowed: &str) -> PyErr {
 
 /// A contiguous 1-D f64 array as an owned Vec (typed error for bad strides).
 fn vec1(field: &str, a: &PyReadonlyArray1<'_, f64>) -> PyResult<Vec<f64>> {
-    a.as_slice()
-        .map(<[f64]>::to_vec)
-        .map_err(|_| invalid(field, f64::NAN, "a C-contiguous 1-D float64 array"))
+    a.as_slice().map(<[f64]>::to_vec).map_err(|_| invalid(field, f64::NAN, "a C-contiguous 1-D float64 array"))
 }
 
 /// The columns of an (n, k) array, k in `allowed_cols`.
@@ -89,6 +87,12 @@ fn params_dict<'py>(py: Python<'py>, p: &ResidualParams) -> PyResult<Bound<'py, 
     d.set_item("anti_alias_hz", p.anti_alias_hz)?;
     d.set_item("n_sidebands", p.n_sidebands)?;
     d.set_item("n_mesh_zeroed", p.n_mesh_zeroed)?;
+    d.set_item("period_revs", p.period_revs)?;
+    d.set_item("tsa_period_revs", p.tsa_period_revs)?;
+    d.set_item("n_periods", p.n_periods)?;
+    d.set_item("band_bins", p.band_bins)?;
+    d.set_item("comb_band_hz", p.comb_band_hz)?;
+    d.set_item("comb_band_bins", p.comb_band_bins)?;
     Ok(d)
 }
 
@@ -108,6 +112,24 @@ fn result_dict<'py>(py: Python<'py>, r: ResidualResult) -> PyResult<Bound<'py, P
     d.set_item("mesh_amplitudes", r.mesh_amplitudes.into_pyarray(py))?;
     d.set_item("sidebands", r.sidebands.into_pyarray(py))?;
     d.set_item("band_sidebands", r.band_sidebands.into_pyarray(py))?;
+    d.set_item("mesh_harmonics_used", r.mesh_harmonics_used)?;
+    let co = pyo3::types::PyList::empty(py);
+    for c in &r.coincidences {
+        let e = PyDict::new(py);
+        e.set_item("bin", c.bin)?;
+        e.set_item("order", c.order)?;
+        e.set_item("lines", c.lines.iter().map(|l| l.label()).collect::<Vec<_>>())?;
+        co.append(e)?;
+    }
+    d.set_item("coincidences", co)?;
+    d.set_item("fi_tsa", r.fi_tsa)?;
+    d.set_item("peak_to_peak_tsa", r.peak_to_peak_tsa)?;
+    d.set_item("residual_tsa", r.residual_tsa.into_pyarray(py))?;
+    d.set_item("comb_statistic", r.comb_statistic)?;
+    d.set_item("comb_lines", r.comb_lines)?;
+    d.set_item("comb_noise_bins", r.comb_noise_bins)?;
+    d.set_item("comb_p_value", r.comb_p_value)?;
+    d.set_item("comb_orders", r.comb_orders.into_pyarray(py))?;
     Ok(d)
 }
 
@@ -123,7 +145,7 @@ impl PyResonanceResidual {
     #[pyo3(signature = (fs, *, mesh_frequency_hz=None, mesh_order=None, fault_frequency_hz=None, fault_order=None,
         band_hz=(400.0, 500.0), band_center_hz=None, band_half_width_hz=None, machine_harmonics=Vec::new(),
         n_mesh_harmonics=3, zero_width=1, samples_per_rev=None, n_revs=None, nominal_speed_hz=None,
-        n_sidebands=3, pole_pairs=2, component="q"))]
+        n_sidebands=3, pole_pairs=2, component="q", period_revs=None, comb_band_hz=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         fs: f64,
@@ -143,6 +165,8 @@ impl PyResonanceResidual {
         n_sidebands: usize,
         pole_pairs: u32,
         component: &str,
+        period_revs: Option<f64>,
+        comb_band_hz: Option<(f64, f64)>,
     ) -> PyResult<Self> {
         let mesh = one_of(mesh_frequency_hz, mesh_order, "mesh", true)?
             .ok_or_else(|| invalid("mesh_frequency_hz", f64::NAN, "a mesh frequency or order"))?;
@@ -163,6 +187,8 @@ impl PyResonanceResidual {
         cfg.n_sidebands = n_sidebands;
         cfg.pole_pairs = pole_pairs;
         cfg.component = component_of(component)?;
+        cfg.period_revs = period_revs;
+        cfg.comb_band = comb_band_hz.map(|(lo, hi)| Band::Hz { lo, hi });
         // the Python result maps the residual back to time lazily (residual_to_time)
         cfg.map_to_time = false;
         Ok(Self { inner: sig::ResonanceResidual::new(cfg).map_err(to_py)? })
@@ -261,9 +287,8 @@ fn dq_to_abc<'py>(
 #[pyfunction]
 fn amplitude_spectrum<'py>(py: Python<'py>, x: PyReadonlyArray1<'py, f64>, fs: f64) -> PyResult<(Arr<'py>, Arr<'py>)> {
     let x = vec1("x", &x)?;
-    let (f, a) = py
-        .detach(|| AmplitudeSpectrum::new(x.len()).and_then(|mut p| p.amplitude(&x, fs)))
-        .map_err(sig_err)?;
+    let (f, a) =
+        py.detach(|| AmplitudeSpectrum::new(x.len()).and_then(|mut p| p.amplitude(&x, fs))).map_err(sig_err)?;
     Ok((f.into_pyarray(py), a.into_pyarray(py)))
 }
 
@@ -325,7 +350,13 @@ fn angle_from_encoder_counts<'py>(py: Python<'py>, angle: PyReadonlyArray1<'py, 
 
 #[pyfunction]
 #[pyo3(signature = (x, snr_db, *, seed, stream=0))]
-fn add_white_noise<'py>(py: Python<'py>, x: PyReadonlyArray1<'py, f64>, snr_db: f64, seed: u64, stream: u64) -> PyResult<Arr<'py>> {
+fn add_white_noise<'py>(
+    py: Python<'py>,
+    x: PyReadonlyArray1<'py, f64>,
+    snr_db: f64,
+    seed: u64,
+    stream: u64,
+) -> PyResult<Arr<'py>> {
     let mut v = vec1("x", &x)?;
     py.detach(|| measure::add_white_noise_inplace(&mut v, snr_db, seed, stream)).map_err(sig_err)?;
     Ok(v.into_pyarray(py))
@@ -418,7 +449,8 @@ fn bearing_frequencies<'py>(
     contact_angle: f64,
     shaft_hz: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let f = freq::bearing_frequencies(n_balls, ball_diameter, pitch_diameter, contact_angle, shaft_hz).map_err(sig_err)?;
+    let f =
+        freq::bearing_frequencies(n_balls, ball_diameter, pitch_diameter, contact_angle, shaft_hz).map_err(sig_err)?;
     let d = PyDict::new(py);
     d.set_item("bpfo_hz", f.bpfo_hz)?;
     d.set_item("bpfi_hz", f.bpfi_hz)?;

@@ -5,6 +5,7 @@
 //!   encoder angle reconstruction;
 //! - [`spectrum`]: planned real FFT with a 0-peak amplitude convention;
 //! - [`residual`]: the pipeline object [`ResonanceResidual`], planned once and run many times;
+//! - [`stats`]: incomplete beta and F-distribution tail for the fault-order comb test;
 //! - [`measure`]: realism helpers (noise at an SNR, ADC and encoder quantisation, PMSM harmonics).
 //!
 //! Conventions used throughout: angles in rad, frequencies in Hz, shaft orders in cycles per
@@ -15,8 +16,9 @@ pub mod order;
 pub mod park;
 pub mod residual;
 pub mod spectrum;
+pub mod stats;
 
-pub use order::{angle_from_encoder_counts, angle_from_tacho, OrderGrid, OrderResampler};
+pub use order::{angle_from_encoder_counts, angle_from_tacho, synchronous_average, OrderGrid, OrderResampler};
 pub use park::{abc_to_dq, abc_to_dq_sample, dq_to_abc, dq_to_abc_sample};
 pub use residual::{Band, Component, Current, Line, ResidualConfig, ResidualParams, ResidualResult, ResonanceResidual};
 pub use spectrum::AmplitudeSpectrum;

@@ -11,8 +11,8 @@
 //! grid everywhere, so resampling cannot alias. A coarser user-chosen `p` switches on an
 //! anti-alias low-pass (zero-phase, applied in time before resampling) at
 //! `0.45 p f_min` Hz, 90 % of the grid's Nyquist at the slowest speed.
-//! Values between samples come from 4-point (cubic) Lagrange interpolation in time, at the
-//! instants where the angle, linearly interpolated between its samples, crosses the grid.
+//! Values between samples come from [`INTERP_POINTS`]-point Lagrange interpolation in time, at
+//! the instants where the angle, linearly interpolated between its samples, crosses the grid.
 
 use crate::error::SignalError;
 use crate::signal::{check_finite, check_positive, invalid};
@@ -202,20 +202,76 @@ pub(crate) fn time_of_angle(angle: &[f64], phi: f64, j: &mut usize) -> f64 {
     *j as f64 + (phi - a0) / (a1 - a0)
 }
 
-/// 4-point Lagrange weights at `t` in `[0, 1)` between nodes 0 and 1 of nodes `-1, 0, 1, 2`.
-#[inline]
-pub(crate) fn lagrange4(t: f64) -> [f64; 4] {
-    let (tp1, tm1, tm2) = (t + 1.0, t - 1.0, t - 2.0);
-    [-t * tm1 * tm2 / 6.0, tp1 * tm1 * tm2 / 2.0, -tp1 * t * tm2 / 2.0, tp1 * t * tm1 / 6.0]
+/// Points of the Lagrange interpolator used to read the time record between its samples
+/// (even; the stencil is centred on the interval holding the point).
+pub const INTERP_POINTS: usize = 12;
+
+/// `1 / prod_{k != j} (x_j - x_k)` for the nodes `x_j = j - (N/2 - 1)`, `j = 0..N`:
+/// `(-1)^(N-1-j) / (j! (N-1-j)!)`.
+const fn lagrange_denominators<const N: usize>() -> [f64; N] {
+    let mut c = [0.0; N];
+    let mut j = 0;
+    while j < N {
+        let mut d = 1.0;
+        let mut k = 1;
+        while k <= j {
+            d *= k as f64;
+            k += 1;
+        }
+        let mut k = 1;
+        while k < N - j {
+            d *= k as f64;
+            k += 1;
+        }
+        c[j] = if (N - 1 - j) % 2 == 0 { 1.0 / d } else { -1.0 / d };
+        j += 1;
+    }
+    c
 }
 
-/// Cubic interpolation of `x` at fractional index `s` (stencil clamped inside the record).
+/// `N`-point Lagrange weights at `t` for the nodes `-(N/2-1), .., N/2` (`t` in `[0, 1)`
+/// interpolates between nodes 0 and 1; any `t` is accepted, extrapolating). Products of
+/// prefix and suffix factors, no division: exact (a unit weight) at the nodes.
 #[inline]
-pub(crate) fn cubic_at(x: &[f64], s: f64) -> f64 {
-    let n = x.len();
-    let base = ((s.floor() as isize) - 1).clamp(0, n as isize - 4) as usize;
-    let w = lagrange4(s - (base + 1) as f64);
-    w[0] * x[base] + w[1] * x[base + 1] + w[2] * x[base + 2] + w[3] * x[base + 3]
+#[must_use]
+pub fn lagrange_weights<const N: usize>(t: f64) -> [f64; N] {
+    let c: [f64; N] = const { lagrange_denominators::<N>() };
+    let off = (N / 2 - 1) as f64;
+    let mut w = [0.0; N];
+    // w_j = c_j prod_{k<j}(t - x_k) prod_{k>j}(t - x_k)
+    let mut pre = 1.0;
+    for j in 0..N {
+        w[j] = pre;
+        pre *= t - (j as f64 - off);
+    }
+    let mut suf = 1.0;
+    for j in (0..N).rev() {
+        w[j] *= suf * c[j];
+        suf *= t - (j as f64 - off);
+    }
+    w
+}
+
+/// 4-point Lagrange weights (cubic), kept for the periodic read-back of a residual.
+#[inline]
+pub(crate) fn lagrange4(t: f64) -> [f64; 4] {
+    lagrange_weights::<4>(t)
+}
+
+/// First stencil index and weights of the `N`-point interpolation at fractional index `s` of a
+/// record of `n >= N` samples (stencil clamped inside the record).
+#[inline]
+pub(crate) fn stencil<const N: usize>(n: usize, s: f64) -> (usize, [f64; N]) {
+    let h = (N / 2 - 1) as isize;
+    let base = ((s.floor() as isize) - h).clamp(0, n as isize - N as isize) as usize;
+    (base, lagrange_weights::<N>(s - (base as isize + h) as f64))
+}
+
+/// `N`-point Lagrange interpolation of `x` at fractional index `s`.
+#[inline]
+pub(crate) fn interp_at<const N: usize>(x: &[f64], s: f64) -> f64 {
+    let (base, w) = stencil::<N>(x.len(), s);
+    x[base..base + N].iter().zip(&w).map(|(a, b)| a * b).sum()
 }
 
 /// Cubic interpolation of the periodic sequence `x` at fractional index `s`.
@@ -287,12 +343,14 @@ impl OrderResampler {
     ) -> Result<OrderGrid, SignalError> {
         check_positive("fs", fs)?;
         let n = angle.len();
-        if n < 4 {
-            return Err(invalid("angle", n as f64, "at least 4 samples"));
+        if n < INTERP_POINTS {
+            return Err(invalid("angle", n as f64, format!("at least {INTERP_POINTS} samples")));
         }
         let theta0 = angle[0];
         let revs = (angle[n - 1] - theta0) / TWO_PI;
-        let max_revs = revs.floor() as usize;
+        // A record of exactly R revolutions whose last angle is R revolutions less a rounding
+        // error still holds R: the last grid point is 1/p revolution before the end.
+        let max_revs = (revs + 1e-6).floor() as usize;
         if max_revs < 1 {
             return Err(invalid("angle", revs, "a record spanning at least one revolution"));
         }
@@ -331,7 +389,8 @@ impl OrderResampler {
             Some(p) if p >= 4 => p,
             Some(p) => return Err(invalid("samples_per_rev", p as f64, ">= 4")),
             None => {
-                let want = (fs / f_min).min(8.0 * fs / mean_speed_hz).ceil() as usize;
+                // relative slack 1e-9: fs / f_min = 2000 (1 + 1e-13) is 2000, not 2001
+                let want = ((fs / f_min).min(8.0 * fs / mean_speed_hz) * (1.0 - 1e-9)).ceil() as usize;
                 next_smooth(want.max(16))
             }
         };
@@ -414,7 +473,7 @@ impl OrderResampler {
             let mut j = start_index(angle, theta0 + k0 as f64 * dtheta);
             for (k, o) in chunk.iter_mut().enumerate() {
                 let s = time_of_angle(angle, theta0 + (k0 + k) as f64 * dtheta, &mut j);
-                *o = cubic_at(src, s);
+                *o = interp_at::<INTERP_POINTS>(src, s);
             }
         });
         Ok(())
@@ -448,4 +507,27 @@ pub fn angle_to_time(r: &[f64], angle: &[f64], grid: &OrderGrid) -> (usize, Vec<
         }
     });
     (i0, vals)
+}
+
+/// Time-synchronous average of an angle-domain record `y` over whole periods of `period`
+/// samples: `a_j = (1/N) sum_{n<N} y[n period + j]`, `N = y.len() / period` (must divide).
+///
+/// In the frequency domain this keeps every `N`-th bin of the record's DFT (orders that repeat
+/// every period) with the 0-pk amplitude unchanged, and divides the variance of white noise
+/// by `N`.
+///
+/// # Errors
+/// `InvalidParameter` for a period of 0 or one that does not divide the length.
+pub fn synchronous_average(y: &[f64], period: usize) -> Result<Vec<f64>, SignalError> {
+    if period == 0 || y.is_empty() || y.len() % period != 0 {
+        return Err(invalid("period", period as f64, format!("a divisor (>= 1) of the record length {}", y.len())));
+    }
+    let n = y.len() / period;
+    let mut a = vec![0.0; period];
+    for chunk in y.chunks_exact(period) {
+        a.iter_mut().zip(chunk).for_each(|(o, v)| *o += v);
+    }
+    let inv = 1.0 / n as f64;
+    a.iter_mut().for_each(|v| *v *= inv);
+    Ok(a)
 }

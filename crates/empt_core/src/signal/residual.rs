@@ -7,10 +7,43 @@
 //! 4. bins within `+-zero_width` of every mesh harmonic below Nyquist and of the listed machine
 //!    harmonics (orders of `f_e` as seen in the dq spectrum, i.e. shaft order `h x pole_pairs`)
 //!    set to zero;
-//! 5. brick-wall band-pass `[lo, hi]` Hz (at the nominal speed);
+//! 5. brick-wall band-pass `[lo, hi]` Hz (at the nominal speed), decided on bins (below);
 //! 6. inverse FFT -> residual `r(theta)`, also mapped back to the time samples;
-//! 7. `FI = PP(r) / sum_{i=1..n_mesh} A_GM,i` (5.18), with the existing-method indicator
+//! 7. `FI = PP(r) / sum_{i in used} A_GM,i` (5.18), with the existing-method indicator
 //!    `A(f_GF) / sum A_GM,i` from the unfiltered dq spectrum beside it.
+//!
+//! **Bin rules** (no knife edge where lines sit). Every line or band edge at shaft order `o` is
+//! assigned the bin `round(o R)`. Lines of a record spanning whole periods lie on bins, where
+//! `round` is insensitive to the last bits of `fs` or of the speed; `round` only flips at
+//! half-integer `o R`, half-way between bins, where no line of the window sits. The pass band is
+//! the set of bins `round(lo_order R) <= k <= round(hi_order R)` (both edges included),
+//! `lo_order = lo / f_nom`, `hi_order = hi / f_nom`.
+//!
+//! **Whole periods** (`period_revs = P`, the gearbox's fundamental period in revolutions of the
+//! measured shaft, e.g. 4 for a carrier turning once per 4 revolutions): the window is the
+//! largest whole number of periods `n_periods` that fits and spans whole revolutions
+//! (`R = n_periods P`), so every line of the gearbox (multiples of `1/P` orders) is on a bin.
+//!
+//! **Coincidences and the denominator of (5.18)**: mesh harmonics `i f_GM` (all zeroed ones),
+//! listed machine harmonics (`h pole_pairs` orders), the fault line and the mesh sidebands
+//! `i f_GM + j f_GF` (`i <= n_mesh_harmonics`, `0 < |j| <= n_sidebands`) that fall on the same
+//! bin are listed in `coincidences`. A mesh harmonic `i <= n_mesh_harmonics` whose amplitude
+//! window (`+-zero_width` bins) holds the bin of a listed machine harmonic is left out of the
+//! sum of (5.18) (its amplitude cannot be told from the machine's); the rest are kept and
+//! listed in `mesh_harmonics_used`. With none left, FI is NaN.
+//!
+//! **TSA indicator** `fi_tsa`: the resampled record averaged over its `n_periods` periods of
+//! `P` revolutions (one revolution when `period_revs` is not given), then the same steps 3-7 on
+//! the average (spectrum bins `k/P` orders). The zeroing and line-amplitude windows keep their
+//! width in orders: `zero_width / n_periods` bins of the average (integer division).
+//!
+//! **Fault-order comb** (`comb_*`, with a fault line given): comb bins `round(j f_GF R)`,
+//! `j = 1, 2, ..`, inside the comb band (`comb_band`, default the pass band; same bin rule; DC
+//! and Nyquist excluded), except those within `+-zero_width` of a mesh or a listed machine
+//! harmonic. Noise bins: the other bins of the comb band, except also those within
+//! `+-zero_width` of a comb bin or of a mesh sideband. With `L` comb and `M` noise bins,
+//! `sigma^2 = sum_noise |X_k|^2 / M` and `T = sum_comb |X_k|^2 / sigma^2`. Under white Gaussian
+//! noise alone `(T/L) ~ F(2L, 2M)`; `comb_p_value = P(F > T/L) = I_{M/(M+T)}(M, L)`.
 //!
 //! Line amplitudes (`A_GM,i`, the fault line, the sidebands) are the root-sum-square of the 0-pk
 //! amplitudes over `+-zero_width` bins around the line: equal to the peak for a line on a bin,
@@ -21,9 +54,10 @@
 
 use crate::error::{EmptError, SignalError};
 use crate::signal::order::{angle_from_encoder_counts, angle_to_time, OrderResampler};
-use crate::signal::order::{for_grid_chunks, lagrange4, start_index, time_of_angle};
+use crate::signal::order::{for_grid_chunks, start_index, stencil, synchronous_average, time_of_angle, INTERP_POINTS};
 use crate::signal::park::park_component;
 use crate::signal::spectrum::amplitudes_into;
+use crate::signal::stats::f_sf;
 use crate::signal::{check_finite, check_len, check_positive, invalid};
 use realfft::num_complex::Complex64;
 use realfft::RealFftPlanner;
@@ -112,8 +146,15 @@ pub struct ResidualConfig {
     pub zero_width: usize,
     /// Angle-grid density; default see [`OrderResampler::plan_grid`].
     pub samples_per_rev: Option<usize>,
-    /// Revolutions analysed; default all whole revolutions.
+    /// Revolutions analysed; default all whole revolutions (all whole periods with
+    /// `period_revs`, of which it must then be a multiple).
     pub n_revs: Option<usize>,
+    /// Fundamental period of the gearbox in revolutions of the measured shaft (e.g. 4.0 for a
+    /// carrier turning once per 4 revolutions); a rational `a/d` with `d <= 1024`. The window
+    /// becomes the largest whole number of periods that fits; also the TSA period.
+    pub period_revs: Option<f64>,
+    /// Band of the fault-order comb statistic (Hz at the nominal speed); default `band`.
+    pub comb_band: Option<Band>,
     /// Speed (rev/s) used to convert Hz <-> orders; default the record's mean speed.
     pub nominal_speed_hz: Option<f64>,
     /// Sidebands `+-1..n` of `f_GF` reported around each mesh harmonic and the band centre.
@@ -139,6 +180,8 @@ impl ResidualConfig {
             zero_width: 1,
             samples_per_rev: None,
             n_revs: None,
+            period_revs: None,
+            comb_band: None,
             nominal_speed_hz: None,
             n_sidebands: 3,
             map_to_time: true,
@@ -169,6 +212,20 @@ impl ResidualConfig {
         }
         for &h in &self.machine_harmonics {
             check_positive("machine_harmonics", h)?;
+        }
+        if let Some(p) = self.period_revs {
+            check_positive("period_revs", p)?;
+            period_denominator(p)?;
+        }
+        if let Some(b) = self.comb_band {
+            let (lo, hi) = b.edges();
+            if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && hi > lo) {
+                return Err(invalid(
+                    "comb_band_hz",
+                    if lo.is_finite() && lo >= 0.0 { hi } else { lo },
+                    "finite 0 <= lo < hi",
+                ));
+            }
         }
         if self.n_mesh_harmonics == 0 {
             return Err(invalid("n_mesh_harmonics", 0.0, ">= 1"));
@@ -205,6 +262,52 @@ pub struct ResidualParams {
     pub n_sidebands: usize,
     /// Mesh harmonics whose bins were zeroed (all below the grid Nyquist).
     pub n_mesh_zeroed: usize,
+    /// The gearbox period as given (None: not given).
+    pub period_revs: Option<f64>,
+    /// Period of the time-synchronous average, revolutions (`period_revs`, else 1).
+    pub tsa_period_revs: f64,
+    /// Whole periods of `tsa_period_revs` in the window: `n_revs / tsa_period_revs`.
+    pub n_periods: usize,
+    /// Pass band as bins of the record's spectrum, both included (see the module docs).
+    pub band_bins: (usize, usize),
+    /// Band of the comb statistic, Hz, and its bins.
+    pub comb_band_hz: (f64, f64),
+    pub comb_band_bins: (usize, usize),
+}
+
+/// A line that the pipeline knows of, for [`Coincidence`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LineKind {
+    /// Mesh harmonic `i` (order `i x mesh_order`).
+    Mesh(usize),
+    /// Listed machine harmonic `h` (order `h x pole_pairs`).
+    Machine(f64),
+    /// The fault line `f_GF`.
+    Fault,
+    /// Mesh sideband `harmonic x f_GM + j x f_GF`.
+    Sideband { harmonic: usize, j: isize },
+}
+
+impl LineKind {
+    /// `"mesh:2"`, `"machine:21"`, `"fault"`, `"sideband:1:+3"`.
+    #[must_use]
+    pub fn label(&self) -> String {
+        match self {
+            LineKind::Mesh(i) => format!("mesh:{i}"),
+            LineKind::Machine(h) => format!("machine:{h}"),
+            LineKind::Fault => "fault".to_string(),
+            LineKind::Sideband { harmonic, j } => format!("sideband:{harmonic}:{j:+}"),
+        }
+    }
+}
+
+/// Two or more known lines on one bin of the record's spectrum.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Coincidence {
+    pub bin: usize,
+    /// Shaft order of the bin, `bin / R`.
+    pub order: f64,
+    pub lines: Vec<LineKind>,
 }
 
 /// Output of one run.
@@ -239,6 +342,22 @@ pub struct ResidualResult {
     pub sidebands: Vec<f64>,
     /// Amplitudes at `f_centre + j f_GF`, `j = -n..n`.
     pub band_sidebands: Vec<f64>,
+    /// Mesh harmonics (1-based) counted in the denominator of (5.18).
+    pub mesh_harmonics_used: Vec<usize>,
+    /// Known lines sharing a bin (module docs).
+    pub coincidences: Vec<Coincidence>,
+    /// (5.18) on the time-synchronous average over `n_periods` periods.
+    pub fi_tsa: f64,
+    pub peak_to_peak_tsa: f64,
+    /// Band-passed residual of the average, one period (`tsa_period_revs x samples_per_rev`).
+    pub residual_tsa: Vec<f64>,
+    /// Fault-order comb: `T`, `L`, `M`, `P(F(2L, 2M) > T/L)` (None without a fault line or
+    /// without comb or noise bins), and the orders of the comb bins.
+    pub comb_statistic: Option<f64>,
+    pub comb_lines: usize,
+    pub comb_noise_bins: usize,
+    pub comb_p_value: Option<f64>,
+    pub comb_orders: Vec<f64>,
     pub params: ResidualParams,
 }
 
@@ -303,7 +422,21 @@ impl ResonanceResidual {
         let cfg = self.cfg.clone();
         let n = angle.len();
         let theta = angle_from_encoder_counts(angle)?;
-        let grid = self.resampler.plan_grid(&theta, cfg.fs, cfg.samples_per_rev, cfg.n_revs)?;
+        let (n_revs_req, den) = window_revs(&cfg, &theta)?;
+        let mut grid = self.resampler.plan_grid(&theta, cfg.fs, cfg.samples_per_rev, n_revs_req)?;
+        if grid.samples_per_rev % den != 0 {
+            // the period `a/den` revolutions must hold whole grid samples
+            if cfg.samples_per_rev.is_some() {
+                return Err(invalid(
+                    "samples_per_rev",
+                    grid.samples_per_rev as f64,
+                    format!("a multiple of {den} (period_revs = a/{den} revolutions must hold whole samples)"),
+                )
+                .into());
+            }
+            let p = grid.samples_per_rev.next_multiple_of(den);
+            grid = self.resampler.plan_grid(&theta, cfg.fs, Some(p), n_revs_req)?;
+        }
         let f_nom = cfg.nominal_speed_hz.unwrap_or(grid.mean_speed_hz);
         let to_order = |l: Line| match l {
             Line::Hz(f) => f / f_nom,
@@ -312,17 +445,20 @@ impl ResonanceResidual {
         let mesh_order = to_order(cfg.mesh);
         let fault_order = cfg.fault.map(to_order);
         let (lo, hi) = cfg.band.edges();
+        let (clo, chi) = cfg.comb_band.unwrap_or(cfg.band).edges();
         let usable = grid.usable_hz(cfg.fs) * f_nom / grid.max_speed_hz;
-        if hi >= usable {
-            return Err(SignalError::InvalidParameter {
-                field: "band_hz".into(),
-                value: hi,
-                allowed: format!(
-                    "upper edge < {usable:.6} Hz (Nyquist of the time and angle grids at the fastest speed, {:.4} rev/s, mapped to the nominal {f_nom:.4} rev/s)",
-                    grid.max_speed_hz
-                ),
+        for (field, edge) in [("band_hz", hi), ("comb_band_hz", chi)] {
+            if edge >= usable {
+                return Err(SignalError::InvalidParameter {
+                    field: field.into(),
+                    value: edge,
+                    allowed: format!(
+                        "upper edge < {usable:.6} Hz (Nyquist of the time and angle grids at the fastest speed, {:.4} rev/s, mapped to the nominal {f_nom:.4} rev/s)",
+                        grid.max_speed_hz
+                    ),
+                }
+                .into());
             }
-            .into());
         }
 
         // Steps 1-2: dq component on the angle grid.
@@ -360,6 +496,12 @@ impl ResonanceResidual {
             }
         }
 
+        // Time-synchronous average of the angle record (before the FFT consumes `y`).
+        let tsa_period_revs = cfg.period_revs.unwrap_or(1.0);
+        let period_len = (tsa_period_revs * grid.samples_per_rev as f64).round() as usize;
+        let tsa = synchronous_average(&self.y, period_len)?;
+        let n_periods = m / period_len;
+
         // Step 3: FFT.
         let r2c = self.planner.plan_fft_forward(m);
         let c2r = self.planner.plan_fft_inverse(m);
@@ -374,69 +516,45 @@ impl ResonanceResidual {
         let r_revs = grid.n_revs as f64;
         let orders: Vec<f64> = (0..nb).map(|k| k as f64 / r_revs).collect();
         let freq_hz: Vec<f64> = orders.iter().map(|o| o * f_nom).collect();
-        let bin_of = |o: f64| (o * r_revs).round();
-        let w = cfg.zero_width as isize;
-        let line_amp = |o: f64| -> f64 {
-            let k = bin_of(o);
-            if !(k >= 0.0 && (k as usize) < nb) {
-                return f64::NAN;
-            }
-            let k = k as isize;
-            let (a, b) = ((k - w).max(0) as usize, ((k + w) as usize).min(nb - 1));
-            amplitude[a..=b].iter().map(|v| v * v).sum::<f64>().sqrt()
-        };
+        let bins = Bins { per_order: r_revs, nb };
+        let w = cfg.zero_width;
+        let pp = f64::from(cfg.pole_pairs);
 
-        // Step 7 (denominator): mesh harmonic amplitudes.
-        let mut mesh_amplitudes = Vec::with_capacity(cfg.n_mesh_harmonics);
-        for i in 1..=cfg.n_mesh_harmonics {
-            let a = line_amp(i as f64 * mesh_order);
-            if a.is_nan() {
-                return Err(SignalError::InvalidParameter {
-                    field: "n_mesh_harmonics".into(),
-                    value: cfg.n_mesh_harmonics as f64,
-                    allowed: format!("mesh harmonics below the grid Nyquist ({} orders)", grid.samples_per_rev / 2),
-                }
-                .into());
+        // Known lines: mesh harmonics below Nyquist, listed machine harmonics below Nyquist.
+        let n_mesh_zeroed = (1..).take_while(|&i| bins.of(i as f64 * mesh_order).is_some()).count();
+        let mesh_bins: Vec<usize> = (1..=n_mesh_zeroed).filter_map(|i| bins.of(i as f64 * mesh_order)).collect();
+        let machine: Vec<(f64, usize)> =
+            cfg.machine_harmonics.iter().filter_map(|&h| bins.of(h * pp).map(|k| (h, k))).collect();
+
+        // Step 7 (denominator): mesh harmonic amplitudes, and which of them enter the sum.
+        if cfg.n_mesh_harmonics > n_mesh_zeroed {
+            return Err(SignalError::InvalidParameter {
+                field: "n_mesh_harmonics".into(),
+                value: cfg.n_mesh_harmonics as f64,
+                allowed: format!("mesh harmonics below the grid Nyquist ({} orders)", grid.samples_per_rev / 2),
             }
-            mesh_amplitudes.push(a);
+            .into());
         }
-        let sum_mesh: f64 = mesh_amplitudes.iter().sum();
+        let mesh_amplitudes: Vec<f64> =
+            mesh_bins[..cfg.n_mesh_harmonics].iter().map(|&k| window_rss(&amplitude, k, w)).collect();
+        let mesh_harmonics_used: Vec<usize> = (1..=cfg.n_mesh_harmonics)
+            .filter(|&i| machine.iter().all(|&(_, km)| km.abs_diff(mesh_bins[i - 1]) > w))
+            .collect();
+        let sum_mesh: f64 = mesh_harmonics_used.iter().map(|&i| mesh_amplitudes[i - 1]).sum();
+        let ratio = |x: f64| if sum_mesh > 0.0 { x / sum_mesh } else { f64::NAN };
 
-        // Step 4: zero mesh harmonics and machine harmonics; step 5: band-pass.
+        // Step 4: zero mesh harmonics and machine harmonics; step 5: band-pass on bins.
+        let band_bins = bins.band(lo / f_nom, hi / f_nom);
         self.filt.clear();
         self.filt.extend_from_slice(&self.spec);
-        let zero_at = |filt: &mut [Complex64], o: f64| {
-            let k = bin_of(o) as isize;
-            let (a, b) = ((k - w).max(0), (k + w).min(nb as isize - 1));
-            for j in a..=b {
-                filt[j as usize] = Complex64::new(0.0, 0.0);
-            }
-        };
-        let mut n_mesh_zeroed = 0;
-        loop {
-            let o = (n_mesh_zeroed + 1) as f64 * mesh_order;
-            if bin_of(o) >= nb as f64 {
-                break;
-            }
-            zero_at(&mut self.filt, o);
-            n_mesh_zeroed += 1;
+        for &k in mesh_bins.iter().chain(machine.iter().map(|(_, k)| k)) {
+            zero_window(&mut self.filt, k, w);
         }
-        let pp = f64::from(cfg.pole_pairs);
-        for &h in &cfg.machine_harmonics {
-            let o = h * pp;
-            if bin_of(o) < nb as f64 {
-                zero_at(&mut self.filt, o);
-            }
-        }
-        for (f, s) in freq_hz.iter().zip(self.filt.iter_mut()) {
-            if *f < lo || *f > hi {
-                *s = Complex64::new(0.0, 0.0);
-            }
-        }
-        self.filt[0].im = 0.0;
+        band_pass(&mut self.filt, band_bins);
         if m % 2 == 0 {
             self.filt[nb - 1].im = 0.0;
         }
+        self.filt[0].im = 0.0;
         let mut filtered_amplitude = vec![0.0; nb];
         amplitudes_into(&self.filt, m, &mut filtered_amplitude);
 
@@ -446,12 +564,12 @@ impl ResonanceResidual {
             .map_err(|e| invalid("ifft", m as f64, format!("realfft: {e}")))?;
         let inv = 1.0 / m as f64;
         residual.iter_mut().for_each(|v| *v *= inv);
-        let (mn, mx) = residual.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
-        let peak_to_peak = mx - mn;
-        let fi = if sum_mesh > 0.0 { peak_to_peak / sum_mesh } else { f64::NAN };
+        let peak_to_peak = peak_to_peak_of(&residual);
+        let fi = ratio(peak_to_peak);
 
         // Existing indicator and sidebands.
         let ns = cfg.n_sidebands as isize;
+        let line_amp = |o: f64| bins.of(o).map_or(f64::NAN, |k| window_rss(&amplitude, k, w));
         let (fault_amplitude, fi_existing, sidebands, band_sidebands) = match fault_order {
             Some(of) => {
                 let fa = line_amp(of);
@@ -463,9 +581,89 @@ impl ResonanceResidual {
                 }
                 let oc = 0.5 * (lo + hi) / f_nom;
                 let bsb = (-ns..=ns).map(|j| line_amp(oc + j as f64 * of)).collect();
-                (Some(fa), Some(if sum_mesh > 0.0 { fa / sum_mesh } else { f64::NAN }), sb, bsb)
+                (Some(fa), Some(ratio(fa)), sb, bsb)
             }
             None => (None, None, Vec::new(), Vec::new()),
+        };
+
+        // Coincidences: known lines sharing a bin.
+        let mut lines: Vec<(usize, LineKind)> = Vec::new();
+        lines.extend(mesh_bins.iter().enumerate().map(|(i, &k)| (k, LineKind::Mesh(i + 1))));
+        lines.extend(machine.iter().map(|&(h, k)| (k, LineKind::Machine(h))));
+        let mut sideband_bins = Vec::new();
+        if let Some(of) = fault_order {
+            if let Some(k) = bins.of(of) {
+                lines.push((k, LineKind::Fault));
+            }
+            for harmonic in 1..=n_mesh_zeroed {
+                for j in (-ns..=ns).filter(|&j| j != 0) {
+                    if let Some(k) = bins.of(harmonic as f64 * mesh_order + j as f64 * of) {
+                        sideband_bins.push(k);
+                        if harmonic <= cfg.n_mesh_harmonics {
+                            lines.push((k, LineKind::Sideband { harmonic, j }));
+                        }
+                    }
+                }
+            }
+        }
+        let coincidences = coincidences_of(lines, r_revs);
+
+        // Fault-order comb against the noise of the comb band.
+        let comb_band_bins = bins.band(clo / f_nom, chi / f_nom);
+        let comb = fault_order.map(|of| {
+            let excluded =
+                |k: usize| mesh_bins.iter().chain(machine.iter().map(|(_, k)| k)).any(|&l| l.abs_diff(k) <= w);
+            comb_statistic(&self.spec, m, comb_band_bins, &bins, of, w, &excluded, &sideband_bins)
+        });
+        let (comb_statistic, comb_lines, comb_noise_bins, comb_p_value, comb_orders) = match comb {
+            Some(c) => (c.statistic, c.lines, c.noise_bins, c.p_value, c.orders),
+            None => (None, 0, 0, None, Vec::new()),
+        };
+
+        // (5.18) on the time-synchronous average.
+        let (fi_tsa, peak_to_peak_tsa, residual_tsa) = {
+            let l = tsa.len();
+            let mut y = tsa;
+            let r2c = self.planner.plan_fft_forward(l);
+            let c2r = self.planner.plan_fft_inverse(l);
+            let nbt = l / 2 + 1;
+            let mut spec = vec![Complex64::new(0.0, 0.0); nbt];
+            let mut scratch = vec![Complex64::new(0.0, 0.0); r2c.get_scratch_len().max(c2r.get_scratch_len())];
+            r2c.process_with_scratch(&mut y, &mut spec, &mut scratch)
+                .map_err(|e| invalid("fft", l as f64, format!("realfft: {e}")))?;
+            let mut amp = vec![0.0; nbt];
+            amplitudes_into(&spec, l, &mut amp);
+            let tb = Bins { per_order: tsa_period_revs, nb: nbt };
+            let wt = w / n_periods;
+            let mut den = 0.0;
+            for &i in &mesh_harmonics_used {
+                if let Some(k) = tb.of(i as f64 * mesh_order) {
+                    den += window_rss(&amp, k, wt);
+                }
+            }
+            for i in 1.. {
+                match tb.of(i as f64 * mesh_order) {
+                    Some(k) => zero_window(&mut spec, k, wt),
+                    None => break,
+                }
+            }
+            for &(h, _) in &machine {
+                if let Some(k) = tb.of(h * pp) {
+                    zero_window(&mut spec, k, wt);
+                }
+            }
+            band_pass(&mut spec, tb.band(lo / f_nom, hi / f_nom));
+            spec[0].im = 0.0;
+            if l % 2 == 0 {
+                spec[nbt - 1].im = 0.0;
+            }
+            let mut r = vec![0.0; l];
+            c2r.process_with_scratch(&mut spec, &mut r, &mut scratch)
+                .map_err(|e| invalid("ifft", l as f64, format!("realfft: {e}")))?;
+            let inv = 1.0 / l as f64;
+            r.iter_mut().for_each(|v| *v *= inv);
+            let ppt = peak_to_peak_of(&r);
+            (if den > 0.0 { ppt / den } else { f64::NAN }, ppt, r)
         };
 
         let dtheta = grid.dtheta();
@@ -497,6 +695,12 @@ impl ResonanceResidual {
             anti_alias_hz: grid.anti_alias_hz,
             n_sidebands: cfg.n_sidebands,
             n_mesh_zeroed,
+            period_revs: cfg.period_revs,
+            tsa_period_revs,
+            n_periods,
+            band_bins,
+            comb_band_hz: (clo, chi),
+            comb_band_bins,
         };
         Ok(ResidualResult {
             orders,
@@ -515,9 +719,179 @@ impl ResonanceResidual {
             fault_amplitude,
             sidebands,
             band_sidebands,
+            mesh_harmonics_used,
+            coincidences,
+            fi_tsa,
+            peak_to_peak_tsa,
+            residual_tsa,
+            comb_statistic,
+            comb_lines,
+            comb_noise_bins,
+            comb_p_value,
+            comb_orders,
             params,
         })
     }
+}
+
+/// Bin rule of a spectrum with `per_order` bins per shaft order and `nb` bins.
+#[derive(Clone, Copy)]
+struct Bins {
+    per_order: f64,
+    nb: usize,
+}
+
+impl Bins {
+    /// `round(o x per_order)`, if it is a bin of the half spectrum.
+    fn of(&self, o: f64) -> Option<usize> {
+        let k = (o * self.per_order).round();
+        (k >= 0.0 && k < self.nb as f64).then_some(k as usize)
+    }
+    /// Bins `round(lo x per_order) ..= round(hi x per_order)`, clipped to the spectrum.
+    fn band(&self, lo_order: f64, hi_order: f64) -> (usize, usize) {
+        let last = (self.nb - 1) as f64;
+        let a = (lo_order * self.per_order).round().clamp(0.0, last) as usize;
+        let b = (hi_order * self.per_order).round().clamp(0.0, last) as usize;
+        (a, b)
+    }
+}
+
+/// Root-sum-square of `amp` over `k +- w`.
+fn window_rss(amp: &[f64], k: usize, w: usize) -> f64 {
+    let (a, b) = (k.saturating_sub(w), (k + w).min(amp.len() - 1));
+    amp[a..=b].iter().map(|v| v * v).sum::<f64>().sqrt()
+}
+
+fn zero_window(spec: &mut [Complex64], k: usize, w: usize) {
+    let (a, b) = (k.saturating_sub(w), (k + w).min(spec.len() - 1));
+    spec[a..=b].iter_mut().for_each(|s| *s = Complex64::new(0.0, 0.0));
+}
+
+/// Zero every bin outside `lo..=hi`.
+fn band_pass(spec: &mut [Complex64], (lo, hi): (usize, usize)) {
+    for (k, s) in spec.iter_mut().enumerate() {
+        if k < lo || k > hi {
+            *s = Complex64::new(0.0, 0.0);
+        }
+    }
+}
+
+fn peak_to_peak_of(x: &[f64]) -> f64 {
+    let (mn, mx) = x.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+    mx - mn
+}
+
+/// Lines grouped by bin; bins holding two or more.
+fn coincidences_of(mut lines: Vec<(usize, LineKind)>, per_order: f64) -> Vec<Coincidence> {
+    lines.sort_by_key(|(k, _)| *k);
+    let mut out: Vec<Coincidence> = Vec::new();
+    for chunk in lines.chunk_by(|a, b| a.0 == b.0) {
+        if chunk.len() >= 2 {
+            let bin = chunk[0].0;
+            out.push(Coincidence {
+                bin,
+                order: bin as f64 / per_order,
+                lines: chunk.iter().map(|(_, l)| *l).collect(),
+            });
+        }
+    }
+    out
+}
+
+/// The smallest `d <= 1024` with `d x period` a whole number of revolutions.
+fn period_denominator(period: f64) -> Result<usize, SignalError> {
+    (1..=1024usize)
+        .find(|&d| {
+            let x = d as f64 * period;
+            (x - x.round()).abs() <= 1e-9 * x.max(1.0) && x.round() >= 1.0
+        })
+        .ok_or_else(|| invalid("period_revs", period, "a rational number of revolutions a/d with d <= 1024"))
+}
+
+/// Revolutions to analyse (None: all whole revolutions) and the period's denominator.
+fn window_revs(cfg: &ResidualConfig, theta: &[f64]) -> Result<(Option<usize>, usize), SignalError> {
+    let Some(period) = cfg.period_revs else { return Ok((cfg.n_revs, 1)) };
+    let den = period_denominator(period)?;
+    let whole_periods = |r: f64| {
+        let x = r / period;
+        ((x - x.round()).abs() <= 1e-9 * x.max(1.0)).then(|| x.round() as usize)
+    };
+    if let Some(r) = cfg.n_revs {
+        return match whole_periods(r as f64) {
+            Some(np) if np >= 1 => Ok((Some(r), den)),
+            _ => Err(invalid("n_revs", r as f64, format!("a whole multiple of period_revs = {period}"))),
+        };
+    }
+    let n = theta.len();
+    if n < 2 {
+        return Ok((None, den)); // plan_grid reports the short record
+    }
+    let revs = ((theta[n - 1] - theta[0]) / (2.0 * std::f64::consts::PI) + 1e-6).floor();
+    // largest multiple of `den` periods within the record
+    let np = ((revs / period + 1e-9).floor() as usize) / den * den;
+    if np == 0 {
+        return Err(invalid(
+            "period_revs",
+            period,
+            format!("a period such that the record ({revs} whole revolutions) holds whole periods spanning whole revolutions"),
+        ));
+    }
+    Ok((Some((np as f64 * period).round() as usize), den))
+}
+
+struct Comb {
+    statistic: Option<f64>,
+    lines: usize,
+    noise_bins: usize,
+    p_value: Option<f64>,
+    orders: Vec<f64>,
+}
+
+/// Fault-order comb statistic of the module docs on the complex half spectrum `spec` of a
+/// record of `m` samples.
+#[allow(clippy::too_many_arguments)]
+fn comb_statistic(
+    spec: &[Complex64],
+    m: usize,
+    (lo, hi): (usize, usize),
+    bins: &Bins,
+    fault_order: f64,
+    w: usize,
+    excluded: &dyn Fn(usize) -> bool,
+    sidebands: &[usize],
+) -> Comb {
+    let nb = spec.len();
+    let top = if m % 2 == 0 { nb - 2 } else { nb - 1 }; // no Nyquist bin
+    let (lo, hi) = (lo.max(1), hi.min(top));
+    let mut comb: Vec<usize> = Vec::new();
+    if lo <= hi {
+        for j in 1.. {
+            let o = j as f64 * fault_order;
+            match bins.of(o) {
+                Some(k) if k <= hi => {
+                    if k >= lo && !excluded(k) && comb.last() != Some(&k) {
+                        comb.push(k);
+                    }
+                }
+                _ => break,
+            }
+        }
+    }
+    let near = |set: &[usize], k: usize| set.iter().any(|&c| c.abs_diff(k) <= w);
+    let noise: Vec<usize> = if lo <= hi {
+        (lo..=hi).filter(|&k| !excluded(k) && !near(&comb, k) && !near(sidebands, k)).collect()
+    } else {
+        Vec::new()
+    };
+    let (l, mm) = (comb.len(), noise.len());
+    let orders = comb.iter().map(|&k| k as f64 / bins.per_order).collect();
+    if l == 0 || mm == 0 {
+        return Comb { statistic: None, lines: l, noise_bins: mm, p_value: None, orders };
+    }
+    let sigma2 = noise.iter().map(|&k| spec[k].norm_sqr()).sum::<f64>() / mm as f64;
+    let t = comb.iter().map(|&k| spec[k].norm_sqr()).sum::<f64>() / sigma2;
+    let p = f_sf(t / l as f64, 2.0 * l as f64, 2.0 * mm as f64);
+    Comb { statistic: Some(t), lines: l, noise_bins: mm, p_value: Some(p), orders }
 }
 
 /// Phases -> one dq component on the angle grid (steps 1-2 fused, no anti-alias filter needed).
@@ -556,10 +930,13 @@ fn resample_park(
         for (k, o) in chunk.iter_mut().enumerate() {
             let kk = k0 + k;
             let s = time_of_angle(theta, theta0 + kk as f64 * dtheta, &mut j);
-            let base = ((s.floor() as isize) - 1).clamp(0, n as isize - 4) as usize;
-            let w = lagrange4(s - (base + 1) as f64);
-            let at = |x: &[f64]| w[0] * x[base] + w[1] * x[base + 1] + w[2] * x[base + 2] + w[3] * x[base + 3];
-            let (ia, ib, ic) = (at(a), at(b), at(c));
+            let (base, w) = stencil::<INTERP_POINTS>(n, s);
+            let (mut ia, mut ib, mut ic) = (0.0, 0.0, 0.0);
+            for (j, wj) in w.iter().enumerate() {
+                ia += wj * a[base + j];
+                ib += wj * b[base + j];
+                ic += wj * c[base + j];
+            }
             let t = &table[kk % p];
             let d = || (2.0 / 3.0) * (ia * t[0] + ib * t[1] + ic * t[2]);
             let q = || -(2.0 / 3.0) * (ia * t[3] + ib * t[4] + ic * t[5]);
