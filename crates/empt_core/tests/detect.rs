@@ -300,3 +300,61 @@ fn comb_statistic_of_known_tones_matches_closed_form() {
     assert_eq!(res2.comb_lines, 8);
     assert_eq!(res2.params.comb_band_bins, (0, 400));
 }
+
+// ------------------------------------------------------------- item 7: resampler
+
+/// Largest line other than bin `k0`, relative to bin `k0`, in dB.
+fn spurious_db(amp: &[f64], k0: usize) -> f64 {
+    let worst = amp.iter().enumerate().filter(|&(k, _)| k != k0).fold(0.0_f64, |m, (_, v)| m.max(*v));
+    20.0 * (worst / amp[k0]).log10()
+}
+
+/// A pure order-48 tone at a constant 10.3 rev/s, fs 20 kHz (default grid 2000 per revolution,
+/// off the samples): the order spectrum holds the tone alone to >= 200 dB, from dq and from
+/// phase-current input alike; 4-point Lagrange (the previous interpolator) leaves lines at
+/// about -100 dB.
+#[test]
+fn resampled_tone_is_clean() {
+    use empt_core::signal::dq_to_abc;
+    use empt_core::signal::order::{lagrange_weights, OrderResampler};
+    use empt_core::signal::AmplitudeSpectrum;
+    let fs = 20_000.0;
+    let speed = 10.3;
+    let n = 40_000;
+    let theta = ramp(speed, fs, n);
+    let q: Vec<f64> = theta.iter().map(|t| (48.0 * t + 0.3).cos()).collect();
+    let d = vec![0.0; n];
+    let mut cfg = ResidualConfig::new(fs, Line::Order(21.0));
+    cfg.n_mesh_harmonics = 1;
+    let mut pipe = ResonanceResidual::new(cfg).unwrap();
+    let r = pipe.run(Current::Dq { d: &d, q: &q }, &theta).unwrap();
+    let rr = r.params.n_revs;
+    let k0 = 48 * rr;
+    assert_eq!(r.params.samples_per_rev, 2000);
+    assert!((r.amplitude[k0] - 1.0).abs() < 1e-12);
+    let db_dq = spurious_db(&r.amplitude, k0);
+    // phase currents at the electrical angle 2 theta, Park at the grid angle
+    let th_e: Vec<f64> = theta.iter().map(|t| 2.0 * t).collect();
+    let (a, b, c) = dq_to_abc(&d, &q, &th_e).unwrap();
+    let ra = pipe.run(Current::Abc { a: &a, b: &b, c: &c }, &theta).unwrap();
+    let db_abc = spurious_db(&ra.amplitude, k0);
+    let diff = ra.amplitude.iter().zip(&r.amplitude).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    // the previous interpolator, by hand: 4-point Lagrange at the same instants
+    let rs = OrderResampler::new();
+    let grid = rs.plan_grid(&theta, fs, None, None).unwrap();
+    let dth = grid.dtheta();
+    let y4: Vec<f64> = (0..grid.len())
+        .map(|k| {
+            let s = (grid.theta0 + k as f64 * dth) / (TAU * speed / fs);
+            let base = (s.floor() as usize).clamp(1, n - 3) - 1;
+            let w = lagrange_weights::<4>(s - (base + 1) as f64);
+            (0..4).map(|j| w[j] * q[base + j]).sum::<f64>()
+        })
+        .collect();
+    let (_, a4) = AmplitudeSpectrum::new(y4.len()).unwrap().amplitude(&y4, 1.0).unwrap();
+    let db4 = spurious_db(&a4, k0);
+    println!("spurious lines: dq {db_dq:.1} dB, abc {db_abc:.1} dB, |abc - dq| {diff:.2e}; 4-point {db4:.1} dB");
+    assert!(db_dq < -200.0 && db_abc < -200.0, "{db_dq} {db_abc}");
+    assert!(diff < 1e-12);
+    assert!(db4 > -150.0, "4-point Lagrange unexpectedly clean: {db4}");
+}

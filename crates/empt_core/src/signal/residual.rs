@@ -375,7 +375,7 @@ pub struct ResidualResult {
 /// let d = vec![0.0; n];
 /// let mut p = ResonanceResidual::new(ResidualConfig::new(fs, Line::Order(21.0))).unwrap();
 /// let r = p.run(Current::Dq { d: &d, q: &q }, &theta).unwrap();
-/// // within the cubic-interpolation bound (2 pi 45 / 1024)^4 of the order resampling
+/// // the grid (2048 per revolution) is off the samples: 12-point Lagrange interpolation
 /// assert!((r.peak_to_peak - 0.02).abs() < 0.02 * 1e-3);
 /// ```
 pub struct ResonanceResidual {
