@@ -153,7 +153,7 @@ def test_the_cycle_check_sees_function_level_and_lazy_imports():
     graph = import_graph(exclude_lazy=False)
     assert find_cycle(graph) is not None
     assert "empt.plotting.waveforms" in graph["empt.results"] or "empt.plotting" in graph["empt.results"]
-    assert "empt.io" in import_graph()["empt.detect"]  # inside detect's command handler
+    assert "empt.io" in import_graph()["empt.cli.detect"]  # inside the detect command's handler
 
 
 def test_the_cycle_check_finds_a_cycle():

@@ -377,30 +377,40 @@ def _start_index(start: float, fs: float, n: int) -> int:
     return max(i0, 0)
 
 
-#: a start-up trend is reported when the revolution means of i_q drift by more than this many
-#: times the residual's peak-to-peak over the record
-TREND_RATIO = 1.0
+#: a start-up trend is reported when the first period's mean of i_q differs from the later
+#: periods' by more than this fraction of the mesh amplitudes' sum (the (5.18) denominator) and
+#: by more than TREND_SIGMAS standard errors of the later periods' scatter
+TREND_FRACTION = 1e-3
+TREND_SIGMAS = 4.0
 
 
 def _record_warnings(res: ResidualResult, current: np.ndarray, angle: np.ndarray, pole_pairs: int) -> list:
-    """Notes a reader should see beside the indicator: a start-up trend, lines sharing a bin."""
+    """Notes a reader should see beside the indicator: a start-up trend, lines sharing a bin.
+
+    The trend test compares the mean of ``i_q`` over the record's first gearbox period
+    (``period_revs`` revolutions, else one) with the mean over its second half: a start-up
+    transient decays, periodic content averages out over whole periods, and noise is measured by
+    the scatter of the later periods' means.
+    """
     out = []
     if current.shape[1] == 3:
         q = abc_to_dq(current, pole_pairs * angle)[:, 1]
     else:
         q = current[:, 1]
-    rev = np.floor((angle - angle[0]) / TAU).astype(np.int64)
-    n_rev = int(rev[-1])
-    if n_rev >= 4:
-        keep = rev < n_rev
-        means = np.bincount(rev[keep], weights=q[keep]) / np.bincount(rev[keep])
-        # a start-up transient decays: compare the first revolutions with the last half
-        drift = abs(float(np.mean(means[: max(1, n_rev // 10)]) - np.mean(means[n_rev // 2:])))
-        pp = res.peak_to_peak
-        if np.isfinite(pp) and drift > TREND_RATIO * pp:
-            out.append(f"start-up trend: the revolution means of i_q move by {drift:.3g} A over the record, "
-                       f"more than the residual's peak-to-peak ({pp:.3g} A); drop the start (start=...) "
-                       f"or simulate with settle='auto'")
+    per = float(res.params.get("period_revs") or 1.0)
+    group = np.floor((angle - angle[0]) / (TAU * per)).astype(np.int64)
+    n_groups = int(group[-1])
+    if n_groups >= 6:
+        keep = group < n_groups
+        means = np.bincount(group[keep], weights=q[keep]) / np.bincount(group[keep])
+        late = means[n_groups // 2:]
+        drift = abs(float(means[0] - np.mean(late)))
+        se = float(np.std(late, ddof=1)) * math.sqrt(1.0 + 1.0 / late.size)
+        scale = float(np.sum(res.mesh_amplitudes))
+        if drift > TREND_FRACTION * scale and drift > TREND_SIGMAS * se:
+            out.append(f"start-up trend: the first period's mean i_q differs from the later ones' by "
+                       f"{drift:.3g} A ({drift / scale:.2g} of the mesh amplitudes, {drift / max(se, 1e-300):.1f} "
+                       f"standard errors); drop the start (start=...) or simulate with settle='auto'")
     for c in res.coincidences:
         out.append(f"lines share bin {c['bin']} (order {c['order']:.6g}): {', '.join(c['lines'])}")
     return out

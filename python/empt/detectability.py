@@ -26,6 +26,9 @@ Detectors (names of :data:`DETECTORS`):
     (5.18) on the time-synchronous average over whole gearbox periods.
 ``"comb"``
     the fault-order comb statistic in the resonance band against its neighbours' noise.
+``"comb_low"``
+    the same statistic in the low band ``(f_GF / 2, f_GM - f_GF / 2)``, where most of a
+    planetary crack's line energy sits (96 % at 10-90 Hz on the testbed).
 ``"matched"``
     the model-based matched filter: the simulated cracked-minus-healthy current vector
     (``i_d`` and ``i_q``) on the shaft-angle grid as template (:class:`empt._empt.MatchedFilter`).
@@ -53,7 +56,7 @@ from .run import as_model, simulate
 __all__ = ["detectability", "DetectabilityResult", "DETECTORS", "ideal_d_prime", "auc_from_d_prime"]
 
 #: Detectors :func:`detectability` knows.
-DETECTORS = ("fi", "fi_tsa", "comb", "matched")
+DETECTORS = ("fi", "fi_tsa", "comb", "comb_low", "matched")
 
 
 def auc_from_d_prime(d_prime) -> np.ndarray:
@@ -289,8 +292,11 @@ def detectability(
         sigma = noise * math.sqrt(fs / 2.0)
 
     pipe = ResonanceResidual(fs, mesh_frequency_hz=mesh_hz, fault_frequency_hz=fault_hz, band_hz=band_hz,
-                             machine_harmonics=machine_harmonics, pole_pairs=pole_pairs,
-                             **({"period_revs": period_revs} if _supports_period() else {}))
+                             machine_harmonics=machine_harmonics, pole_pairs=pole_pairs, period_revs=period_revs)
+    low_band = (0.5 * fault_hz, mesh_hz - 0.5 * fault_hz)
+    pipe_low = ResonanceResidual(fs, mesh_frequency_hz=mesh_hz, fault_frequency_hz=fault_hz, band_hz=band_hz,
+                                 machine_harmonics=machine_harmonics, pole_pairs=pole_pairs,
+                                 period_revs=period_revs, comb_band_hz=low_band)
     names = ["ideal"] + list(detectors)
     shape = (noise.size, durs.size)
     dp = {k: np.full(shape, np.nan) for k in names}
@@ -326,6 +332,8 @@ def detectability(
                             values["fi_tsa"][lab].append(r.fi_tsa)
                         if "comb" in detectors:
                             values["comb"][lab].append(r.comb_statistic)
+                    if "comb_low" in detectors:
+                        values["comb_low"][lab].append(pipe_low(y, ang).comb_statistic)
                     if mf is not None:
                         yg = _dq_on_grid(y, ang, fs, pole_pairs, p_rev, n_revs)
                         values["matched"][lab].append(mf.apply(yg)[1])
@@ -349,12 +357,3 @@ def _dq_on_grid(abc, angle, fs, pole_pairs, samples_per_rev, n_revs) -> np.ndarr
     parts = [order_resample(np.ascontiguousarray(dq[:, k]), angle, fs, samples_per_rev=samples_per_rev,
                             n_revs=n_revs)[1] for k in (0, 1)]
     return np.ascontiguousarray(np.concatenate(parts))
-
-
-def _supports_period() -> bool:
-    import inspect
-
-    try:
-        return "period_revs" in inspect.signature(ResonanceResidual.__init__).parameters
-    except (TypeError, ValueError):
-        return False

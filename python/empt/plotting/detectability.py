@@ -9,7 +9,8 @@ from ._base import pyplot
 __all__ = ["plot_detectability"]
 
 _LABELS = {"ideal": "ideal (known signature)", "fi": "FI (5.18)", "fi_tsa": "FI on TSA",
-           "comb": "fault-order comb", "matched": "matched filter"}
+           "comb": "fault-order comb (resonance band)",
+           "comb_low": "fault-order comb (low band)", "matched": "matched filter"}
 
 
 def plot_detectability(res, fig=None):
