@@ -1,0 +1,259 @@
+//! [`simulate`]: the step loop. Each step is proposed (ending on any profile breakpoint), tried
+//! until the error test accepts it, cut at the earliest event root it passed, sampled on the
+//! output grid, checked for divergence, and followed by a restart where the modes changed.
+
+use super::galpha::GAlpha;
+use super::output::Recorder;
+use super::rk::Rk;
+use super::tableau::{Dp5, Ts5};
+use super::{all_finite, initial_state, root, Method, SimOptions, SimOutput, Stats, Stepper};
+use crate::dynamics::{Crossing, Dynamics};
+use crate::error::{EmptError, IntegrationError};
+use crate::model::{MachineDrive, System};
+use std::f64::consts::PI;
+
+/// Smallest step (s) before a run gives up.
+const H_MIN: f64 = 1e-14;
+
+/// Per-state error scales (mechanical angles, speeds, fluxes, controller states).
+fn state_scales(sys: &System) -> (Vec<f64>, Vec<f64>) {
+    let nf = sys.n_free;
+    let mut abs = vec![1e-5; sys.n_states];
+    let mut rel = vec![0.0; sys.n_states];
+    for i in nf..2 * nf {
+        abs[i] = 1e-5 * 2.0 * PI * 1000.0;
+    }
+    for m in &sys.machines {
+        let s = m.state;
+        for k in 0..m.n_states() {
+            rel[s + k] = 1.0;
+            abs[s + k] = match k {
+                0 | 1 => m.params.flux,
+                2 => 1.0,
+                _ => 10.0,
+            };
+        }
+    }
+    (abs, rel)
+}
+
+/// The stepper of `opts.method`, with its first step size.
+fn new_stepper(sys: &System, opts: &SimOptions, n: usize) -> Box<dyn Stepper> {
+    let (abs, rel) = state_scales(sys);
+    match opts.method {
+        Method::Dopri5 | Method::Tsit5 => {
+            let hmax = opts.dt.unwrap_or(f64::INFINITY);
+            let h0 = (1.0 / opts.fs).min(hmax).min(1e-5);
+            if opts.method == Method::Dopri5 {
+                Box::new(Rk::<Dp5>::new(n, h0, hmax, opts.rtol, abs, rel))
+            } else {
+                Box::new(Rk::<Ts5>::new(n, h0, hmax, opts.rtol, abs, rel))
+            }
+        }
+        Method::GAlpha { rho_inf } => {
+            let h = opts.dt.unwrap_or((1.0 / opts.fs).min(2e-5));
+            Box::new(GAlpha::new(n, rho_inf, h, opts.rtol, &abs))
+        }
+    }
+}
+
+/// The steady operating point plus the requested initial deviations.
+fn start_state(sys: &System, opts: &SimOptions) -> Result<Vec<f64>, EmptError> {
+    let mut y = initial_state(sys)?;
+    for (i, (port, dq, du)) in opts.initial_deviation.iter().enumerate() {
+        let d = sys.port(port, &format!("initial[{i}]"))?;
+        if d >= sys.n_free || !dq.is_finite() || !du.is_finite() {
+            return Err(IntegrationError::InvalidOption {
+                field: format!("initial[{port}]"),
+                value: format!("({dq}, {du})"),
+                allowed: "finite offsets on a free (not speed-driven) DOF".into(),
+            }
+            .into());
+        }
+        y[d] += dq;
+        y[sys.n_free + d] += du;
+    }
+    Ok(y)
+}
+
+/// Every speed-profile breakpoint (the nominal one's and the machines' own), sorted.
+fn breakpoints(sys: &System) -> Vec<f64> {
+    let mut b: Vec<f64> = sys.profile.breakpoints().to_vec();
+    for m in &sys.machines {
+        if let MachineDrive::VectorControl { profile, .. } | MachineDrive::Engine { profile, .. } = &m.drive {
+            b.extend_from_slice(profile.breakpoints());
+        }
+    }
+    b.sort_by(|a, b| a.total_cmp(b));
+    b
+}
+
+/// Try steps from `(t, y)` until one passes the error test, shrinking `h` as the stepper
+/// proposes (`limited` set once it did).
+fn accepted_step(
+    stepper: &mut dyn Stepper,
+    dy: &mut Dynamics,
+    t: f64,
+    y: &[f64],
+    h: &mut f64,
+    limited: &mut bool,
+) -> Result<(), EmptError> {
+    loop {
+        if *h < H_MIN || !h.is_finite() {
+            return Err(IntegrationError::StepSizeTooSmall { t, h: *h }.into());
+        }
+        if stepper.try_step(dy, t, y, *h, *limited)? {
+            return Ok(());
+        }
+        *h = stepper.proposed().min(*h);
+        *limited = true;
+    }
+}
+
+/// Where the accepted trial step of size `h` from `(t, y)` ends: `(crossing, end time, cut)`.
+///
+/// A step that passed a mode boundary is cut at the earliest root, found on its dense
+/// output, and the state there (into `y_cut`) is read off the same interpolant. The modes are
+/// held through the step, so the right-hand side it integrated is smooth and the interpolant
+/// is exact to its order up to the root. (Cutting the step at a predicted event instead
+/// needed a second, tiny step to cross it: two steps per mesh switch.)
+#[allow(clippy::too_many_arguments)]
+fn step_end(
+    stepper: &dyn Stepper,
+    dy: &mut Dynamics,
+    t: f64,
+    y: &[f64],
+    h: f64,
+    ys: &mut Vec<f64>,
+    y_cut: &mut [f64],
+    stats: &mut Stats,
+) -> (Crossing, f64, bool) {
+    let crossing = dy.check_step(t, y, t + h, stepper.y_new());
+    if crossing != Crossing::Passed {
+        return (crossing, t + h, false);
+    }
+    stats.located += 1;
+    let t_root = root::earliest_root(stepper, dy, t, y, h, ys);
+    if t_root >= t + h {
+        return (Crossing::Landed, t + h, false);
+    }
+    let t_cut = t_root.max(t + H_MIN);
+    stepper.interpolate(y, (t_cut - t) / h, y_cut);
+    (Crossing::Landed, t_cut, true)
+}
+
+/// Divergence after a step: a non-finite state, or a speed deviation above `speed_limit`
+/// (100x the nominal speed of each DOF).
+fn check_divergence(sys: &System, dy: &Dynamics, t: f64, y: &[f64], speed_limit: &[f64]) -> Result<(), EmptError> {
+    if !all_finite(y) {
+        let i = y.iter().position(|v| !v.is_finite()).unwrap_or(0);
+        return Err(IntegrationError::Diverged { t, dof: dy.state_name(i), cause: "non-finite state".into() }.into());
+    }
+    let speeds = &y[sys.n_free..2 * sys.n_free];
+    if speeds.iter().zip(speed_limit).fold(false, |over, (u, lim)| over | (u.abs() > *lim)) {
+        let i = speeds.iter().zip(speed_limit).position(|(u, lim)| u.abs() > *lim).unwrap_or(0);
+        return Err(IntegrationError::Diverged {
+            t,
+            dof: sys.dofs[i].name.clone(),
+            cause: format!("speed deviation {:.3e} rad/s exceeds 100x the nominal speed", speeds[i]),
+        }
+        .into());
+    }
+    Ok(())
+}
+
+/// Run a simulation from the steady operating point.
+///
+/// `progress(fraction)` is called about every 1% of simulated time; returning `false` cancels.
+///
+/// # Errors
+/// Invalid options, unknown channels, a diverging run (with the time and the state), a step
+/// size collapse or a Newton failure.
+pub fn simulate(
+    sys: &System,
+    opts: &SimOptions,
+    progress: &mut dyn FnMut(f64) -> bool,
+) -> Result<SimOutput, EmptError> {
+    let n_out = opts.output_samples()?;
+    let mut rec = Recorder::new(sys, opts.channels.as_deref(), n_out)?;
+    let mut y = start_state(sys, opts)?;
+    let n = y.len();
+    let mut dy = Dynamics::new(sys);
+    dy.set_modes(0.0, &y);
+    let mut stepper = new_stepper(sys, opts, n);
+    let mut t = 0.0;
+    stepper.reset(&mut dy, t, &y);
+    let mut stats = Stats::default();
+    // output times t_k = k / fs; the number recorded so far is t_out.len()
+    let mut t_out = Vec::with_capacity(n_out);
+    let mut ys = vec![0.0; n];
+    let mut y_cut = vec![0.0; n];
+    // record the t = 0 sample
+    rec.record(&mut dy, 0.0, &y);
+    t_out.push(0.0);
+    let breakpoints = breakpoints(sys);
+    let mut next_progress = 0.01;
+    let speed_limit: Vec<f64> =
+        (0..sys.n_free).map(|i| 100.0 * (sys.kappa[i].abs() * sys.profile.initial_speed().abs() + 10.0)).collect();
+    loop {
+        let remaining = opts.duration - t;
+        if remaining <= 1e-12 * opts.duration.max(1.0) {
+            break;
+        }
+        let mut h = stepper.proposed().min(remaining);
+        for &b in &breakpoints {
+            if b > t + 1e-15 && b < t + h {
+                h = b - t;
+            }
+        }
+        let mut limited = h < stepper.proposed();
+        accepted_step(stepper.as_mut(), &mut dy, t, &y, &mut h, &mut limited)?;
+        let (crossing, t_new, cut) = step_end(stepper.as_ref(), &mut dy, t, &y, h, &mut ys, &mut y_cut, &mut stats);
+        // outputs inside (t, t_new], with the modes of this step
+        while t_out.len() < n_out {
+            let tk = t_out.len() as f64 / opts.fs;
+            if tk > t_new * (1.0 + 1e-14) + 1e-300 {
+                break;
+            }
+            stepper.interpolate(&y, ((tk - t) / h).clamp(0.0, 1.0), &mut ys);
+            rec.record(&mut dy, tk, &ys);
+            t_out.push(tk);
+        }
+        if cut {
+            y.copy_from_slice(&y_cut);
+        } else {
+            y.copy_from_slice(stepper.y_new());
+        }
+        stepper.accept();
+        t = t_new;
+        stats.steps += 1;
+        check_divergence(sys, &dy, t, &y, &speed_limit)?;
+        let at_breakpoint = breakpoints.iter().any(|&b| (b - t).abs() < 1e-13);
+        // modes can change only where an event function reached a boundary (check_step sees
+        // every switch that could, and every backlash gap)
+        // (a cut step always restarts: its end is not the stepper's)
+        if at_breakpoint {
+            dy.forget_predictions();
+        }
+        if (crossing != Crossing::None && dy.set_modes(t, &y)) || at_breakpoint || cut {
+            stats.events += 1;
+            stepper.reset(&mut dy, t, &y);
+        }
+        if t >= next_progress * opts.duration {
+            next_progress = (t / opts.duration + 0.01).min(1.0 + 1e-9);
+            if !progress(t / opts.duration) {
+                return Err(IntegrationError::Cancelled { t }.into());
+            }
+        }
+    }
+    // pad any last sample lost to rounding at the very end
+    while t_out.len() < n_out {
+        let tk = t_out.len() as f64 / opts.fs;
+        rec.record(&mut dy, tk, &y);
+        t_out.push(tk);
+    }
+    stats.rhs = dy.n_rhs;
+    stepper.stats(&mut stats);
+    progress(1.0);
+    Ok(SimOutput { t: t_out, fs: opts.fs, channels: rec.out, stats, method: opts.method.name() })
+}

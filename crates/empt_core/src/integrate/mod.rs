@@ -1,0 +1,87 @@
+//! Event-aware time integration.
+//!
+//! Two methods behind one driver:
+//! - [`Method::GAlpha`]: first-order generalized-alpha (Jansen, Whiting & Hulbert 2000), the
+//!   first-order form of the Newmark family the thesis uses; A-stable, second order, with
+//!   high-frequency dissipation set by `rho_inf` (1 = none: the implicit midpoint rule). Every
+//!   state (mechanical, electrical, controller) is integrated implicitly together; the Newton
+//!   matrix is factorised once per (element-state pattern, step size) and reused.
+//! - [`Method::Dopri5`], [`Method::Tsit5`]: explicit Runge-Kutta 5(4) pairs with error control
+//!   and their 4th-order dense output.
+//!
+//! Every discontinuity (mesh-stiffness switch, fault-window edge, backlash contact change, speed
+//! profile breakpoint) is located inside the step: profile breakpoints end a step, and a step
+//! that passes a mode boundary is cut at the root of the event function on its dense output,
+//! the state there read off the same interpolant. Within a step every element state is held
+//! constant, so each method keeps its order across events.
+//!
+//! One concept per file:
+//! - [`options`]: [`Method`] and [`SimOptions`] (what to run, validated once);
+//! - [`steady`]: the steady operating point [`initial_state`] a run starts from;
+//! - [`tableau`]: the Runge-Kutta tableaux and their dense outputs (DOPRI5, Tsit5);
+//! - [`rk`]: the adaptive explicit stepper on any tableau; [`galpha`]: the implicit one;
+//! - [`root`]: locating the earliest event root on a step's dense output;
+//! - [`output`]: the channel table, the recorder and the result ([`SimOutput`]);
+//! - [`driver`]: [`simulate`], the step loop joining them.
+//!
+//! Conventions: time in s, the state `y = [q, u, machine states]` in deviation coordinates
+//! (see [`crate::dynamics`]); a stepper's dense output is parametrised by the step fraction
+//! `theta` in [0, 1]; the steppers talk to the driver through the [`Stepper`] trait only.
+
+pub mod driver;
+mod galpha;
+pub mod options;
+pub mod output;
+mod rk;
+mod root;
+pub mod steady;
+mod tableau;
+
+pub use driver::simulate;
+pub use options::{Method, SimOptions};
+pub use output::{available_channels, Channel, SimOutput, Stats};
+pub use steady::initial_state;
+
+use crate::dynamics::Dynamics;
+use crate::error::EmptError;
+
+/// A one-step method as the driver sees it: trial steps, their dense output, restarts.
+trait Stepper {
+    fn proposed(&self) -> f64;
+    /// attempt a step of size h; Ok(true) accepted (by the error test), Ok(false) rejected
+    fn try_step(&mut self, dy: &mut Dynamics, t: f64, y: &[f64], h: f64, limited: bool) -> Result<bool, EmptError>;
+    fn y_new(&self) -> &[f64];
+    fn interpolate(&self, y: &[f64], theta: f64, out: &mut [f64]);
+    /// [`Self::interpolate`] of the entries `idx` only (the others of `out` are left as they are).
+    fn interpolate_some(&self, y: &[f64], theta: f64, idx: &[usize], out: &mut [f64]);
+    /// Dense-output coefficients, over the last trial step, of the combination `sum_j w_j y_j`
+    /// (for [`Self::eval_projected`]: an event function's root costs a few flops per probe).
+    fn project(&self, y: &[f64], w: &[(usize, f64)]) -> [f64; 5];
+    /// The combination projected by [`Self::project`] at `theta`; equal to combining
+    /// [`Self::interpolate`] up to rounding.
+    fn eval_projected(&self, p: &[f64; 5], theta: f64) -> f64;
+    fn accept(&mut self);
+    fn reset(&mut self, dy: &mut Dynamics, t: f64, y: &[f64]);
+    fn stats(&self, s: &mut Stats);
+}
+
+/// `sum_i f(x_i)` in four interleaved partial sums: it vectorises, where one running sum keeps
+/// the loop scalar, and the order is fixed, so the result is reproducible.
+#[inline(always)]
+fn lane_sum(x: &[f64], f: impl Fn(f64) -> f64) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let mut chunks = x.chunks_exact(4);
+    for c in &mut chunks {
+        for j in 0..4 {
+            acc[j] += f(c[j]);
+        }
+    }
+    let tail: f64 = chunks.remainder().iter().map(|&v| f(v)).sum();
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+/// Whether every entry is finite, without a branch per entry: `x * 0` is 0 for a finite `x`
+/// and NaN otherwise.
+fn all_finite(x: &[f64]) -> bool {
+    lane_sum(x, |v| v * 0.0) == 0.0
+}

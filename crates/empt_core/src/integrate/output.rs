@@ -1,0 +1,226 @@
+//! What a run records: the channel table of a model (every name it can record, the default set
+//! first), the [`Recorder`] that samples it on the output grid, and the [`SimOutput`].
+
+use crate::dynamics::Dynamics;
+use crate::error::IntegrationError;
+use crate::model::{ElementKind, MachineDrive, System};
+use crate::signal::dq_to_abc_sample;
+use std::f64::consts::PI;
+
+/// Counters of a run.
+#[derive(Debug, Clone, Default)]
+pub struct Stats {
+    pub steps: u64,
+    pub rejected: u64,
+    pub events: u64,
+    pub located: u64,
+    pub rhs: u64,
+    pub factorizations: u64,
+    pub jacobians: u64,
+}
+
+/// One recorded channel: `width` columns, row-major.
+#[derive(Debug, Clone)]
+pub struct Channel {
+    pub name: String,
+    pub width: usize,
+    pub data: Vec<f64>,
+}
+
+/// The result of a run.
+#[derive(Debug, Clone)]
+pub struct SimOutput {
+    pub t: Vec<f64>,
+    pub fs: f64,
+    pub channels: Vec<Channel>,
+    pub stats: Stats,
+    pub method: String,
+}
+
+impl SimOutput {
+    #[must_use]
+    pub fn get(&self, name: &str) -> Option<&Channel> {
+        self.channels.iter().find(|c| c.name == name)
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Ch {
+    Theta(usize),
+    Speed(usize),
+    Accel(usize),
+    Id(usize),
+    Iq(usize),
+    Iabc(usize),
+    Vdq(usize),
+    Vd(usize),
+    Vq(usize),
+    Torque(usize),
+    Encoder(usize),
+    Force(usize),
+    Dte(usize),
+    Stiffness(usize),
+    Contact(usize),
+    Twist(usize),
+    CouplingTorque(usize),
+}
+
+fn channel_table(sys: &System) -> Vec<(String, Ch, bool)> {
+    // (name, channel, in the default set)
+    let mut v = vec![];
+    for (port, &d) in &sys.ports {
+        let primary = sys.dofs[d].name == *port;
+        v.push((format!("{port}.theta"), Ch::Theta(d), primary));
+        v.push((format!("{port}.speed"), Ch::Speed(d), primary));
+        v.push((format!("{port}.accel"), Ch::Accel(d), false));
+    }
+    for (mi, m) in sys.machines.iter().enumerate() {
+        let n = &m.name;
+        v.push((format!("{n}.torque"), Ch::Torque(mi), true));
+        if matches!(m.drive, MachineDrive::Engine { .. }) {
+            v.push((format!("{n}.fuel"), Ch::Iq(mi), true));
+            continue;
+        }
+        if !matches!(m.drive, MachineDrive::TorqueSource { .. }) {
+            v.push((format!("{n}.i_d"), Ch::Id(mi), true));
+            v.push((format!("{n}.i_q"), Ch::Iq(mi), true));
+            v.push((format!("{n}.i_abc"), Ch::Iabc(mi), true));
+            v.push((format!("{n}.v_dq"), Ch::Vdq(mi), true));
+            v.push((format!("{n}.v_d"), Ch::Vd(mi), false));
+            v.push((format!("{n}.v_q"), Ch::Vq(mi), false));
+        }
+        v.push((format!("{n}.encoder"), Ch::Encoder(mi), true));
+    }
+    for (e, el) in sys.elements.iter().enumerate() {
+        let n = &el.name;
+        match el.kind {
+            ElementKind::Mesh => {
+                v.push((format!("{n}.force"), Ch::Force(e), true));
+                v.push((format!("{n}.dte"), Ch::Dte(e), true));
+                v.push((format!("{n}.stiffness"), Ch::Stiffness(e), false));
+                if el.half_backlash > 0.0 {
+                    v.push((format!("{n}.contact"), Ch::Contact(e), true));
+                }
+            }
+            ElementKind::Coupling => {
+                v.push((format!("{n}.torque"), Ch::CouplingTorque(e), true));
+                v.push((format!("{n}.twist"), Ch::Twist(e), false));
+            }
+        }
+    }
+    v
+}
+
+/// Every channel name a model can record, default set first.
+#[must_use]
+pub fn available_channels(sys: &System) -> Vec<String> {
+    let t = channel_table(sys);
+    let mut out: Vec<String> = t.iter().filter(|c| c.2).map(|c| c.0.clone()).collect();
+    out.extend(t.iter().filter(|c| !c.2).map(|c| c.0.clone()));
+    out
+}
+
+/// Samples the requested channels at output times (the state there from the dense output).
+pub(super) struct Recorder<'s> {
+    chans: Vec<(Ch, usize)>,
+    pub(super) out: Vec<Channel>,
+    need_accel: bool,
+    sys: &'s System,
+    ydot: Vec<f64>,
+}
+
+impl<'s> Recorder<'s> {
+    pub(super) fn new(sys: &'s System, names: Option<&[String]>, n_out: usize) -> Result<Self, IntegrationError> {
+        let table = channel_table(sys);
+        let wanted: Vec<String> = match names {
+            Some(n) => n.to_vec(),
+            None => table.iter().filter(|c| c.2).map(|c| c.0.clone()).collect(),
+        };
+        let mut chans = vec![];
+        let mut out = vec![];
+        for name in wanted {
+            let Some((_, ch, _)) = table.iter().find(|c| c.0 == name) else {
+                let known: Vec<&str> = table.iter().map(|c| c.0.as_str()).collect();
+                return Err(IntegrationError::UnknownChannel { name, known: known.join(", ") });
+            };
+            let width = match ch {
+                Ch::Iabc(_) => 3,
+                Ch::Vdq(_) => 2,
+                _ => 1,
+            };
+            chans.push((*ch, width));
+            out.push(Channel { name, width, data: Vec::with_capacity(n_out * width) });
+        }
+        let need_accel = chans.iter().any(|c| matches!(c.0, Ch::Accel(_)));
+        Ok(Recorder { chans, out, need_accel, sys, ydot: vec![0.0; sys.n_states] })
+    }
+
+    pub(super) fn record(&mut self, dy: &mut Dynamics, t: f64, y: &[f64]) {
+        let sys = self.sys;
+        let nf = sys.n_free;
+        let (phi, w, _) = sys.profile.state(t);
+        if self.need_accel {
+            dy.rhs(t, y, &mut self.ydot);
+        }
+        let qd = |d: usize, dy: &Dynamics| -> (f64, f64, f64) {
+            if d < nf {
+                (y[d], y[nf + d], 0.0)
+            } else {
+                dy.prescribed(d, t)
+            }
+        };
+        for (ci, &(ch, _)) in self.chans.iter().enumerate() {
+            let data = &mut self.out[ci].data;
+            match ch {
+                Ch::Theta(d) => data.push(sys.kappa[d] * phi + qd(d, dy).0),
+                Ch::Speed(d) => data.push(sys.kappa[d] * w + qd(d, dy).1),
+                Ch::Accel(d) => {
+                    let a = if d < nf { self.ydot[nf + d] } else { qd(d, dy).2 };
+                    data.push(a + sys.kappa[d] * sys.profile.accel(t));
+                }
+                Ch::Id(m)
+                | Ch::Iq(m)
+                | Ch::Iabc(m)
+                | Ch::Vdq(m)
+                | Ch::Vd(m)
+                | Ch::Vq(m)
+                | Ch::Torque(m)
+                | Ch::Encoder(m) => {
+                    let mach = &sys.machines[m];
+                    let (q, u, _) = qd(mach.dof, dy);
+                    let theta = sys.kappa[mach.dof] * phi + q;
+                    let ev = dy.machine(m, t, y, sys.kappa[mach.dof] * w + u);
+                    match ch {
+                        Ch::Id(_) => data.push(ev.i_d),
+                        Ch::Iq(_) => data.push(ev.i_q),
+                        Ch::Iabc(_) => {
+                            data.extend_from_slice(&dq_to_abc_sample(ev.i_d, ev.i_q, mach.params.pole_pairs * theta))
+                        }
+                        Ch::Vdq(_) => data.extend_from_slice(&[ev.v_d, ev.v_q]),
+                        Ch::Vd(_) => data.push(ev.v_d),
+                        Ch::Vq(_) => data.push(ev.v_q),
+                        Ch::Torque(_) => data.push(ev.torque),
+                        _ => {
+                            let ppr = mach.encoder_ppr as f64;
+                            data.push((theta * ppr / (2.0 * PI)).floor() * 2.0 * PI / ppr);
+                        }
+                    }
+                }
+                Ch::Force(e)
+                | Ch::Dte(e)
+                | Ch::Stiffness(e)
+                | Ch::Contact(e)
+                | Ch::Twist(e)
+                | Ch::CouplingTorque(e) => {
+                    let (d, v) = dy.gap(e, t, y);
+                    data.push(match ch {
+                        Ch::Force(_) | Ch::CouplingTorque(_) => dy.element_force(e, d, v),
+                        Ch::Dte(_) | Ch::Twist(_) => d,
+                        Ch::Stiffness(_) => dy.stiffness()[e],
+                        _ => dy.modes.contact[e] as f64,
+                    });
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,126 @@
+//! Locating events inside a step: every event function a trial step passed, evaluated on the
+//! step's dense output, and the earliest root among them (Illinois regula falsi).
+
+use super::Stepper;
+use crate::dynamics::{Dynamics, EventFn, LinearEvent};
+
+/// An event function passed by a trial step, ready for the root finder.
+enum Located {
+    /// linear in the state: its dense-output coefficients ([`Stepper::project`])
+    Linear(LinearEvent, [f64; 5]),
+    /// any other, with the state entries it reads
+    General(EventFn, Vec<usize>),
+}
+
+/// The earliest root in `(t, t + h]` of the event functions the last trial step from `(t, y)`
+/// passed, on its dense output; `t + h` (or later) if none is found before the step's end.
+/// `ys` is scratch of the state's length.
+pub(super) fn earliest_root(
+    stepper: &dyn Stepper,
+    dy: &mut Dynamics,
+    t: f64,
+    y: &[f64],
+    h: f64,
+    ys: &mut Vec<f64>,
+) -> f64 {
+    let sys: &crate::model::System = dy.sys;
+    let profile = &sys.profile;
+    let evs = dy.passed_events(t, y, t + h, stepper.y_new());
+    // Each event function on the step's dense output: a linear one (a mesh switch) as
+    // one interpolated scalar, any other from the entries it reads.
+    let mut located: Vec<(f64, Located)> = evs
+        .iter()
+        .map(|ev| match dy.linear_event(ev) {
+            Some(lin) => {
+                let p = stepper.project(y, &lin.weights);
+                let (f0, f1) = (
+                    lin.value(profile, t, stepper.eval_projected(&p, 0.0)),
+                    lin.value(profile, t + h, stepper.eval_projected(&p, 1.0)),
+                );
+                // the secant's root: the order to search them in
+                let est = if f1 > f0 { t + h * (-f0 / (f1 - f0)).clamp(0.0, 1.0) } else { t };
+                (est, Located::Linear(lin, p))
+            }
+            None => (t + h, Located::General(*ev, dy.event_states(ev))),
+        })
+        .collect();
+    located.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut t_root = t + h;
+    for (_, ev) in &located {
+        let f = |tau: f64, dy: &mut Dynamics, ys: &mut Vec<f64>| match ev {
+            Located::Linear(lin, p) => lin.value(profile, tau, stepper.eval_projected(p, (tau - t) / h)),
+            Located::General(ev, idx) => {
+                // only the entries the event function reads are interpolated
+                stepper.interpolate_some(y, (tau - t) / h, idx, ys);
+                dy.event_value(ev, tau, ys)
+            }
+        };
+        // only the earliest root cuts the step: a function still short of its boundary
+        // there crosses later, and a later step finds it
+        if t_root < t + h && f(t_root, dy, ys) < 0.0 {
+            continue;
+        }
+        if let Some(r) = illinois(t, t_root, dy, ys, f) {
+            t_root = t_root.min(r);
+        }
+    }
+    t_root
+}
+
+/// Illinois (modified regula falsi) root of `f` on [a, b] with f(a) < 0 < f(b) expected.
+fn illinois<F>(a: f64, b: f64, dy: &mut Dynamics, ys: &mut Vec<f64>, mut f: F) -> Option<f64>
+where
+    F: FnMut(f64, &mut Dynamics, &mut Vec<f64>) -> f64,
+{
+    let (mut a, mut b) = (a, b);
+    let mut fa = f(a, dy, ys);
+    let mut fb = f(b, dy, ys);
+    if fa > 0.0 {
+        return Some(a);
+    }
+    if fb < 0.0 {
+        return None;
+    }
+    // to rounding: the step is cut at the root, and a switch late by even 5e-11 s (half the
+    // simultaneity window, tried) leaves an error of ~1.5e-6 of the mesh-force ripple on the
+    // testbed at rtol 1e-11, against 6e-10 at this tolerance
+    let tol = 1e-15f64.max(4.0 * f64::EPSILON * b.abs());
+    let mut side = 0;
+    for _ in 0..100 {
+        if b - a <= tol {
+            break;
+        }
+        let c = if fb != fa { (a * fb - b * fa) / (fb - fa) } else { 0.5 * (a + b) };
+        let c = c.clamp(a, b);
+        let fc = f(c, dy, ys);
+        if fc >= 0.0 {
+            b = c;
+            fb = fc;
+            if side == 1 {
+                fa *= 0.5;
+            }
+            side = 1;
+            // the secant of a nearly linear event function lands within the tolerance: close
+            // the bracket from the other side with one probe
+            if b - a > tol && f(c - tol, dy, ys) < 0.0 {
+                break;
+            }
+        } else {
+            a = c;
+            fa = fc;
+            if side == -1 {
+                fb *= 0.5;
+            }
+            side = -1;
+            if b - a > tol {
+                let fp = f(c + tol, dy, ys);
+                if fp >= 0.0 {
+                    b = c + tol;
+                    break;
+                }
+            }
+        }
+    }
+    // the far side of the bracket: the event is reached at the end of the redone step
+    Some(b)
+}
