@@ -132,7 +132,8 @@ mod tests {
 
     #[test]
     fn condition_one_load_resistance() {
-        // NUMERICS.md: 600 rpm, 12.1 N.m -> 16.69 ohm, i_q -3.534 A, i_d -3.964 A
+        // docs/model.md §3, "Load generator into the resistive bank": 600 rpm, 12.1 N.m ->
+        // 16.69 ohm, i_q -3.534 A, i_d -3.964 A
         let m = testbed();
         let w = 600.0 * PI / 30.0;
         let r = m.resistance_for_torque(12.1, w).unwrap();

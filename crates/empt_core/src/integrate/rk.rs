@@ -42,10 +42,7 @@ impl<T: Tableau> Rk<T> {
             abs,
             rel,
             rejected: 0,
-            #[cfg(target_arch = "x86_64")]
-            avx2: std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma"),
-            #[cfg(not(target_arch = "x86_64"))]
-            avx2: false,
+            avx2: crate::dynamics::simd::Fma::detect().is_some(),
             err_old: 1e-4,
             last_rejected: false,
             tableau: std::marker::PhantomData,

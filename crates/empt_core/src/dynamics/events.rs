@@ -1,0 +1,359 @@
+//! Events: the switch angles and backlash gaps whose boundaries change the modes, setting the
+//! modes from a state, and classifying a trial step ([`Crossing`]) with the event functions it
+//! passed ([`EventFn`], [`LinearEvent`]) for the root finder.
+
+use super::{Dynamics, ANGLE_TOL, EVENT_GROUP_TIME, GAP_TOL, TWO_PI};
+
+/// Where an event function stands at the end of a trial step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Crossing {
+    /// no boundary reached
+    None,
+    /// a boundary reached within tolerance: accept the step and switch
+    Landed,
+    /// a boundary passed by more than the tolerance at fraction-unknown time: locate the root
+    Passed,
+}
+
+impl Dynamics<'_> {
+    /// Drop every switch-time prediction (the nominal acceleration jumped: a profile breakpoint).
+    pub fn forget_predictions(&mut self) {
+        self.t_near.iter_mut().for_each(|x| *x = f64::NAN);
+        self.near_min = f64::NEG_INFINITY;
+    }
+
+    /// Unreduced switch angle and its rate.
+    #[inline]
+    pub fn switch_angle(&self, s: usize, t: f64, y: &[f64]) -> (f64, f64) {
+        let (phi, w, _) = self.sys.profile.state(t);
+        self.switch_angle_at(s, t, phi, w, y)
+    }
+
+    /// [`Self::switch_angle`] with the nominal angle and speed at `t` given.
+    #[inline]
+    pub fn switch_angle_at(&self, s: usize, t: f64, phi: f64, w: f64, y: &[f64]) -> (f64, f64) {
+        let sw = &self.sys.switches[s];
+        let nf = self.sys.n_free;
+        let mut a = sw.kappa_coef * phi + sw.offset;
+        let mut r = sw.kappa_coef * w;
+        for &(j, c) in &sw.coef {
+            if j < nf {
+                a += c * y[j];
+                r += c * y[nf + j];
+            } else {
+                let (q, u, _) = self.prescribed(j, t);
+                a += c * q;
+                r += c * u;
+            }
+        }
+        (a, r)
+    }
+
+    /// Backlash deflection and rate of element e.
+    pub fn gap(&mut self, e: usize, t: f64, y: &[f64]) -> (f64, f64) {
+        let (phi, w, _) = self.sys.profile.state(t);
+        let nf = self.sys.n_free;
+        if nf == self.sys.dofs.len() {
+            // every DOF free: read q and u in place
+            return self.deflection_in(e, &y[..nf], &y[nf..2 * nf], phi, w);
+        }
+        self.load_coordinates(t, y);
+        self.deflection(e, phi, w)
+    }
+
+    /// Set every mode from the state, taking at a boundary the mode the motion enters.
+    pub fn set_modes(&mut self, t: f64, y: &[f64]) -> bool {
+        let mut changed = false;
+        for s in 0..self.sys.switches.len() {
+            if !self.sys.switches[s].active {
+                continue;
+            }
+            let (a, r) = self.switch_angle(s, t, y);
+            let nudge = r.signum() * ANGLE_TOL.max(r.abs() * EVENT_GROUP_TIME);
+            let x = reduce(a + nudge);
+            let seg = self.sys.switches[s].segment_of(x) as u16;
+            if seg != self.modes.seg[s] {
+                changed = true;
+                // a switch's prediction is of its angle, which a mode change elsewhere does not
+                // move by more than the margin: only this one is stale
+                self.t_near[s] = f64::NAN;
+                self.near_min = f64::NEG_INFINITY;
+            }
+            self.modes.seg[s] = seg;
+        }
+        for e in 0..self.sys.elements.len() {
+            let b = self.sys.elements[e].half_backlash;
+            if b > 0.0 {
+                let (d, v) = self.gap(e, t, y);
+                let dn = d + v.signum() * GAP_TOL.max(v.abs() * EVENT_GROUP_TIME);
+                let c = if dn > b {
+                    1
+                } else if dn < -b {
+                    -1
+                } else {
+                    0
+                };
+                changed |= c != self.modes.contact[e];
+                self.modes.contact[e] = c;
+            }
+        }
+        if changed {
+            self.refresh_stiffness();
+        }
+        changed
+    }
+
+    /// Distance (along the motion) from a switch angle to its next boundary, and that boundary's
+    /// unreduced angle.
+    fn next_boundary(&self, s: usize, a: f64, r: f64) -> (f64, f64) {
+        let sw = &self.sys.switches[s];
+        let x = reduce(a);
+        let nudge = ANGLE_TOL.max(r.abs() * EVENT_GROUP_TIME);
+        let bps = &sw.breakpoints;
+        if r >= 0.0 {
+            let mut best = f64::INFINITY;
+            for &b in bps {
+                // ahead along the motion in [0, 2 pi); a boundary just passed (within the
+                // nudge, also across the wrap at 0 = 2 pi) is a turn away
+                let mut dist = b - x;
+                if dist < 0.0 {
+                    dist += TWO_PI;
+                }
+                if dist <= nudge {
+                    dist += TWO_PI;
+                }
+                best = best.min(dist);
+            }
+            (best, a + best)
+        } else {
+            let mut best = f64::INFINITY;
+            for &b in bps {
+                let mut dist = x - b;
+                if dist < 0.0 {
+                    dist += TWO_PI;
+                }
+                if dist <= nudge {
+                    dist += TWO_PI;
+                }
+                best = best.min(dist);
+            }
+            (best, a - best)
+        }
+    }
+
+    /// Classify where the event functions stand at the end of a trial step from (t0, y0) to
+    /// (t1, y1) with the modes held; returns the worst case.
+    pub fn check_step(&mut self, t0: f64, y0: &[f64], t1: f64, y1: &[f64]) -> Crossing {
+        self.scan_step(t0, y0, t1, y1, None)
+    }
+
+    /// The event functions a trial step passed beyond tolerance, each with the boundary it
+    /// passed, for the root finder.
+    pub fn passed_events(&mut self, t0: f64, y0: &[f64], t1: f64, y1: &[f64]) -> Vec<EventFn> {
+        let mut out = vec![];
+        self.scan_step(t0, y0, t1, y1, Some(&mut out));
+        out
+    }
+
+    /// One pass over every event function: the worst crossing, and (if `passed` is given) every
+    /// function passed beyond tolerance. Without `passed` it stops at the first pass.
+    fn scan_step(
+        &mut self,
+        t0: f64,
+        y0: &[f64],
+        t1: f64,
+        y1: &[f64],
+        mut passed: Option<&mut Vec<EventFn>>,
+    ) -> Crossing {
+        let mut worst = Crossing::None;
+        let (p0, w0, alpha0) = self.sys.profile.state(t0);
+        let (p1, w1, _) = self.sys.profile.state(t1);
+        // a prediction errs by far less than a step: a switch predicted beyond two steps even
+        // at its earliest is not checked, and when every switch is, none is
+        let horizon = 2.0 * (t1 - t0);
+        let skip_all = self.near_min - t0 > horizon;
+        let mut near_min = f64::INFINITY;
+        let n_scan = if skip_all { 0 } else { self.sys.switches.len() };
+        for s in 0..n_scan {
+            if !self.sys.switches[s].active {
+                continue;
+            }
+            if self.t_near[s] - t0 > horizon {
+                near_min = near_min.min(self.t_near[s]);
+                continue;
+            }
+            let (a0, r0) = self.switch_angle_at(s, t0, p0, w0, y0);
+            let sign = r0.signum();
+            let (dist, target) = self.next_boundary(s, a0, sign);
+            // the expected time of this switch at the present rate, with a margin of 5% for the
+            // vibration on top of it and twice what the nominal acceleration gains over the
+            // horizon (a run-up reaches the boundary by |a| dt^2 / 2r earlier): steps well
+            // short of it skip the switch
+            let dt_lin = if r0 == 0.0 { 0.0 } else { dist / r0.abs() };
+            let gain =
+                if r0 == 0.0 { 0.0 } else { (self.sys.switches[s].kappa_coef * alpha0).abs() * dt_lin / r0.abs() };
+            self.t_near[s] = t0 + (1.0 - 0.05 - gain) * dt_lin;
+            near_min = near_min.min(self.t_near[s]);
+            if self.t_near[s] - t0 > horizon {
+                continue; // as far as a cached prediction that would have been skipped
+            }
+            let (a1, _) = self.switch_angle_at(s, t1, p1, w1, y1);
+            let travel = (a1 - a0) * sign;
+            let tol = ANGLE_TOL.max(r0.abs() * EVENT_GROUP_TIME);
+            let (c, ev) = if travel > dist + tol {
+                (Crossing::Passed, Some(EventFn::Angle { s, target, sign }))
+            } else if travel >= dist - tol {
+                (Crossing::Landed, None)
+            } else {
+                // backwards past the previous boundary (the angle rate reversed)
+                let (back, target_b) = self.next_boundary(s, a0, -sign);
+                if -travel > back + tol {
+                    (Crossing::Passed, Some(EventFn::Angle { s, target: target_b, sign: -sign }))
+                } else {
+                    (Crossing::None, None)
+                }
+            };
+            worst = worse(worst, c);
+            match (&mut passed, ev) {
+                (Some(list), Some(ev)) => list.push(ev),
+                (None, _) if worst == Crossing::Passed => {
+                    // the scan stops short: the least prediction is not known
+                    self.near_min = f64::NEG_INFINITY;
+                    return worst;
+                }
+                _ => {}
+            }
+        }
+        if !skip_all {
+            self.near_min = near_min;
+        }
+        for e in 0..self.sys.elements.len() {
+            let b = self.sys.elements[e].half_backlash;
+            if b <= 0.0 {
+                continue;
+            }
+            let (d1, v1) = self.gap(e, t1, y1);
+            let tol = GAP_TOL.max(v1.abs() * EVENT_GROUP_TIME);
+            // (distance past the boundary, the boundary, direction of the crossing)
+            let candidates: [(f64, f64, f64); 2] = match self.modes.contact[e] {
+                1 => [(b - d1, b, -1.0), (f64::NEG_INFINITY, 0.0, 0.0)],
+                -1 => [(d1 + b, -b, 1.0), (f64::NEG_INFINITY, 0.0, 0.0)],
+                _ => [(d1 - b, b, 1.0), (-b - d1, -b, -1.0)],
+            };
+            for (over, target, sign) in candidates {
+                let c = classify(over, tol);
+                worst = worse(worst, c);
+                match &mut passed {
+                    Some(list) if c == Crossing::Passed => list.push(EventFn::Gap { e, target, sign }),
+                    None if worst == Crossing::Passed => return worst,
+                    _ => {}
+                }
+            }
+        }
+        worst
+    }
+
+    /// The state entries an event function reads (its value depends on no other).
+    #[must_use]
+    pub fn event_states(&self, ev: &EventFn) -> Vec<usize> {
+        let nf = self.sys.n_free;
+        let row = match *ev {
+            EventFn::Angle { s, .. } => &self.sys.switches[s].coef,
+            EventFn::Gap { e, .. } => &self.sys.elements[e].row,
+        };
+        row.iter().filter(|&&(j, _)| j < nf).map(|&(j, _)| j).collect()
+    }
+
+    /// The event function as a linear form in the state, when it is one: an angle switch
+    /// whose coordinates are all free DOFs. (Backlash gaps and switches on driven DOFs are not.)
+    #[must_use]
+    pub fn linear_event(&self, ev: &EventFn) -> Option<LinearEvent> {
+        let nf = self.sys.n_free;
+        match *ev {
+            EventFn::Angle { s, target, sign } => {
+                let sw = &self.sys.switches[s];
+                if sw.coef.iter().any(|&(j, _)| j >= nf) {
+                    return None;
+                }
+                Some(LinearEvent {
+                    weights: sw.coef.clone(),
+                    kappa_coef: sw.kappa_coef,
+                    offset: sw.offset,
+                    target,
+                    sign,
+                })
+            }
+            EventFn::Gap { .. } => None,
+        }
+    }
+
+    /// Value of an event function (< 0 before the event) at (t, y).
+    pub fn event_value(&mut self, ev: &EventFn, t: f64, y: &[f64]) -> f64 {
+        match *ev {
+            EventFn::Angle { s, target, sign } => (self.switch_angle(s, t, y).0 - target) * sign,
+            EventFn::Gap { e, target, sign } => (self.gap(e, t, y).0 - target) * sign,
+        }
+    }
+}
+
+/// An event function located by the root finder.
+#[derive(Debug, Clone, Copy)]
+pub enum EventFn {
+    Angle { s: usize, target: f64, sign: f64 },
+    Gap { e: usize, target: f64, sign: f64 },
+}
+
+/// An event function linear in the state, `sign (kappa_coef phi(t) + offset + sum_j w_j y_j -
+/// target)`: the same value as [`Dynamics::event_value`], from `sum_j w_j y_j` (which a stepper
+/// can interpolate as one scalar).
+#[derive(Debug, Clone)]
+pub struct LinearEvent {
+    /// (state index, weight)
+    pub weights: Vec<(usize, f64)>,
+    kappa_coef: f64,
+    offset: f64,
+    target: f64,
+    sign: f64,
+}
+
+impl LinearEvent {
+    /// The event function at `t` where the state's combination `sum_j w_j y_j` is `lin`.
+    #[inline]
+    #[must_use]
+    pub fn value(&self, profile: &crate::profile::SpeedProfile, t: f64, lin: f64) -> f64 {
+        ((self.kappa_coef * profile.angle(t) + self.offset + lin) - self.target) * self.sign
+    }
+}
+
+fn worse(a: Crossing, b: Crossing) -> Crossing {
+    match (a, b) {
+        (Crossing::Passed, _) | (_, Crossing::Passed) => Crossing::Passed,
+        (Crossing::Landed, _) | (_, Crossing::Landed) => Crossing::Landed,
+        _ => Crossing::None,
+    }
+}
+
+/// `over` > 0 means past the boundary by that much.
+fn classify(over: f64, tol: f64) -> Crossing {
+    if over > tol {
+        Crossing::Passed
+    } else if over >= -tol {
+        Crossing::Landed
+    } else {
+        Crossing::None
+    }
+}
+
+/// `x` reduced to [0, 2 pi): a floor instead of libm's fmod, which costs hundreds of
+/// instructions for arguments of thousands of radians; the rounding is far below the angle's own.
+#[inline]
+fn reduce(x: f64) -> f64 {
+    let r = x - TWO_PI * (x * (1.0 / TWO_PI)).floor();
+    if r < 0.0 {
+        0.0
+    } else if r >= TWO_PI {
+        r - TWO_PI
+    } else {
+        r
+    }
+}

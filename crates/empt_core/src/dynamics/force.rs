@@ -1,0 +1,231 @@
+//! Element deflections and forces, (4.5) with backlash; the element stiffnesses from the modes;
+//! the plain elements' forces assembled once into a CSR matrix (and, for small models on CPUs
+//! with AVX2 and FMA, a dense copy of it, [`DenseForce`]).
+
+use super::simd::{self, Fma};
+use super::Dynamics;
+use crate::model::{StiffnessLaw, System};
+
+/// A plain element (force `k d + c d'`, `d = a^T q`) and, for each pair (a, b) of its row
+/// entries (row-major, `len x len`), the slot of `K[a][b]` in the assembled matrix (`None` if
+/// row a is a prescribed DOF).
+#[derive(Debug, Clone)]
+pub(super) struct AssembledElement {
+    pub(super) element: usize,
+    coef: Vec<f64>,
+    slot: Vec<Option<usize>>,
+}
+
+impl AssembledElement {
+    /// Add `value * a a^T` (the element's stiffness or damping pattern) into `target`.
+    pub(super) fn scatter(&self, value: f64, target: &mut [f64]) {
+        let n = self.coef.len();
+        for (ab, slot) in self.slot.iter().enumerate() {
+            if let Some(s) = *slot {
+                target[s] += value * self.coef[ab / n] * self.coef[ab % n];
+            }
+        }
+    }
+}
+
+/// `K` and `C` of the plain elements, rows = free DOFs, columns = all DOFs, in CSR: the
+/// plain elements' generalised forces are `-(K q + C u)`. A planetary stage couples each planet
+/// with its sun and carrier only, so the pattern stays sparse (nnz ~ 4 per DOF) for long chains.
+#[derive(Debug, Clone, Default)]
+pub(super) struct ForceMatrix {
+    pub(super) start: Vec<usize>,
+    pub(super) col: Vec<usize>,
+    pub(super) k: Vec<f64>,
+    pub(super) c: Vec<f64>,
+}
+
+impl ForceMatrix {
+    /// The pattern of the given elements' rows, and the elements with their slots in it (values
+    /// zero).
+    pub(super) fn pattern(sys: &System, elements: &[usize]) -> (ForceMatrix, Vec<AssembledElement>) {
+        let nf = sys.n_free;
+        let mut cols: Vec<Vec<usize>> = vec![vec![]; nf];
+        for &e in elements {
+            for &(i, _) in &sys.elements[e].row {
+                for &(j, _) in &sys.elements[e].row {
+                    if i < nf && !cols[i].contains(&j) {
+                        cols[i].push(j);
+                    }
+                }
+            }
+        }
+        let mut m = ForceMatrix::default();
+        m.start.push(0);
+        for c in &mut cols {
+            c.sort_unstable();
+            m.col.extend_from_slice(c);
+            m.start.push(m.col.len());
+        }
+        m.k = vec![0.0; m.col.len()];
+        m.c = vec![0.0; m.col.len()];
+        let slot_of = |i: usize, j: usize| -> Option<usize> {
+            (i < nf).then(|| {
+                let (a, b) = (m.start[i], m.start[i + 1]);
+                a + m.col[a..b].binary_search(&j).expect("pattern holds every pair")
+            })
+        };
+        let assembled = elements
+            .iter()
+            .map(|&e| {
+                let row = &sys.elements[e].row;
+                AssembledElement {
+                    element: e,
+                    coef: row.iter().map(|r| r.1).collect(),
+                    slot: row
+                        .iter()
+                        .flat_map(|&(i, _)| row.iter().map(move |&(j, _)| (i, j)))
+                        .map(|(i, j)| slot_of(i, j))
+                        .collect(),
+                }
+            })
+            .collect();
+        (m, assembled)
+    }
+}
+
+/// The assembled forces as one dense, column-major matrix `-[K C]` (rows padded to a multiple of
+/// 4) applied to `[q; u]` with AVX2 and FMA: for the small models this is meant for (up to 32
+/// free DOFs; the testbed has 13) the dense product in 4-wide fused multiply-adds costs fewer
+/// instructions than the CSR pass, whose cost is in its index loads.
+#[derive(Debug, Clone)]
+pub(super) struct DenseForce {
+    /// padded row count
+    rows: usize,
+    nf: usize,
+    m: Vec<f64>,
+    fma: Fma,
+}
+
+impl DenseForce {
+    /// `None` above 32 free DOFs or without AVX2 and FMA.
+    pub(super) fn new(mat: &ForceMatrix, nf: usize) -> Option<Self> {
+        let fma = Fma::detect()?;
+        let rows = nf.div_ceil(4) * 4;
+        if nf == 0 || rows > simd::MAX_ROWS {
+            return None;
+        }
+        let mut d = DenseForce { rows, nf, m: vec![0.0; rows * 2 * nf], fma };
+        for i in 0..nf {
+            for s in mat.start[i]..mat.start[i + 1] {
+                d.m[(nf + mat.col[s]) * rows + i] = -mat.c[s];
+            }
+        }
+        d.load(mat);
+        Some(d)
+    }
+
+    /// Copy the stiffness columns from the CSR matrix.
+    fn load(&mut self, mat: &ForceMatrix) {
+        let (rows, nf) = (self.rows, self.nf);
+        self.m[..rows * nf].iter_mut().for_each(|x| *x = 0.0);
+        for i in 0..nf {
+            for s in mat.start[i]..mat.start[i + 1] {
+                self.m[mat.col[s] * rows + i] = -mat.k[s];
+            }
+        }
+    }
+
+    /// `force = -(K q + C u)` with `qu = [q; u]`.
+    pub(super) fn apply(&self, qu: &[f64], force: &mut [f64]) {
+        assert!(qu.len() == 2 * self.nf && force.len() == self.nf);
+        simd::dense_product(self.fma, self.rows, &self.m, qu, force);
+    }
+}
+
+impl Dynamics<'_> {
+    /// Current stiffness of every element.
+    #[must_use]
+    pub fn stiffness(&self) -> &[f64] {
+        &self.kel
+    }
+
+    /// Override the element stiffnesses (linearisation at mean stiffness, say); the modes are
+    /// left as they are until the next [`Self::set_modes`].
+    pub fn set_stiffness(&mut self, kel: &[f64]) {
+        self.kel.copy_from_slice(kel);
+        self.assemble_stiffness();
+    }
+
+    fn assemble_stiffness(&mut self) {
+        self.mat.k.iter_mut().for_each(|x| *x = 0.0);
+        for ae in &self.assembled {
+            ae.scatter(self.kel[ae.element], &mut self.mat.k);
+        }
+        if let Some(dense) = &mut self.dense {
+            dense.load(&self.mat);
+        }
+    }
+
+    /// Recompute element stiffnesses from the modes.
+    pub fn refresh_stiffness(&mut self) {
+        for (i, e) in self.sys.elements.iter().enumerate() {
+            self.kel[i] = match &e.law {
+                StiffnessLaw::Constant(k) => *k,
+                StiffnessLaw::Switched { switch, levels, faults } => {
+                    let seg = self.modes.seg[*switch] as usize;
+                    let base = levels[seg.min(levels.len() - 1)];
+                    let mut k = base;
+                    for f in faults {
+                        if self.modes.seg[f.switch] == 0 {
+                            // the drop depends on the contact zone: double contact at above-mean levels
+                            k -= if base > e.mean_k { f.drop_double } else { f.drop_single };
+                        }
+                    }
+                    k.max(0.0)
+                }
+            };
+        }
+        self.assemble_stiffness();
+    }
+
+    /// Deflection and its rate of element `e` (transmission error subtracted).
+    #[inline]
+    pub fn deflection(&self, e: usize, phi: f64, w: f64) -> (f64, f64) {
+        self.deflection_in(e, &self.q, &self.u, phi, w)
+    }
+
+    /// [`Self::deflection`] from the coordinates `q`, `u` (of every DOF the element reads).
+    #[inline]
+    pub(super) fn deflection_in(&self, e: usize, q: &[f64], u: &[f64], phi: f64, w: f64) -> (f64, f64) {
+        let el = &self.sys.elements[e];
+        let mut d = 0.0;
+        let mut v = 0.0;
+        for &(j, c) in &el.row {
+            d += c * q[j];
+            v += c * u[j];
+        }
+        for te in &el.te {
+            let (s, c) = (te.rate * phi + te.phase).sin_cos();
+            d -= te.amplitude * s;
+            v -= te.amplitude * te.rate * w * c;
+        }
+        (d, v)
+    }
+
+    /// Elastic + dissipative force of an element along its deflection, (4.5) with backlash.
+    #[inline]
+    pub fn element_force(&self, e: usize, d: f64, v: f64) -> f64 {
+        let el = &self.sys.elements[e];
+        let k = self.kel[e];
+        if el.half_backlash > 0.0 {
+            match self.modes.contact[e] {
+                1 => k * (d - el.half_backlash) + el.damping * v,
+                -1 => k * (d + el.half_backlash) + el.damping * v,
+                _ => {
+                    if el.damping_in_gap {
+                        el.damping * v
+                    } else {
+                        0.0
+                    }
+                }
+            }
+        } else {
+            k * d + el.damping * v
+        }
+    }
+}

@@ -1,0 +1,130 @@
+//! The AVX2/FMA kernels, and a portable fallback beside them with the same API.
+//!
+//! [`Fma`] is a token that the CPU runs the fused 4-wide kernels: on x86_64 it is detected at
+//! run time (AVX2 and FMA), elsewhere the fallback never hands one out, so callers keep their
+//! scalar paths and compute what they computed before. Every kernel takes the token, so a safe
+//! call cannot reach an instruction the CPU lacks.
+//!
+//! The fallback computes the same sums in the same order with scalar fused multiply-adds
+//! (`f64::mul_add`), so where both run their results are equal to the bit (tested below).
+
+#[cfg(target_arch = "x86_64")]
+pub(crate) use x86::{dense_product, Fma};
+
+#[cfg(not(target_arch = "x86_64"))]
+pub(crate) use portable::{dense_product, Fma};
+
+/// The largest row count of [`dense_product`].
+pub(crate) const MAX_ROWS: usize = 32;
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use super::MAX_ROWS;
+    use std::arch::x86_64::{_mm256_fmadd_pd, _mm256_loadu_pd, _mm256_set1_pd, _mm256_setzero_pd, _mm256_storeu_pd};
+
+    /// The CPU has AVX2 and FMA.
+    #[derive(Debug, Clone, Copy)]
+    pub(crate) struct Fma(());
+
+    impl Fma {
+        /// `Some` on a CPU with AVX2 and FMA (run-time detection, cached by std).
+        #[must_use]
+        pub(crate) fn detect() -> Option<Fma> {
+            (std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma"))
+                .then_some(Fma(()))
+        }
+    }
+
+    /// `out = M x` for `M` column-major with `rows` rows (a multiple of 4, at most
+    /// [`MAX_ROWS`]) and `x.len()` columns; `out` takes the first `out.len() <= rows` rows.
+    /// Each row is a chain of fused multiply-adds over the columns in order, from zero.
+    pub(crate) fn dense_product(_: Fma, rows: usize, m: &[f64], x: &[f64], out: &mut [f64]) {
+        assert!(rows % 4 == 0 && rows <= MAX_ROWS && m.len() == rows * x.len() && out.len() <= rows);
+        // SAFETY: the token exists only on a CPU with AVX2 and FMA; the lengths are asserted
+        unsafe {
+            match rows {
+                4 => product::<1>(m, x, out),
+                8 => product::<2>(m, x, out),
+                12 => product::<3>(m, x, out),
+                16 => product::<4>(m, x, out),
+                20 => product::<5>(m, x, out),
+                24 => product::<6>(m, x, out),
+                28 => product::<7>(m, x, out),
+                _ => product::<8>(m, x, out),
+            }
+        }
+    }
+
+    /// The product with `V` 4-wide vectors per column (`rows = 4 V`, fixed at compile time), so
+    /// the accumulators stay in registers: per column one broadcast and `V` fused multiply-adds.
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn product<const V: usize>(m: &[f64], x: &[f64], out: &mut [f64]) {
+        debug_assert!(4 * V <= MAX_ROWS && m.len() == 4 * V * x.len() && out.len() <= 4 * V);
+        let mut acc = [_mm256_setzero_pd(); V];
+        let mut p = m.as_ptr();
+        for &xj in x {
+            let xv = _mm256_set1_pd(xj);
+            for (v, a) in acc.iter_mut().enumerate() {
+                // SAFETY: column j of `m` is m[4 V j .. 4 V (j + 1)], and m.len() = 4 V x.len()
+                // (asserted in `dense_product`)
+                *a = _mm256_fmadd_pd(unsafe { _mm256_loadu_pd(p.add(4 * v)) }, xv, *a);
+            }
+            p = unsafe { p.add(4 * V) };
+        }
+        let mut buf = [0.0f64; MAX_ROWS];
+        for (v, a) in acc.iter().enumerate() {
+            // SAFETY: 4 V <= MAX_ROWS
+            unsafe { _mm256_storeu_pd(buf.as_mut_ptr().add(4 * v), *a) };
+        }
+        out.copy_from_slice(&buf[..out.len()]);
+    }
+}
+
+/// The fallback: the same API and the same sums, one scalar fused multiply-add at a time.
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+mod portable {
+    use super::MAX_ROWS;
+
+    /// Never constructed by [`Fma::detect`] here: without the x86 kernels the callers keep their
+    /// scalar paths. (The tests construct one to compare the two kernels.)
+    #[derive(Debug, Clone, Copy)]
+    pub(crate) struct Fma(pub(super) ());
+
+    impl Fma {
+        #[must_use]
+        pub(crate) fn detect() -> Option<Fma> {
+            None
+        }
+    }
+
+    /// As the x86_64 `dense_product`: `out = M x`, each row a chain of fused multiply-adds over
+    /// the columns in order, from zero.
+    pub(crate) fn dense_product(_: Fma, rows: usize, m: &[f64], x: &[f64], out: &mut [f64]) {
+        assert!(rows % 4 == 0 && rows <= MAX_ROWS && m.len() == rows * x.len() && out.len() <= rows);
+        let mut acc = [0.0f64; MAX_ROWS];
+        for (col, &xj) in m.chunks_exact(rows).zip(x) {
+            for (a, &mij) in acc.iter_mut().zip(col) {
+                *a = mij.mul_add(xj, *a);
+            }
+        }
+        out.copy_from_slice(&acc[..out.len()]);
+    }
+}
+
+#[cfg(all(test, target_arch = "x86_64"))]
+mod tests {
+    #[test]
+    fn portable_product_equals_the_avx2_kernel_to_the_bit() {
+        let Some(fma) = super::x86::Fma::detect() else { return };
+        let token = super::portable::Fma(());
+        for rows in (4..=super::MAX_ROWS).step_by(4) {
+            let cols = 2 * rows - 3;
+            let m: Vec<f64> = (0..rows * cols).map(|i| ((i * 7919) % 1013) as f64 / 97.0 - 5.0).collect();
+            let x: Vec<f64> = (0..cols).map(|j| 1.0 / (j as f64 + 0.3)).collect();
+            let (mut a, mut b) = (vec![0.0; rows - 1], vec![0.0; rows - 1]);
+            super::x86::dense_product(fma, rows, &m, &x, &mut a);
+            super::portable::dense_product(token, rows, &m, &x, &mut b);
+            assert!(a.iter().zip(&b).all(|(p, q)| p.to_bits() == q.to_bits()), "rows {rows}");
+        }
+    }
+}
