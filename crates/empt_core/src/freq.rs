@@ -140,3 +140,16 @@ pub fn bearing_frequencies(
         ftf_hz: 0.5 * fr * (1.0 - g),
     })
 }
+
+/// Rate at which a damaged tooth is met, in the unit of `mesh_rate` (Hz, or per radian of a
+/// reference rotation): once every `gear_teeth` mesh cycles of each mesh passing it, times
+/// `passes`, the meshes that pass it (the P planets for an annulus or sun tooth, else 1).
+///
+/// ```
+/// // testbed stage 1: 210 Hz mesh, 84-tooth annulus passed by 4 planets
+/// assert_eq!(empt_core::freq::tooth_fault_rate(210.0, 84.0, 4.0), 10.0);
+/// ```
+#[must_use]
+pub fn tooth_fault_rate(mesh_rate: f64, gear_teeth: f64, passes: f64) -> f64 {
+    mesh_rate / gear_teeth * passes
+}

@@ -4,12 +4,16 @@
 //! gearbox fault detection from stator current. Pure Rust; the Python binding lives in `empt_py`.
 //!
 //! - [`spec`]: the serialisable component description of a power-train;
-//! - [`model`]: assembly of a component graph into a [`model::System`] (DOFs, elements, switches);
-//! - [`integrate`]: event-aware integrators (generalized-alpha implicit, Dormand-Prince explicit);
+//! - [`system`]: assembly of a component graph into a [`system::System`] (DOFs, elements,
+//!   switches, rigid-body mode), one file per component type in `components/` (re-exported
+//!   under its former path [`model`]);
+//! - [`dynamics`]: the equations of motion and their event functions;
+//! - [`integrate`]: event-aware integrators (generalized-alpha implicit, Runge-Kutta explicit);
 //! - [`modal`]: modes, two-mass reduction and transfer functions;
 //! - [`signal`]: the resonance-residual fault-detection pipeline;
 //! - [`freq`]: characteristic fault frequencies; [`rattle`]: gear-rattle analysis.
 
+pub(crate) mod components;
 pub mod drag;
 pub mod dynamics;
 pub mod error;
@@ -23,5 +27,6 @@ pub mod rattle;
 pub mod signal;
 pub mod spec;
 pub mod sweep;
+pub mod system;
 
 pub use error::{EmptError, Result};

@@ -1,0 +1,18 @@
+//! A lumped rotational inertia: one port, its name.
+
+use super::Assemble;
+use crate::error::{check_positive, ModelError};
+use crate::spec::InertiaSpec;
+use crate::system::builder::Builder;
+
+impl Assemble for InertiaSpec {
+    fn type_name(&self) -> &'static str {
+        "inertia"
+    }
+
+    fn add_ports(&self, b: &mut Builder, f: &str) -> Result<(), ModelError> {
+        check_positive(&format!("{f}.inertia"), self.inertia)?;
+        b.node(self.name.clone(), self.inertia);
+        Ok(())
+    }
+}
