@@ -4,7 +4,7 @@
 
 use super::simd::{self, Fma};
 use super::Dynamics;
-use crate::model::{StiffnessLaw, System};
+use crate::system::{StiffnessLaw, System};
 
 /// A plain element (force `k d + c d'`, `d = a^T q`) and, for each pair (a, b) of its row
 /// entries (row-major, `len x len`), the slot of `K[a][b]` in the assembled matrix (`None` if

@@ -21,7 +21,7 @@ pub(crate) mod simd;
 
 pub use events::{Crossing, EventFn, LinearEvent};
 
-use crate::model::{MachineDrive, System};
+use crate::system::{MachineDrive, System};
 use force::{AssembledElement, DenseForce, ForceMatrix};
 
 const TWO_PI: f64 = 2.0 * std::f64::consts::PI;

@@ -3,7 +3,7 @@
 //! (PMSM Park model (2.9-2.14) under vector control or a resistive load, diesel engine (2.1-2.2)).
 
 use super::{Dynamics, MachineEval};
-use crate::model::MachineDrive;
+use crate::system::MachineDrive;
 
 impl Dynamics<'_> {
     /// Machine equations at absolute mechanical speed `w_m`.

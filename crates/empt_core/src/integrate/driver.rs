@@ -9,7 +9,7 @@ use super::tableau::{Dp5, Ts5};
 use super::{all_finite, initial_state, root, Method, SimOptions, SimOutput, Stats, Stepper};
 use crate::dynamics::{Crossing, Dynamics};
 use crate::error::{EmptError, IntegrationError};
-use crate::model::{MachineDrive, System};
+use crate::system::{MachineDrive, System};
 use std::f64::consts::PI;
 
 /// Smallest step (s) before a run gives up.

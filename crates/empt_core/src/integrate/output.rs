@@ -3,8 +3,8 @@
 
 use crate::dynamics::Dynamics;
 use crate::error::IntegrationError;
-use crate::model::{ElementKind, MachineDrive, System};
 use crate::signal::dq_to_abc_sample;
+use crate::system::{ElementKind, MachineDrive, System};
 use std::f64::consts::PI;
 
 /// Counters of a run.

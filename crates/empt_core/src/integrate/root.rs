@@ -23,7 +23,7 @@ pub(super) fn earliest_root(
     h: f64,
     ys: &mut Vec<f64>,
 ) -> f64 {
-    let sys: &crate::model::System = dy.sys;
+    let sys: &crate::system::System = dy.sys;
     let profile = &sys.profile;
     let evs = dy.passed_events(t, y, t + h, stepper.y_new());
     // Each event function on the step's dense output: a linear one (a mesh switch) as

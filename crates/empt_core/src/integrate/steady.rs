@@ -4,7 +4,7 @@
 
 use crate::dynamics::Dynamics;
 use crate::error::ModelError;
-use crate::model::{MachineDrive, System};
+use crate::system::{MachineDrive, System};
 use nalgebra::DVector;
 
 /// Steady operating point: rigid rotation at the initial nominal speed, static element
