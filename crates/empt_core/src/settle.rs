@@ -45,7 +45,7 @@ pub fn settle_time(sys: &System) -> Result<Settle, EmptError> {
     dy.set_modes(0.0, &y0);
     let mut jac = DMatrix::<f64>::zeros(n, n);
     let (mut yp, mut fp, mut fm) = (y0.clone(), vec![0.0; n], vec![0.0; n]);
-    let (abs, _) = crate::integrate::state_scales(sys);
+    let (abs, _) = crate::integrate::driver::state_scales(sys);
     for j in 0..n {
         // central differences, a step on the state's own scale
         let d = 1e-6 * (y0[j].abs() + abs[j].max(1e-12) * 1e3);
