@@ -153,7 +153,7 @@ def _integrate(y0, duration, fs, m, rec_el, n, J, rows_i, rows_c, rows_n, C, lev
     nsw = sw_b1.shape[0]
     seg = np.zeros(nsw, np.int64)
     target = np.zeros(nsw)
-    # modes and next boundaries at t = 0, entering side at a boundary (dynamics.rs set_modes)
+    # modes and next boundaries at t = 0, entering side at a boundary (dynamics/ set_modes)
     for s in range(nsw):
         a, r = _angle(s, 0.0, y, n, sw_i, sw_c, sw_n, sw_offset, sw_rate, w0)
         nud = max(ANGLE_TOL, abs(r) * EVENT_GROUP_TIME)

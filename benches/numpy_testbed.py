@@ -31,7 +31,7 @@ import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
 TWO_PI = 2.0 * math.pi
-ANGLE_TOL = 1e-9  # rad: a boundary within this counts as reached (dynamics.rs)
+ANGLE_TOL = 1e-9  # rad: a boundary within this counts as reached (crates/empt_core/src/dynamics/events.rs)
 EVENT_GROUP_TIME = 1e-10  # s: events closer than this are simultaneous
 
 
@@ -405,7 +405,7 @@ class NumpyTestbed:
 
 
 def error_scales(tb: NumpyTestbed) -> np.ndarray:
-    """Absolute error scale of each state, as the core's (integrate.rs `state_scales`): angles
+    """Absolute error scale of each state, as the core's (integrate/driver.rs `state_scales`): angles
     1e-5 rad, speeds 2 pi 1000 x 1e-5 rad/s, fluxes lambda_f, speed integrator 1 A, current
     integrators 10 V. Multiply by rtol for an `atol`."""
     n = tb.n_free

@@ -138,7 +138,9 @@ def test_demo_with_stand_in_core(fake, monkeypatch, capsys, tmp_path):
                            fault_frequency_hz=None, **kw):
         seen.setdefault("calls", []).append((current.shape, fs, mesh_frequency_hz,
                                              fault_frequency_hz))
-        return types.SimpleNamespace(fi=1e-3 * len(seen["calls"]), fi_existing=2e-3)
+        return types.SimpleNamespace(fi=1e-3 * len(seen["calls"]), fi_existing=2e-3,
+                                     fi_tsa=5e-4 * len(seen["calls"]),
+                                     params={"n_revs": 15, "n_periods": 3})
 
     monkeypatch.setattr(empt.cli.simulation, "resonance_residual", resonance_residual)
     out_dir = tmp_path / "demo"
@@ -149,9 +151,10 @@ def test_demo_with_stand_in_core(fake, monkeypatch, capsys, tmp_path):
     faults = [load_result(out_dir / f"{k}.npz").model["stage2"]["faults"]
               for k in ("healthy", "faulty")]
     assert faults[0] == [] and faults[1][0]["stiffness_drop"] == 2e7
-    # indicator got the phase currents after the 1 s settle and the core's frequencies
-    assert seen["calls"][0] == ((1000, 3), 2000.0, 210.0, 10.0)
-    assert "ratio" in out and "447.0 Hz" in out
+    # indicator got every phase-current sample (records start settled) and the core's frequencies
+    assert seen["calls"][0] == ((3000, 3), 2000.0, 210.0, 10.0)
+    # fake FIs 1e-3 and 2e-3: a ratio of 2, not above the 2x alarm
+    assert "ratio" in out and "447.0 Hz" in out and "verdict: not detected" in out
     for name in ("mode_shapes.png", "current_spectrum_iq.png", "current_spectrum_phase_a.png",
                  "waveforms_healthy.png", "waveforms_faulty.png"):
         assert (out_dir / name).stat().st_size > 1000, name

@@ -37,8 +37,9 @@ def register(subparsers) -> None:
                    help="operating condition of Table 5.4 (default I)")
     p.add_argument("--stiffness-drop", type=float, default=2e7,
                    help="fault stiffness drop, N/m (default 2e7)")
-    p.add_argument("--settle", type=float, default=1.0,
-                   help="start-up time left out of spectra and indicators, s (default 1)")
+    p.add_argument("--settle", type=float, default=0.0,
+                   help="time left out at the start of spectra and indicators, s (default 0: "
+                        "simulated records start settled)")
     p.add_argument("--method", choices=("galpha", "dopri5", "tsit5"), help="integrator")
     p.add_argument("--dt", type=float, help="integration step, s")
     p.add_argument("--save", action="store_true", help="also write healthy.npz and faulty.npz")
@@ -147,7 +148,15 @@ def _indicator(res, op: Dict[str, Any], settle: float, stage: str = "stage2"):
         kwargs["mesh_frequency_hz"] = op[f"{stage}.mesh_frequency_hz"]
     if f"{stage}.fault_frequency_hz" in op:
         kwargs["fault_frequency_hz"] = op[f"{stage}.fault_frequency_hz"]
+    if f"{stage}.period_s" in op and "generator.speed_rpm" in op:
+        # whole carrier revolutions: the gearbox's period in generator revolutions
+        kwargs["period_revs"] = op[f"{stage}.period_s"] * abs(op["generator.speed_rpm"]) / 60.0
     return resonance_residual(current, angle, res.fs, **kwargs)
+
+
+#: alarm when the cracked run's FI exceeds this multiple of the healthy run's (the thesis's
+#: measured faulty/healthy ratios of FI were 1.35-1.71, Table 5.5)
+DEMO_ALARM_RATIO = 2.0
 
 
 def cmd_demo(args) -> int:
@@ -187,15 +196,28 @@ def cmd_demo(args) -> int:
     ind = {label: _indicator(res, op, args.settle) for label, res in runs.items()}
     if ind["healthy"] is not None and ind["faulty"] is not None:
         h, f = ind["healthy"], ind["faulty"]
+        p = h.params
         print("\nfault indicators (resonance residual, 400-500 Hz band):")
-        print(f"  {'':10} {'proposed FI':>12} {'existing':>12}")
+        print("  FI (5.18) is the peak-to-peak of the generator's i_q after the mesh lines are removed and")
+        print("  only the gearbox-generator resonance band is kept, over the sum of the first mesh-harmonic")
+        print("  amplitudes; FI on TSA is the same on the average over whole carrier revolutions; 'existing'")
+        print("  is the fault-frequency line over the same sum.")
+        periods = f", {p['n_periods']} carrier revolutions" if p.get("n_periods") else ""
+        print(f"  window: {p['n_revs']} generator revolutions{periods}, records start settled"
+              f" (pre-roll {runs['healthy'].options.get('settle', 0.0):.2f} s), --settle {args.settle:g} s dropped")
+        print(f"  {'':10} {'FI':>12} {'FI on TSA':>12} {'existing':>12}")
         for label in ("healthy", "faulty"):
             r = ind[label]
-            print(f"  {label:10} {r.fi:12.4g} {r.fi_existing:12.4g}")
+            print(f"  {label:10} {r.fi:12.4g} {r.fi_tsa:12.4g} {r.fi_existing:12.4g}")
         ratio = f.fi / h.fi if h.fi else float("inf")
+        ratio_t = f.fi_tsa / h.fi_tsa if h.fi_tsa else float("inf")
         ratio_e = f.fi_existing / h.fi_existing if h.fi_existing else float("inf")
-        print(f"  {'ratio':10} {ratio:12.3g} {ratio_e:12.3g}")
+        print(f"  {'ratio':10} {ratio:12.3g} {ratio_t:12.3g} {ratio_e:12.3g}")
         print("  (thesis, simulation condition I: FI 2.8e-3 healthy, 8.9e-3 faulty)")
+        verdict = "DETECTED" if ratio > DEMO_ALARM_RATIO else "not detected"
+        print(f"  verdict: {verdict}: the cracked run's FI is {ratio:.3g} x the healthy run's "
+              f"(alarm above {DEMO_ALARM_RATIO:g} x the healthy baseline of the same gearbox).")
+        print("  These runs are noise-free; `empt.detectability` says which crack a noisy sensor sees.")
     else:
         print("\n(fault indicators skipped: they need the generator's i_abc and encoder "
               "channels)")
