@@ -303,9 +303,12 @@ def test_kernel_matches_simulate_and_detect(tmp_path):
     res = empt.simulate(model, 0.5, 5000.0, method="dopri5",
                         channels=["generator.i_abc", "generator.encoder"]).window(0.1)
     ref = empt.resonance_residual(res["generator.i_abc"], res["generator.encoder"], 5000.0,
-                                  mesh_order=21.0, fault_order=1.0,
+                                  mesh_order=21.0, fault_order=1.0, period_revs=4.0,
                                   machine_harmonics=empt.TESTBED_MACHINE_HARMONICS)
     assert row["fi"] == pytest.approx(ref.fi, rel=1e-12)
+    assert row["fi_tsa"] == pytest.approx(ref.fi_tsa, rel=1e-12)
+    assert row["comb_p_value"] == pytest.approx(ref.comb_p_value, rel=1e-9)
+    assert row["n_periods"] == ref.params["n_periods"]
     assert row["fi_existing"] == pytest.approx(ref.fi_existing, rel=1e-12)
     assert row["mesh_amplitude_2"] == pytest.approx(ref.mesh_amplitudes[1], rel=1e-12)
     assert row["sideband_1_+1"] == pytest.approx(ref.sidebands[0, 4], rel=1e-12)

@@ -91,13 +91,16 @@ def indicators(current, angle, fs: float, op: Dict[str, float], *, stage: str = 
                machine_harmonics: Sequence[float] = det.TESTBED_MACHINE_HARMONICS):
     """Run the resonance-residual pipeline with the testbed's settings (400-500 Hz, §5.2.4.1).
 
-    Mesh and fault frequencies come from the core's operating point of the model.
+    Mesh and fault frequencies and the stage's period come from the core's operating point of
+    the model: the window holds whole carrier revolutions (``period_revs``), so the gear-error
+    lines, which repeat once per carrier revolution, sit on bins whatever the record length.
     """
+    period_revs = op[f"{stage}.period_s"] * abs(op["generator.speed_rpm"]) / 60.0
     return det.resonance_residual(
         current, angle, fs,
         mesh_frequency_hz=op[f"{stage}.mesh_frequency_hz"],
         fault_frequency_hz=op[f"{stage}.fault_frequency_hz"],
-        band_hz=(400.0, 500.0), machine_harmonics=machine_harmonics)
+        band_hz=(400.0, 500.0), machine_harmonics=machine_harmonics, period_revs=period_revs)
 
 
 # ----------------------------------------------------------------- helpers

@@ -483,6 +483,10 @@ impl Kernel {
             "mesh_frequency_hz",
             "fault_frequency_hz",
             "mean_speed_hz",
+            "fi_tsa",
+            "comb_statistic",
+            "comb_p_value",
+            "n_periods",
         ]
         .iter()
         .map(|s| (*s).to_string())
@@ -657,6 +661,11 @@ impl Kernel {
         cfg.n_sidebands = det.n_sidebands;
         cfg.zero_width = det.zero_width;
         cfg.map_to_time = false;
+        // whole periods of the monitored stage (one carrier revolution of a planetary stage)
+        let period_s = lookup(&crate::freq::stage_periods_s(sys), &det.stage)?;
+        if period_s.is_finite() && period_s > 0.0 {
+            cfg.period_revs = Some(period_s * shaft_hz);
+        }
         let mut pipe = ResonanceResidual::new(cfg)?;
         let current = if meas.current == "dq" {
             Current::Dq { d: &cur[0], q: &cur[1] }
@@ -673,6 +682,10 @@ impl Kernel {
             r.params.mesh_frequency_hz,
             r.params.fault_frequency_hz.unwrap_or(f64::NAN),
             r.params.mean_speed_hz,
+            r.fi_tsa,
+            r.comb_statistic.unwrap_or(f64::NAN),
+            r.comb_p_value.unwrap_or(f64::NAN),
+            r.params.n_periods as f64,
         ];
         if self.spec.report.sidebands {
             v.extend_from_slice(&r.mesh_amplitudes);
