@@ -358,3 +358,48 @@ fn resampled_tone_is_clean() {
     assert!(diff < 1e-12);
     assert!(db4 > -150.0, "4-point Lagrange unexpectedly clean: {db4}");
 }
+
+// ------------------------------------------------------------- item 6: encoder counts
+
+/// Encoder counts at 2.5 counts per sample (5000 per revolution, 10 rev/s, fs 20 kHz) and at
+/// 2.048 (4096 per revolution): with `encoder_counts_per_rev` FI is that of the true angle to
+/// 1 % whatever the counts' phase (offsets 0 and 1/2 count: every other sample on a count
+/// boundary), from dq and phase currents; the raw staircase is not.
+#[test]
+fn encoder_counts_phase_does_not_decide_fi() {
+    use empt_core::signal::dq_to_abc;
+    use empt_core::signal::measure::quantize_encoder_inplace;
+    let fs = 20_000.0;
+    let n = 20 * 2000 + 1;
+    let truth = ramp(10.0, fs, n);
+    let lines = [(21.0, 0.2, 0.0), (42.0, 0.05, 0.4), (63.0, 0.03, -1.0), (45.0, 0.004, 0.3)];
+    let q = tones(&truth, -3.5, &lines);
+    let d = vec![-1.0; n];
+    let th_e: Vec<f64> = truth.iter().map(|t| 2.0 * t).collect();
+    let (a, b, c) = dq_to_abc(&d, &q, &th_e).unwrap();
+    let cfg = ResidualConfig::new(fs, Line::Order(21.0));
+    let fi_true = ResonanceResidual::new(cfg.clone()).unwrap().run(Current::Dq { d: &d, q: &q }, &truth).unwrap().fi;
+    let want = pp_on_grid(&[(45.0, 0.004, 0.3)], 2000, 20) / 0.28;
+    assert!((fi_true - want).abs() < 1e-7 * want);
+    let mut raw = Vec::new();
+    for ppr in [5000u32, 4096] {
+        let mut c_enc = cfg.clone();
+        c_enc.encoder_counts_per_rev = Some(ppr);
+        let mut pipe = ResonanceResidual::new(c_enc).unwrap();
+        for off in [0.0, 0.5] {
+            let mut enc: Vec<f64> = truth.iter().map(|t| t + off * TAU / f64::from(ppr)).collect();
+            quantize_encoder_inplace(&mut enc, ppr).unwrap();
+            let rq = pipe.run(Current::Dq { d: &d, q: &q }, &enc).unwrap();
+            let ra = pipe.run(Current::Abc { a: &a, b: &b, c: &c }, &enc).unwrap();
+            println!("ppr {ppr} offset {off}: FI dq {:.6} abc {:.6} (true angle {fi_true:.6})", rq.fi, ra.fi);
+            assert!((rq.fi - fi_true).abs() < 0.01 * fi_true, "ppr {ppr} off {off}: {} vs {fi_true}", rq.fi);
+            assert!((ra.fi - fi_true).abs() < 0.01 * fi_true, "ppr {ppr} off {off}: {} vs {fi_true}", ra.fi);
+            if ppr == 5000 {
+                let r = ResonanceResidual::new(cfg.clone()).unwrap().run(Current::Dq { d: &d, q: &q }, &enc).unwrap();
+                raw.push(r.fi);
+            }
+        }
+    }
+    println!("raw staircase FI at offsets 0, 1/2: {raw:?}");
+    assert!((raw[0] - raw[1]).abs() > 0.01 * fi_true, "{raw:?}");
+}

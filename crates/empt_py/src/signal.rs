@@ -145,7 +145,7 @@ impl PyResonanceResidual {
     #[pyo3(signature = (fs, *, mesh_frequency_hz=None, mesh_order=None, fault_frequency_hz=None, fault_order=None,
         band_hz=(400.0, 500.0), band_center_hz=None, band_half_width_hz=None, machine_harmonics=Vec::new(),
         n_mesh_harmonics=3, zero_width=1, samples_per_rev=None, n_revs=None, nominal_speed_hz=None,
-        n_sidebands=3, pole_pairs=2, component="q", period_revs=None, comb_band_hz=None))]
+        n_sidebands=3, pole_pairs=2, component="q", period_revs=None, comb_band_hz=None, encoder_counts_per_rev=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         fs: f64,
@@ -167,6 +167,7 @@ impl PyResonanceResidual {
         component: &str,
         period_revs: Option<f64>,
         comb_band_hz: Option<(f64, f64)>,
+        encoder_counts_per_rev: Option<u32>,
     ) -> PyResult<Self> {
         let mesh = one_of(mesh_frequency_hz, mesh_order, "mesh", true)?
             .ok_or_else(|| invalid("mesh_frequency_hz", f64::NAN, "a mesh frequency or order"))?;
@@ -189,6 +190,7 @@ impl PyResonanceResidual {
         cfg.component = component_of(component)?;
         cfg.period_revs = period_revs;
         cfg.comb_band = comb_band_hz.map(|(lo, hi)| Band::Hz { lo, hi });
+        cfg.encoder_counts_per_rev = encoder_counts_per_rev;
         // the Python result maps the residual back to time lazily (residual_to_time)
         cfg.map_to_time = false;
         Ok(Self { inner: sig::ResonanceResidual::new(cfg).map_err(to_py)? })
@@ -339,6 +341,19 @@ fn angle_from_tacho<'py>(
     Ok(a.into_pyarray(py))
 }
 
+/// Smooth angle from encoder counts (`floor(theta / Delta) Delta`, `Delta = 2 pi / counts_per_rev`).
+#[pyfunction]
+#[pyo3(signature = (angle, *, counts_per_rev))]
+fn angle_from_encoder<'py>(
+    py: Python<'py>,
+    angle: PyReadonlyArray1<'py, f64>,
+    counts_per_rev: u32,
+) -> PyResult<Arr<'py>> {
+    let a = vec1("angle", &angle)?;
+    let s = py.detach(|| order::angle_from_encoder(&a, counts_per_rev)).map_err(sig_err)?;
+    Ok(s.into_pyarray(py))
+}
+
 #[pyfunction]
 fn angle_from_encoder_counts<'py>(py: Python<'py>, angle: PyReadonlyArray1<'py, f64>) -> PyResult<Arr<'py>> {
     let a = vec1("angle", &angle)?;
@@ -468,6 +483,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(order_resample, m)?)?;
     m.add_function(wrap_pyfunction!(angle_from_tacho, m)?)?;
     m.add_function(wrap_pyfunction!(angle_from_encoder_counts, m)?)?;
+    m.add_function(wrap_pyfunction!(angle_from_encoder, m)?)?;
     m.add_function(wrap_pyfunction!(add_white_noise, m)?)?;
     m.add_function(wrap_pyfunction!(quantize_adc, m)?)?;
     m.add_function(wrap_pyfunction!(quantize_encoder, m)?)?;

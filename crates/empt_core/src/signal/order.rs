@@ -79,6 +79,177 @@ pub fn angle_from_encoder_counts(angle: &[f64]) -> Result<Vec<f64>, SignalError>
     Ok(interp_knots(&tk, &yk, angle.len()))
 }
 
+/// A smooth angle from an encoder's count angle sampled at any rate: `angle[i]` is the count
+/// `floor(theta(t_i) / Delta)` times `Delta = 2 pi / counts_per_rev` (as
+/// [`crate::signal::measure::quantize_encoder_inplace`] makes it), whether a count lasts many
+/// samples (flat runs) or several counts pass between samples (a strictly increasing
+/// staircase).
+///
+/// Each sample says that the true angle lies in `[angle[i], angle[i] + Delta)`. Around knots
+/// every `h/2` samples, the straight line that fits these intervals best in the minimax sense
+/// (least maximum distance to the interval midpoints `angle[i] + Delta/2`; the centre of the
+/// lines through all intervals when there are such lines) over `2h + 1` samples gives the
+/// knot's angle; the angle is linear between knots (and follows the first / last knot's line
+/// beyond them). `h = max(8, round(p / 32))`, `p` the mean samples per revolution: a window
+/// of 1/16 revolution. A constant-speed record comes out exact to rounding when the samples
+/// pin the line (e.g. a count boundary crossed on a sample, where `floor` of a rounded
+/// product may go either way) and to the width of the set of consistent lines otherwise,
+/// independently of the counts' phase; the quantisation pattern, which beats between the
+/// count and sample rates, is not averaged but bounded.
+///
+/// The first and last `h` values lean on one-sided windows: the resonance-residual pipeline
+/// leaves them out of the analysed record.
+///
+/// # Errors
+/// `NonFinite`, `NonMonotonic`, `InvalidParameter` for `counts_per_rev == 0`, fewer than
+/// `2h + 1` samples or an angle that does not advance.
+pub fn angle_from_encoder(angle: &[f64], counts_per_rev: u32) -> Result<Vec<f64>, SignalError> {
+    smooth_encoder(angle, counts_per_rev).map(|(v, _)| v)
+}
+
+/// Lines `a + b t` through the intervals `[m_j - Delta/2, m_j + Delta/2)` at `t = j - h`
+/// (`m.len() = 2h + 1`): the minimax slope `b` and the range `[a_lo, a_hi]` of offsets of the
+/// consistent lines with that slope (one point, the minimax offset, when none is consistent).
+/// Consistent offsets `[hi - Delta/2, lo + Delta/2]` (empty when reversed) of lines of slope
+/// `b` through the intervals of [`interval_line`].
+fn offsets_at(m: &[f64], b: f64, delta: f64) -> (f64, f64) {
+    let (lo, hi) = envelope(m, b);
+    (hi - 0.5 * delta, lo + 0.5 * delta)
+}
+
+fn envelope(m: &[f64], b: f64) -> (f64, f64) {
+    let h = (m.len() / 2) as f64;
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (j, v) in m.iter().enumerate() {
+        let r = v - b * (j as f64 - h);
+        lo = lo.min(r);
+        hi = hi.max(r);
+    }
+    (lo, hi)
+}
+
+fn interval_line(m: &[f64], delta: f64) -> (f64, f64, f64) {
+    let h = (m.len() / 2) as f64;
+    let envelope = |b: f64| envelope(m, b);
+    let range = |b: f64| {
+        let (lo, hi) = envelope(b);
+        hi - lo
+    };
+    // the end points bound the slope to within Delta / h of their chord
+    let b0 = (m[m.len() - 1] - m[0]) / (2.0 * h);
+    let (mut x0, mut x1) = (b0 - 2.0 * delta / h, b0 + 2.0 * delta / h);
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut c, mut d) = (x1 - g * (x1 - x0), x0 + g * (x1 - x0));
+    let (mut fc, mut fd) = (range(c), range(d));
+    for _ in 0..80 {
+        if fc <= fd {
+            x1 = d;
+            d = c;
+            fd = fc;
+            c = x1 - g * (x1 - x0);
+            fc = range(c);
+        } else {
+            x0 = c;
+            c = d;
+            fc = fd;
+            d = x0 + g * (x1 - x0);
+            fd = range(d);
+        }
+    }
+    let b = 0.5 * (x0 + x1);
+    let (lo, hi) = envelope(b);
+    // consistent offsets: hi - Delta/2 <= a <= lo + Delta/2
+    let (a_lo, a_hi) = (hi - 0.5 * delta, lo + 0.5 * delta);
+    if a_lo <= a_hi {
+        (b, a_lo, a_hi)
+    } else {
+        let a = 0.5 * (lo + hi);
+        (b, a, a)
+    }
+}
+
+/// [`angle_from_encoder`] and its half-window `h`.
+pub(crate) fn smooth_encoder(angle: &[f64], counts_per_rev: u32) -> Result<(Vec<f64>, usize), SignalError> {
+    use rayon::prelude::*;
+    check_nondecreasing("angle", angle)?;
+    if counts_per_rev == 0 {
+        return Err(invalid("counts_per_rev", 0.0, ">= 1"));
+    }
+    let n = angle.len();
+    let span = if n >= 2 { angle[n - 1] - angle[0] } else { 0.0 };
+    if !(span > 0.0) {
+        return Err(invalid("angle", span, "an angle that advances"));
+    }
+    let per_rev = (n - 1) as f64 * TWO_PI / span;
+    let h = ((per_rev / 32.0).round() as usize).max(8);
+    let w = 2 * h + 1;
+    if n < w {
+        return Err(invalid("angle", n as f64, format!("at least {w} samples (the smoothing window)")));
+    }
+    let delta = TWO_PI / f64::from(counts_per_rev);
+    // midpoints, as deviations from the chord (for precision; lines stay lines)
+    let slope = span / (n - 1) as f64;
+    let mid: Vec<f64> = angle.iter().enumerate().map(|(i, a)| a - angle[0] - slope * i as f64 + 0.5 * delta).collect();
+    let step = (h / 2).max(1);
+    let mut centres: Vec<usize> = (h..n - h).step_by(step).collect();
+    if centres.last() != Some(&(n - 1 - h)) {
+        centres.push(n - 1 - h);
+    }
+    let lines: Vec<(f64, f64, f64)> = centres.par_iter().map(|&c| interval_line(&mid[c - h..=c + h], delta)).collect();
+    // Knot values: a path through the consistent lines that bends only where it must. Forward,
+    // a knot keeps the previous knot's line (value and slope) while that line is consistent
+    // with its window; else the nearest consistent value at the same slope, or, if there is
+    // none, the nearest at the window's own minimax slope. Then backward from the last knot
+    // the same way, so that knots pinned late also fix the ones before them.
+    let k_n = centres.len();
+    let win = |k: usize| &mid[centres[k] - h..=centres[k] + h];
+    let step_to = |k: usize, a_pred: f64, b_pred: f64| -> (f64, f64) {
+        let (lo, hi) = offsets_at(win(k), b_pred, delta);
+        // a count boundary met on a sample may read either count: allow rounding
+        if lo <= hi + 1e-9 * delta {
+            (a_pred.clamp(lo.min(hi), hi.max(lo)), b_pred)
+        } else {
+            let (b, lo, hi) = lines[k];
+            (a_pred.clamp(lo, hi), b)
+        }
+    };
+    let mut a = vec![0.0; k_n];
+    let mut slope_k = vec![0.0; k_n];
+    let (mut av, mut bv) = (0.5 * (lines[0].1 + lines[0].2), lines[0].0);
+    a[0] = av;
+    slope_k[0] = bv;
+    for k in 1..k_n {
+        (av, bv) = step_to(k, av + bv * (centres[k] - centres[k - 1]) as f64, bv);
+        a[k] = av;
+        slope_k[k] = bv;
+    }
+    for k in (0..k_n - 1).rev() {
+        (av, bv) = step_to(k, av - bv * (centres[k + 1] - centres[k]) as f64, bv);
+        a[k] = av;
+        slope_k[k] = bv;
+    }
+    let lines: Vec<(f64, f64, f64)> = slope_k.iter().map(|&b| (b, 0.0, 0.0)).collect();
+    let mut out = vec![0.0; n];
+    let c0 = centres[0];
+    for (i, o) in out.iter_mut().enumerate().take(c0 + 1) {
+        *o = a[0] + lines[0].0 * (i as f64 - c0 as f64);
+    }
+    for k in 1..k_n {
+        let (ca, cb) = (centres[k - 1], centres[k]);
+        for i in ca..=cb {
+            out[i] = a[k - 1] + (a[k] - a[k - 1]) * (i - ca) as f64 / (cb - ca) as f64;
+        }
+    }
+    let cl = centres[k_n - 1];
+    for (i, o) in out.iter_mut().enumerate().skip(cl) {
+        *o = a[k_n - 1] + lines[k_n - 1].0 * (i as f64 - cl as f64);
+    }
+    for (i, o) in out.iter_mut().enumerate() {
+        *o += angle[0] + slope * i as f64;
+    }
+    Ok((out, h))
+}
+
 /// Mechanical angle (rad, starting at 0 on the first pulse) from a tachometer pulse train.
 ///
 /// Rising crossings of `threshold` (default: half-way between the signal's extremes) are located

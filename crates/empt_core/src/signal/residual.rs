@@ -53,7 +53,7 @@
 //! records of the same shape without re-planning.
 
 use crate::error::{EmptError, SignalError};
-use crate::signal::order::{angle_from_encoder_counts, angle_to_time, OrderResampler};
+use crate::signal::order::{angle_from_encoder_counts, angle_to_time, smooth_encoder, OrderResampler};
 use crate::signal::order::{for_grid_chunks, start_index, stencil, synchronous_average, time_of_angle, INTERP_POINTS};
 use crate::signal::park::park_component;
 use crate::signal::spectrum::amplitudes_into;
@@ -155,6 +155,9 @@ pub struct ResidualConfig {
     pub period_revs: Option<f64>,
     /// Band of the fault-order comb statistic (Hz at the nominal speed); default `band`.
     pub comb_band: Option<Band>,
+    /// The angle is an encoder count (`floor(theta / Delta) Delta`, `Delta = 2 pi / counts`):
+    /// smooth it with [`crate::signal::order::angle_from_encoder`] before resampling.
+    pub encoder_counts_per_rev: Option<u32>,
     /// Speed (rev/s) used to convert Hz <-> orders; default the record's mean speed.
     pub nominal_speed_hz: Option<f64>,
     /// Sidebands `+-1..n` of `f_GF` reported around each mesh harmonic and the band centre.
@@ -182,6 +185,7 @@ impl ResidualConfig {
             n_revs: None,
             period_revs: None,
             comb_band: None,
+            encoder_counts_per_rev: None,
             nominal_speed_hz: None,
             n_sidebands: 3,
             map_to_time: true,
@@ -326,7 +330,8 @@ pub struct ResidualResult {
     /// Grid angles (rad, mechanical; empty unless `map_to_time`) and the residual on them.
     pub angle: Vec<f64>,
     pub residual: Vec<f64>,
-    /// Residual at the time samples covered by the grid, and their times (s).
+    /// Residual at the time samples covered by the grid, and their times (s, from the first
+    /// sample of the input record).
     pub time: Vec<f64>,
     pub residual_time: Vec<f64>,
     /// (5.18).
@@ -375,7 +380,7 @@ pub struct ResidualResult {
 /// let d = vec![0.0; n];
 /// let mut p = ResonanceResidual::new(ResidualConfig::new(fs, Line::Order(21.0))).unwrap();
 /// let r = p.run(Current::Dq { d: &d, q: &q }, &theta).unwrap();
-/// // the grid (2048 per revolution) is off the samples: 12-point Lagrange interpolation
+/// // the grid (1024 per revolution) is off the samples: 12-point Lagrange interpolation
 /// assert!((r.peak_to_peak - 0.02).abs() < 0.02 * 1e-3);
 /// ```
 pub struct ResonanceResidual {
@@ -420,8 +425,34 @@ impl ResonanceResidual {
     /// usable range, too few revolutions, more mesh harmonics than the spectrum holds).
     pub fn run(&mut self, current: Current<'_>, angle: &[f64]) -> Result<ResidualResult, EmptError> {
         let cfg = self.cfg.clone();
-        let n = angle.len();
-        let theta = angle_from_encoder_counts(angle)?;
+        // An encoder angle is smoothed; its first and last `trim` samples (one-sided fits)
+        // are left out of the record.
+        let (theta, trim) = match cfg.encoder_counts_per_rev {
+            Some(c) => {
+                let (mut t, h) = smooth_encoder(angle, c)?;
+                t.truncate(t.len() - h);
+                t.drain(..h);
+                (t, h)
+            }
+            None => (angle_from_encoder_counts(angle)?, 0),
+        };
+        let n = theta.len();
+        let current = if trim == 0 {
+            current
+        } else {
+            let full = angle.len();
+            match current {
+                Current::Abc { a, b, c } => Current::Abc {
+                    a: trimmed("current[:, 0]", a, full, trim)?,
+                    b: trimmed("current[:, 1]", b, full, trim)?,
+                    c: trimmed("current[:, 2]", c, full, trim)?,
+                },
+                Current::Dq { d, q } => Current::Dq {
+                    d: trimmed("current[:, 0]", d, full, trim)?,
+                    q: trimmed("current[:, 1]", q, full, trim)?,
+                },
+            }
+        };
         let (n_revs_req, den) = window_revs(&cfg, &theta)?;
         let mut grid = self.resampler.plan_grid(&theta, cfg.fs, cfg.samples_per_rev, n_revs_req)?;
         if grid.samples_per_rev % den != 0 {
@@ -671,7 +702,7 @@ impl ResonanceResidual {
             if cfg.map_to_time { (0..m).map(|k| grid.theta0 + k as f64 * dtheta).collect() } else { Vec::new() };
         let (i0, residual_time) =
             if cfg.map_to_time { angle_to_time(&residual, &theta, &grid) } else { (0, Vec::new()) };
-        let time = (0..residual_time.len()).map(|k| (i0 + k) as f64 / cfg.fs).collect();
+        let time = (0..residual_time.len()).map(|k| (trim + i0 + k) as f64 / cfg.fs).collect();
 
         let params = ResidualParams {
             fs: cfg.fs,
@@ -732,6 +763,12 @@ impl ResonanceResidual {
             params,
         })
     }
+}
+
+/// `x` (of length `full`) without its first and last `trim` samples.
+fn trimmed<'a>(field: &str, x: &'a [f64], full: usize, trim: usize) -> Result<&'a [f64], SignalError> {
+    check_len(field, x, full)?;
+    Ok(&x[trim..full - trim])
 }
 
 /// Bin rule of a spectrum with `per_order` bins per shaft order and `nb` bins.
