@@ -503,7 +503,7 @@ impl OrderResampler {
     /// * `n_revs` - revolutions to keep from the start; default all whole revolutions.
     ///
     /// # Errors
-    /// `InvalidParameter` for fewer than 4 samples, less than one revolution, bad `fs`, or an
+    /// `InvalidParameter` for fewer than [`INTERP_POINTS`] samples, less than one revolution, bad `fs`, or an
     /// `n_revs` above what the record holds.
     pub fn plan_grid(
         &self,

@@ -43,7 +43,8 @@
 //! harmonic. Noise bins: the other bins of the comb band, except also those within
 //! `+-zero_width` of a comb bin or of a mesh sideband. With `L` comb and `M` noise bins,
 //! `sigma^2 = sum_noise |X_k|^2 / M` and `T = sum_comb |X_k|^2 / sigma^2`. Under white Gaussian
-//! noise alone `(T/L) ~ F(2L, 2M)`; `comb_p_value = P(F > T/L) = I_{M/(M+T)}(M, L)`.
+//! noise alone `(T/L) ~ F(2L, 2M)`; `comb_p_value = P(F > T/L) = I_{M/(M+T)}(M, L)`. A fault
+//! order below one bin (`f_GF R < 1`) gives no comb (None).
 //!
 //! Line amplitudes (`A_GM,i`, the fault line, the sidebands) are the root-sum-square of the 0-pk
 //! amplitudes over `+-zero_width` bins around the line: equal to the peak for a line on a bin,
@@ -901,6 +902,10 @@ fn comb_statistic(
     let top = if m % 2 == 0 { nb - 2 } else { nb - 1 }; // no Nyquist bin
     let (lo, hi) = (lo.max(1), hi.min(top));
     let mut comb: Vec<usize> = Vec::new();
+    // a comb closer than one bin is no comb (and would take forever to enumerate)
+    if fault_order * bins.per_order < 1.0 - 1e-9 {
+        return Comb { statistic: None, lines: 0, noise_bins: 0, p_value: None, orders: Vec::new() };
+    }
     if lo <= hi {
         for j in 1.. {
             let o = j as f64 * fault_order;
