@@ -236,8 +236,8 @@ pub(crate) fn smooth_encoder(angle: &[f64], counts_per_rev: u32) -> Result<(Vec<
     }
     for k in 1..k_n {
         let (ca, cb) = (centres[k - 1], centres[k]);
-        for i in ca..=cb {
-            out[i] = a[k - 1] + (a[k] - a[k - 1]) * (i - ca) as f64 / (cb - ca) as f64;
+        for (i, o) in out.iter_mut().enumerate().take(cb + 1).skip(ca) {
+            *o = a[k - 1] + (a[k] - a[k - 1]) * (i - ca) as f64 / (cb - ca) as f64;
         }
     }
     let cl = centres[k_n - 1];
@@ -690,7 +690,7 @@ pub fn angle_to_time(r: &[f64], angle: &[f64], grid: &OrderGrid) -> (usize, Vec<
 /// # Errors
 /// `InvalidParameter` for a period of 0 or one that does not divide the length.
 pub fn synchronous_average(y: &[f64], period: usize) -> Result<Vec<f64>, SignalError> {
-    if period == 0 || y.is_empty() || y.len() % period != 0 {
+    if period == 0 || y.is_empty() || !y.len().is_multiple_of(period) {
         return Err(invalid("period", period as f64, format!("a divisor (>= 1) of the record length {}", y.len())));
     }
     let n = y.len() / period;

@@ -456,7 +456,7 @@ impl ResonanceResidual {
         };
         let (n_revs_req, den) = window_revs(&cfg, &theta)?;
         let mut grid = self.resampler.plan_grid(&theta, cfg.fs, cfg.samples_per_rev, n_revs_req)?;
-        if grid.samples_per_rev % den != 0 {
+        if !grid.samples_per_rev.is_multiple_of(den) {
             // the period `a/den` revolutions must hold whole grid samples
             if cfg.samples_per_rev.is_some() {
                 return Err(invalid(
@@ -899,7 +899,7 @@ fn comb_statistic(
     sidebands: &[usize],
 ) -> Comb {
     let nb = spec.len();
-    let top = if m % 2 == 0 { nb - 2 } else { nb - 1 }; // no Nyquist bin
+    let top = if m.is_multiple_of(2) { nb - 2 } else { nb - 1 }; // no Nyquist bin
     let (lo, hi) = (lo.max(1), hi.min(top));
     let mut comb: Vec<usize> = Vec::new();
     // a comb closer than one bin is no comb (and would take forever to enumerate)
