@@ -43,7 +43,8 @@
 //! harmonic. Noise bins: the other bins of the comb band, except also those within
 //! `+-zero_width` of a comb bin or of a mesh sideband. With `L` comb and `M` noise bins,
 //! `sigma^2 = sum_noise |X_k|^2 / M` and `T = sum_comb |X_k|^2 / sigma^2`. Under white Gaussian
-//! noise alone `(T/L) ~ F(2L, 2M)`; `comb_p_value = P(F > T/L) = I_{M/(M+T)}(M, L)`.
+//! noise alone `(T/L) ~ F(2L, 2M)`; `comb_p_value = P(F > T/L) = I_{M/(M+T)}(M, L)`. A fault
+//! order below one bin (`f_GF R < 1`) gives no comb (None).
 //!
 //! Line amplitudes (`A_GM,i`, the fault line, the sidebands) are the root-sum-square of the 0-pk
 //! amplitudes over `+-zero_width` bins around the line: equal to the peak for a line on a bin,
@@ -53,7 +54,7 @@
 //! records of the same shape without re-planning.
 
 use crate::error::{EmptError, SignalError};
-use crate::signal::order::{angle_from_encoder_counts, angle_to_time, OrderResampler};
+use crate::signal::order::{angle_from_encoder_counts, angle_to_time, smooth_encoder, OrderResampler};
 use crate::signal::order::{for_grid_chunks, start_index, stencil, synchronous_average, time_of_angle, INTERP_POINTS};
 use crate::signal::park::park_component;
 use crate::signal::spectrum::amplitudes_into;
@@ -155,6 +156,9 @@ pub struct ResidualConfig {
     pub period_revs: Option<f64>,
     /// Band of the fault-order comb statistic (Hz at the nominal speed); default `band`.
     pub comb_band: Option<Band>,
+    /// The angle is an encoder count (`floor(theta / Delta) Delta`, `Delta = 2 pi / counts`):
+    /// smooth it with [`crate::signal::order::angle_from_encoder`] before resampling.
+    pub encoder_counts_per_rev: Option<u32>,
     /// Speed (rev/s) used to convert Hz <-> orders; default the record's mean speed.
     pub nominal_speed_hz: Option<f64>,
     /// Sidebands `+-1..n` of `f_GF` reported around each mesh harmonic and the band centre.
@@ -182,6 +186,7 @@ impl ResidualConfig {
             n_revs: None,
             period_revs: None,
             comb_band: None,
+            encoder_counts_per_rev: None,
             nominal_speed_hz: None,
             n_sidebands: 3,
             map_to_time: true,
@@ -326,7 +331,8 @@ pub struct ResidualResult {
     /// Grid angles (rad, mechanical; empty unless `map_to_time`) and the residual on them.
     pub angle: Vec<f64>,
     pub residual: Vec<f64>,
-    /// Residual at the time samples covered by the grid, and their times (s).
+    /// Residual at the time samples covered by the grid, and their times (s, from the first
+    /// sample of the input record).
     pub time: Vec<f64>,
     pub residual_time: Vec<f64>,
     /// (5.18).
@@ -375,7 +381,7 @@ pub struct ResidualResult {
 /// let d = vec![0.0; n];
 /// let mut p = ResonanceResidual::new(ResidualConfig::new(fs, Line::Order(21.0))).unwrap();
 /// let r = p.run(Current::Dq { d: &d, q: &q }, &theta).unwrap();
-/// // the grid (2048 per revolution) is off the samples: 12-point Lagrange interpolation
+/// // the grid (1024 per revolution) is off the samples: 12-point Lagrange interpolation
 /// assert!((r.peak_to_peak - 0.02).abs() < 0.02 * 1e-3);
 /// ```
 pub struct ResonanceResidual {
@@ -420,11 +426,37 @@ impl ResonanceResidual {
     /// usable range, too few revolutions, more mesh harmonics than the spectrum holds).
     pub fn run(&mut self, current: Current<'_>, angle: &[f64]) -> Result<ResidualResult, EmptError> {
         let cfg = self.cfg.clone();
-        let n = angle.len();
-        let theta = angle_from_encoder_counts(angle)?;
+        // An encoder angle is smoothed; its first and last `trim` samples (one-sided fits)
+        // are left out of the record.
+        let (theta, trim) = match cfg.encoder_counts_per_rev {
+            Some(c) => {
+                let (mut t, h) = smooth_encoder(angle, c)?;
+                t.truncate(t.len() - h);
+                t.drain(..h);
+                (t, h)
+            }
+            None => (angle_from_encoder_counts(angle)?, 0),
+        };
+        let n = theta.len();
+        let current = if trim == 0 {
+            current
+        } else {
+            let full = angle.len();
+            match current {
+                Current::Abc { a, b, c } => Current::Abc {
+                    a: trimmed("current[:, 0]", a, full, trim)?,
+                    b: trimmed("current[:, 1]", b, full, trim)?,
+                    c: trimmed("current[:, 2]", c, full, trim)?,
+                },
+                Current::Dq { d, q } => Current::Dq {
+                    d: trimmed("current[:, 0]", d, full, trim)?,
+                    q: trimmed("current[:, 1]", q, full, trim)?,
+                },
+            }
+        };
         let (n_revs_req, den) = window_revs(&cfg, &theta)?;
         let mut grid = self.resampler.plan_grid(&theta, cfg.fs, cfg.samples_per_rev, n_revs_req)?;
-        if grid.samples_per_rev % den != 0 {
+        if !grid.samples_per_rev.is_multiple_of(den) {
             // the period `a/den` revolutions must hold whole grid samples
             if cfg.samples_per_rev.is_some() {
                 return Err(invalid(
@@ -671,7 +703,7 @@ impl ResonanceResidual {
             if cfg.map_to_time { (0..m).map(|k| grid.theta0 + k as f64 * dtheta).collect() } else { Vec::new() };
         let (i0, residual_time) =
             if cfg.map_to_time { angle_to_time(&residual, &theta, &grid) } else { (0, Vec::new()) };
-        let time = (0..residual_time.len()).map(|k| (i0 + k) as f64 / cfg.fs).collect();
+        let time = (0..residual_time.len()).map(|k| (trim + i0 + k) as f64 / cfg.fs).collect();
 
         let params = ResidualParams {
             fs: cfg.fs,
@@ -732,6 +764,12 @@ impl ResonanceResidual {
             params,
         })
     }
+}
+
+/// `x` (of length `full`) without its first and last `trim` samples.
+fn trimmed<'a>(field: &str, x: &'a [f64], full: usize, trim: usize) -> Result<&'a [f64], SignalError> {
+    check_len(field, x, full)?;
+    Ok(&x[trim..full - trim])
 }
 
 /// Bin rule of a spectrum with `per_order` bins per shaft order and `nb` bins.
@@ -861,9 +899,13 @@ fn comb_statistic(
     sidebands: &[usize],
 ) -> Comb {
     let nb = spec.len();
-    let top = if m % 2 == 0 { nb - 2 } else { nb - 1 }; // no Nyquist bin
+    let top = if m.is_multiple_of(2) { nb - 2 } else { nb - 1 }; // no Nyquist bin
     let (lo, hi) = (lo.max(1), hi.min(top));
     let mut comb: Vec<usize> = Vec::new();
+    // a comb closer than one bin is no comb (and would take forever to enumerate)
+    if fault_order * bins.per_order < 1.0 - 1e-9 {
+        return Comb { statistic: None, lines: 0, noise_bins: 0, p_value: None, orders: Vec::new() };
+    }
     if lo <= hi {
         for j in 1.. {
             let o = j as f64 * fault_order;
