@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
-from typing import NamedTuple, Optional, Sequence
+from typing import NamedTuple, Optional, Sequence, Union
 
 import numpy as np
 
@@ -32,6 +32,7 @@ __all__ = [
     "order_resample",
     "angle_from_tacho",
     "angle_from_encoder_counts",
+    "encoder_resolution",
     "add_white_noise",
     "quantize_adc",
     "quantize_encoder",
@@ -211,6 +212,7 @@ class ResonanceResidual:
         component: str = "q",
         period_revs: Optional[float] = None,
         comb_band_hz: Optional[Sequence[float]] = None,
+        encoder_counts_per_rev: Union[None, int, str] = "auto",
     ):
         lo, hi = band_hz
         self._inner_fs = float(fs)
@@ -236,6 +238,39 @@ class ResonanceResidual:
             comb_band_hz=None if comb_band_hz is None else (float(comb_band_hz[0]), float(comb_band_hz[1])),
         )
         self._pole_pairs = int(pole_pairs)
+        self._settings = dict(fs=float(fs), mesh_frequency_hz=mesh_frequency_hz, mesh_order=mesh_order,
+                              fault_frequency_hz=fault_frequency_hz, fault_order=fault_order,
+                              band_hz=(float(lo), float(hi)), band_center_hz=band_center_hz,
+                              band_half_width_hz=band_half_width_hz,
+                              machine_harmonics=[float(h) for h in machine_harmonics],
+                              n_mesh_harmonics=3 if n_mesh_harmonics is None else int(n_mesh_harmonics),
+                              zero_width=int(zero_width), samples_per_rev=samples_per_rev, n_revs=n_revs,
+                              nominal_speed_hz=nominal_speed_hz, n_sidebands=int(n_sidebands),
+                              pole_pairs=int(pole_pairs), component=str(component),
+                              period_revs=None if period_revs is None else float(period_revs),
+                              comb_band_hz=None if comb_band_hz is None else (float(comb_band_hz[0]),
+                                                                              float(comb_band_hz[1])))
+        if not (encoder_counts_per_rev is None or encoder_counts_per_rev == "auto"
+                or (isinstance(encoder_counts_per_rev, int) and encoder_counts_per_rev > 0)):
+            raise SignalParameterError(
+                f"encoder_counts_per_rev must be None, 'auto' or a positive integer, not {encoder_counts_per_rev!r}",
+                field="encoder_counts_per_rev", value=float("nan"), allowed="None, 'auto' or >= 1")
+        self._encoder = encoder_counts_per_rev
+        self._encoder_pipes: dict = {}
+
+    def _pipe_for(self, angle: np.ndarray):
+        """The planned pipeline for this angle: the encoder-smoothing one when the angle is an
+        encoder staircase (given, or detected with ``"auto"``)."""
+        ppr = self._encoder
+        if ppr == "auto":
+            ppr = encoder_resolution(angle)
+        if ppr is None:
+            return self._inner
+        if ppr not in self._encoder_pipes:
+            self._encoder_pipes[ppr] = _empt.ResonanceResidual(
+                encoder_counts_per_rev=int(ppr),
+                **{k: v for k, v in self._settings.items() if k != "fs"}, fs=self._settings["fs"])
+        return self._encoder_pipes[ppr]
 
     def __call__(self, current, angle, *, start: Optional[float] = None, fs: Optional[float] = None) -> ResidualResult:
         """Run on ``current`` ((n, 3) phases or (n, 2) dq) and the mechanical ``angle`` (rad).
@@ -249,7 +284,7 @@ class ResonanceResidual:
             i0 = _start_index(start, self._inner_fs if fs is None else fs, ang.size)
             cur, ang = np.ascontiguousarray(cur[i0:]), np.ascontiguousarray(ang[i0:])
         # the result keeps its own copy: a caller mutating its array later cannot change it
-        res = ResidualResult(self._inner.run(cur, ang), ang.copy())
+        res = ResidualResult(self._pipe_for(ang).run(cur, ang), ang.copy())
         res.warnings.extend(_record_warnings(res, cur, ang, self._pole_pairs))
         return res
 
@@ -280,6 +315,7 @@ def resonance_residual(
     period_revs: Optional[float] = None,
     comb_band_hz: Optional[Sequence[float]] = None,
     start: Optional[float] = None,
+    encoder_counts_per_rev: Union[None, int, str] = "auto",
 ) -> ResidualResult:
     """Resonance-residual fault indicator of a stator-current record (Fig 5.13, eq 5.18).
 
@@ -330,6 +366,11 @@ def resonance_residual(
     start : float, optional
         Seconds dropped at the start of the record (a start-up transient). ``empt.simulate``
         records start settled, so simulated records need none.
+    encoder_counts_per_rev : int, "auto" or None
+        The angle is an encoder's count staircase of this resolution: it is smoothed
+        (``empt_core::signal::order::angle_from_encoder``) before resampling, so the indicators
+        do not depend on the counts' phase. ``"auto"`` (default) detects a staircase from the
+        angle's steps (:func:`encoder_resolution`); ``None`` takes the angle as it is.
 
     Returns
     -------
@@ -362,8 +403,46 @@ def resonance_residual(
         component=component,
         period_revs=period_revs,
         comb_band_hz=comb_band_hz,
+        encoder_counts_per_rev=encoder_counts_per_rev,
     )
     return pipe(current, angle, start=start)
+
+
+def encoder_resolution(angle, *, max_counts: int = 1_000_000) -> Optional[int]:
+    """Counts per revolution of an encoder staircase, or None if ``angle`` is not one.
+
+    An encoder's angle moves in whole counts of ``2 pi / N``: every step between samples is an
+    integer multiple of that quantum (0, 2, 3 ... counts). The quantum is the float gcd of the
+    distinct steps (Euclid's algorithm to 1e-8 rad), accepted only when ``2 pi`` over it is
+    an integer ``N <= max_counts`` and the steps take at least two distinct values.
+    """
+    a = np.asarray(angle, dtype=np.float64)
+    if a.ndim != 1 or a.size < 8 or not np.all(np.isfinite(a)):
+        return None
+    steps = np.diff(a)
+    pos = np.unique(np.round(steps[steps > 0], 10))
+    if pos.size < 2 or pos.size > 64:
+        return None
+    q = float(pos[0])
+    tol = 1e-8  # rad: far below a count of the finest encoder (6.3e-6 rad), far above rounding
+    for v in pos[1:]:
+        a_, b_ = float(v), q
+        while b_ > tol:
+            a_, b_ = b_, a_ % b_
+            if b_ > a_ - tol:  # a remainder within rounding of the divisor
+                b_ = 0.0
+        q = a_
+    if q <= 0:
+        return None
+    n = TAU / q
+    ppr = int(round(n))
+    if ppr < 1 or ppr > max_counts or abs(n - ppr) > 1e-6 * n:
+        return None
+    # every step a whole number of counts
+    k = steps / q
+    if np.max(np.abs(k - np.round(k))) > 1e-4:
+        return None
+    return ppr
 
 
 def _start_index(start: float, fs: float, n: int) -> int:

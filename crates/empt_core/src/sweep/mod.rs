@@ -661,18 +661,32 @@ impl Kernel {
         cfg.n_sidebands = det.n_sidebands;
         cfg.zero_width = det.zero_width;
         cfg.map_to_time = false;
-        // whole periods of the monitored stage (one carrier revolution of a planetary stage)
-        let period_s = lookup(&crate::freq::stage_periods_s(sys), &det.stage)?;
-        if period_s.is_finite() && period_s > 0.0 {
-            cfg.period_revs = Some(period_s * shaft_hz);
-        }
-        let mut pipe = ResonanceResidual::new(cfg)?;
         let current = if meas.current == "dq" {
             Current::Dq { d: &cur[0], q: &cur[1] }
         } else {
             Current::Abc { a: &cur[0], b: &cur[1], c: &cur[2] }
         };
-        let r = pipe.run(current, &angle)?;
+        // whole periods of the monitored stage (one carrier revolution of a planetary stage); a
+        // record shorter than one period is analysed over whole revolutions (n_periods = 0)
+        let period_s = lookup(&crate::freq::stage_periods_s(sys), &det.stage)?;
+        let mut whole_periods = false;
+        let mut result = None;
+        if period_s.is_finite() && period_s > 0.0 {
+            let mut with_period = cfg.clone();
+            with_period.period_revs = Some(period_s * shaft_hz);
+            match ResonanceResidual::new(with_period)?.run(current, &angle) {
+                Ok(r) => {
+                    whole_periods = true;
+                    result = Some(r);
+                }
+                Err(EmptError::Signal(SignalError::InvalidParameter { field, .. })) if field == "period_revs" => {}
+                Err(e) => return Err(e),
+            }
+        }
+        let r = match result {
+            Some(r) => r,
+            None => ResonanceResidual::new(cfg)?.run(current, &angle)?,
+        };
 
         let mut v = vec![
             r.fi,
@@ -685,7 +699,7 @@ impl Kernel {
             r.fi_tsa,
             r.comb_statistic.unwrap_or(f64::NAN),
             r.comb_p_value.unwrap_or(f64::NAN),
-            r.params.n_periods as f64,
+            if whole_periods { r.params.n_periods as f64 } else { 0.0 },
         ];
         if self.spec.report.sidebands {
             v.extend_from_slice(&r.mesh_amplitudes);
