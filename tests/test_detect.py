@@ -273,3 +273,20 @@ def test_plot_and_cli(tmp_path, capsys):
     out = capsys.readouterr().out
     assert f"{res.fi:.6g}" in out and f"{res.fi_existing:.6g}" in out
     assert (tmp_path / "fig" / "rec_residual.png").stat().st_size > 1000
+
+
+def test_encoder_staircase_is_detected_and_smoothed():
+    # 5000 counts/rev at 10 rev/s and 40 kHz: 1.25 counts per sample; the staircase's resolution
+    # is found from its steps, and the indicators do not depend on the counts' phase offset
+    cur, theta, fs, _, _ = make_record(n_revs=20)
+    q = TAU / 5000
+    fis = []
+    for offset in (0.0, 0.5):
+        enc = np.floor(theta / q + offset) * q
+        assert det.encoder_resolution(enc) == 5000
+        fis.append(det.resonance_residual(cur, enc, fs, mesh_order=21, period_revs=1).fi)
+    exact = det.resonance_residual(cur, theta, fs, mesh_order=21, period_revs=1).fi
+    assert fis[1] == pytest.approx(fis[0], rel=0.01)
+    assert fis[0] == pytest.approx(exact, rel=0.02)
+    # a smooth angle is not a staircase
+    assert det.encoder_resolution(theta) is None
