@@ -55,7 +55,7 @@
 
 use crate::error::{EmptError, SignalError};
 use crate::signal::order::{angle_from_encoder_counts, angle_to_time, smooth_encoder, OrderResampler};
-use crate::signal::order::{for_grid_chunks, start_index, stencil, synchronous_average, time_of_angle, INTERP_POINTS};
+use crate::signal::order::synchronous_average;
 use crate::signal::park::park_component;
 use crate::signal::spectrum::amplitudes_into;
 use crate::signal::stats::f_sf;
@@ -497,12 +497,13 @@ impl ResonanceResidual {
         let m = grid.len();
         self.y.resize(m, 0.0);
         match current {
-            Current::Abc { a, b, c } if grid.anti_alias_hz.is_none() => {
-                // Interpolate the phases to the grid, then Park at the exact grid angle, whose
-                // sin/cos repeat every revolution: one table of p entries, no per-sample trig.
-                resample_park(a, b, c, &theta, &grid, f64::from(cfg.pole_pairs), cfg.component, &mut self.y)?;
-            }
-            _ => {
+            // Phase currents are turned into dq at the samples' own angles, then resampled: a
+            // component that is nearly constant is what the interpolator sees. Interpolating the
+            // phases to the grid times and transforming at the grid angles instead multiplies
+            // every error of the time-of-angle inversion by the phases' f_e slope: on the
+            // testbed (generator angle carrying its mesh-frequency vibration) that left a
+            // healthy FI of 8.2e-5 against 1.5e-7 from the same record given in dq.
+            Current::Abc { .. } | Current::Dq { .. } => {
                 let mut x = std::mem::take(&mut self.d);
                 x.resize(n, 0.0);
                 match current {
@@ -936,58 +937,3 @@ fn comb_statistic(
     Comb { statistic: Some(t), lines: l, noise_bins: mm, p_value: Some(p), orders }
 }
 
-/// Phases -> one dq component on the angle grid (steps 1-2 fused, no anti-alias filter needed).
-#[allow(clippy::too_many_arguments)]
-fn resample_park(
-    a: &[f64],
-    b: &[f64],
-    c: &[f64],
-    theta: &[f64],
-    grid: &crate::signal::OrderGrid,
-    pole_pairs: f64,
-    component: Component,
-    out: &mut [f64],
-) -> Result<(), SignalError> {
-    let n = theta.len();
-    for (name, x) in [("current[:, 0]", a), ("current[:, 1]", b), ("current[:, 2]", c)] {
-        check_len(name, x, n)?;
-        check_finite(name, x)?;
-    }
-    let p = grid.samples_per_rev;
-    let dtheta = grid.dtheta();
-    let third = 2.0 * std::f64::consts::PI / 3.0;
-    // (cos, sin) of th_e at grid point j of a revolution: th_e repeats every p points.
-    let table: Vec<[f64; 6]> = (0..p)
-        .map(|j| {
-            let th = pole_pairs * (grid.theta0 + j as f64 * dtheta);
-            let (sa, ca) = th.sin_cos();
-            let (sb, cb) = (th - third).sin_cos();
-            let (sc, cc) = (th + third).sin_cos();
-            [ca, cb, cc, sa, sb, sc]
-        })
-        .collect();
-    let theta0 = grid.theta0;
-    for_grid_chunks(out, |k0, chunk| {
-        let mut j = start_index(theta, theta0 + k0 as f64 * dtheta);
-        for (k, o) in chunk.iter_mut().enumerate() {
-            let kk = k0 + k;
-            let s = time_of_angle(theta, theta0 + kk as f64 * dtheta, &mut j);
-            let (base, w) = stencil::<INTERP_POINTS>(n, s);
-            let (mut ia, mut ib, mut ic) = (0.0, 0.0, 0.0);
-            for (j, wj) in w.iter().enumerate() {
-                ia += wj * a[base + j];
-                ib += wj * b[base + j];
-                ic += wj * c[base + j];
-            }
-            let t = &table[kk % p];
-            let d = || (2.0 / 3.0) * (ia * t[0] + ib * t[1] + ic * t[2]);
-            let q = || -(2.0 / 3.0) * (ia * t[3] + ib * t[4] + ic * t[5]);
-            *o = match component {
-                Component::Q => q(),
-                Component::D => d(),
-                Component::Magnitude => d().hypot(q()),
-            };
-        }
-    });
-    Ok(())
-}
