@@ -5,7 +5,7 @@ Every function takes the model as JSON (``json.dumps(model.spec)``, the schema o
 The signal-processing and rattle bindings are stubbed by their own sections below as they land.
 """
 
-from typing import Any, Callable, Dict, List, Optional, Sequence, TypedDict
+from typing import Tuple, Any, Callable, Dict, List, Optional, Sequence, TypedDict
 
 import numpy as np
 import numpy.typing as npt
@@ -42,8 +42,11 @@ def simulate(
     channels: Optional[Sequence[str]] = None,
     rtol: Optional[float] = None,
     progress: Optional[Callable[[float], None]] = None,
+    initial: Optional[Sequence[Tuple[str, float, float]]] = None,
+    settle: float = 0.0,
 ) -> Dict[str, npt.NDArray[np.float64]]:
-    """Integrate for ``duration`` s, output sampled at ``fs`` Hz.
+    """Integrate for ``duration`` s, output sampled at ``fs`` Hz, after ``settle`` s of pre-roll
+    that are simulated before ``t = 0`` and not recorded.
 
     ``method`` is ``"galpha"`` or ``"dopri5"`` (None: default); ``channels`` None gives the
     default set. ``progress(fraction)`` is called periodically; raising ``KeyboardInterrupt`` in
@@ -53,6 +56,18 @@ def simulate(
     Raises ``ModelError`` subclasses, ``InvalidOptionError``, ``UnknownChannelError``,
     ``StepSizeTooSmallError``, ``NewtonError``, ``DivergedError``, ``CancelledError``.
     """
+
+def settle_time(spec_json: str) -> Tuple[float, float, bool]:
+    """Pre-roll for a settled record: (seconds, slowest decay rate 1/s, capped at 10 s)."""
+    ...
+
+class MatchedFilter:
+    """Whitened matched filter with template ``faulty - healthy`` (``segments`` equal parts)."""
+    def __init__(self, healthy: npt.ArrayLike, faulty: npt.ArrayLike, segments: int = 1) -> None: ...
+    def apply(self, record: npt.ArrayLike) -> Tuple[float, float, float, float]:
+        """(fraction, statistic, sigma, d_prime) of a record on the template's grid."""
+        ...
+    def __len__(self) -> int: ...
 
 class _TwoMass(TypedDict):
     j_eq: float
