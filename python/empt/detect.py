@@ -33,6 +33,7 @@ __all__ = [
     "angle_from_tacho",
     "angle_from_encoder_counts",
     "encoder_resolution",
+    "gearbox_period_revs",
     "add_white_noise",
     "quantize_adc",
     "quantize_encoder",
@@ -215,73 +216,57 @@ class ResonanceResidual:
         encoder_counts_per_rev: Union[None, int, str] = "auto",
     ):
         lo, hi = band_hz
-        self._inner_fs = float(fs)
-        self._inner = _empt.ResonanceResidual(
-            float(fs),
-            mesh_frequency_hz=None if mesh_frequency_hz is None else float(mesh_frequency_hz),
-            mesh_order=None if mesh_order is None else float(mesh_order),
-            fault_frequency_hz=None if fault_frequency_hz is None else float(fault_frequency_hz),
-            fault_order=None if fault_order is None else float(fault_order),
-            band_hz=(float(lo), float(hi)),
-            band_center_hz=None if band_center_hz is None else float(band_center_hz),
-            band_half_width_hz=None if band_half_width_hz is None else float(band_half_width_hz),
-            machine_harmonics=[float(h) for h in machine_harmonics],
-            n_mesh_harmonics=3 if n_mesh_harmonics is None else int(n_mesh_harmonics),
-            zero_width=int(zero_width),
-            samples_per_rev=None if samples_per_rev is None else int(samples_per_rev),
-            n_revs=None if n_revs is None else int(n_revs),
-            nominal_speed_hz=None if nominal_speed_hz is None else float(nominal_speed_hz),
-            n_sidebands=int(n_sidebands),
-            pole_pairs=int(pole_pairs),
-            component=str(component),
-            period_revs=None if period_revs is None else float(period_revs),
-            comb_band_hz=None if comb_band_hz is None else (float(comb_band_hz[0]), float(comb_band_hz[1])),
-        )
-        self._pole_pairs = int(pole_pairs)
-        self._settings = dict(fs=float(fs), mesh_frequency_hz=mesh_frequency_hz, mesh_order=mesh_order,
-                              fault_frequency_hz=fault_frequency_hz, fault_order=fault_order,
-                              band_hz=(float(lo), float(hi)), band_center_hz=band_center_hz,
-                              band_half_width_hz=band_half_width_hz,
-                              machine_harmonics=[float(h) for h in machine_harmonics],
-                              n_mesh_harmonics=3 if n_mesh_harmonics is None else int(n_mesh_harmonics),
-                              zero_width=int(zero_width), samples_per_rev=samples_per_rev, n_revs=n_revs,
-                              nominal_speed_hz=nominal_speed_hz, n_sidebands=int(n_sidebands),
-                              pole_pairs=int(pole_pairs), component=str(component),
-                              period_revs=None if period_revs is None else float(period_revs),
-                              comb_band_hz=None if comb_band_hz is None else (float(comb_band_hz[0]),
-                                                                              float(comb_band_hz[1])))
         if not (encoder_counts_per_rev is None or encoder_counts_per_rev == "auto"
                 or (isinstance(encoder_counts_per_rev, int) and encoder_counts_per_rev > 0)):
             raise SignalParameterError(
                 f"encoder_counts_per_rev must be None, 'auto' or a positive integer, not {encoder_counts_per_rev!r}",
                 field="encoder_counts_per_rev", value=float("nan"), allowed="None, 'auto' or >= 1")
+        opt = lambda x, f: None if x is None else f(x)  # noqa: E731
+        self._fs = float(fs)
+        self._pole_pairs = int(pole_pairs)
+        self._settings = dict(
+            mesh_frequency_hz=opt(mesh_frequency_hz, float),
+            mesh_order=opt(mesh_order, float),
+            fault_frequency_hz=opt(fault_frequency_hz, float),
+            fault_order=opt(fault_order, float),
+            band_hz=(float(lo), float(hi)),
+            band_center_hz=opt(band_center_hz, float),
+            band_half_width_hz=opt(band_half_width_hz, float),
+            machine_harmonics=[float(h) for h in machine_harmonics],
+            n_mesh_harmonics=3 if n_mesh_harmonics is None else int(n_mesh_harmonics),
+            zero_width=int(zero_width),
+            samples_per_rev=opt(samples_per_rev, int),
+            n_revs=opt(n_revs, int),
+            nominal_speed_hz=opt(nominal_speed_hz, float),
+            n_sidebands=int(n_sidebands),
+            pole_pairs=self._pole_pairs,
+            component=str(component),
+            period_revs=opt(period_revs, float),
+            comb_band_hz=opt(comb_band_hz, lambda b: (float(b[0]), float(b[1]))),
+        )
         self._encoder = encoder_counts_per_rev
-        self._encoder_pipes: dict = {}
+        # planned pipelines by encoder resolution (None: the angle taken as it is); the plain one
+        # is built now so that bad settings fail here
+        self._pipes: dict = {None: _empt.ResonanceResidual(self._fs, **self._settings)}
 
     def _pipe_for(self, angle: np.ndarray):
         """The planned pipeline for this angle: the encoder-smoothing one when the angle is an
         encoder staircase (given, or detected with ``"auto"``)."""
-        ppr = self._encoder
-        if ppr == "auto":
-            ppr = encoder_resolution(angle)
-        if ppr is None:
-            return self._inner
-        if ppr not in self._encoder_pipes:
-            self._encoder_pipes[ppr] = _empt.ResonanceResidual(
-                encoder_counts_per_rev=int(ppr),
-                **{k: v for k, v in self._settings.items() if k != "fs"}, fs=self._settings["fs"])
-        return self._encoder_pipes[ppr]
+        ppr = encoder_resolution(angle) if self._encoder == "auto" else self._encoder
+        if ppr not in self._pipes:
+            self._pipes[ppr] = _empt.ResonanceResidual(self._fs, encoder_counts_per_rev=int(ppr), **self._settings)
+        return self._pipes[ppr]
 
-    def __call__(self, current, angle, *, start: Optional[float] = None, fs: Optional[float] = None) -> ResidualResult:
+    def __call__(self, current, angle, *, start: Optional[float] = None) -> ResidualResult:
         """Run on ``current`` ((n, 3) phases or (n, 2) dq) and the mechanical ``angle`` (rad).
 
-        ``start`` (s, with the pipeline's ``fs``) drops the record before it, e.g. a start-up
-        transient of a record that did not start settled.
+        ``start`` (s) drops the record before it, e.g. a start-up transient of a record that did
+        not start settled.
         """
         cur = _f64(current, "current", 2)
         ang = _f64(angle, "angle", 1)
         if start is not None:
-            i0 = _start_index(start, self._inner_fs if fs is None else fs, ang.size)
+            i0 = _start_index(start, self._fs, ang.size)
             cur, ang = np.ascontiguousarray(cur[i0:]), np.ascontiguousarray(ang[i0:])
         # the result keeps its own copy: a caller mutating its array later cannot change it
         res = ResidualResult(self._pipe_for(ang).run(cur, ang), ang.copy())
@@ -443,6 +428,13 @@ def encoder_resolution(angle, *, max_counts: int = 1_000_000) -> Optional[int]:
     if np.max(np.abs(k - np.round(k))) > 1e-4:
         return None
     return ppr
+
+
+def gearbox_period_revs(operating_point, stage: str = "stage2", machine: str = "generator") -> float:
+    """The fundamental period of ``stage`` in revolutions of ``machine``'s shaft: the value of
+    ``period_revs`` for that machine's current (4.0 for the testbed's generator, one carrier
+    revolution), from the core's ``<stage>.period_s`` and ``<machine>.speed_rpm``."""
+    return operating_point[f"{stage}.period_s"] * abs(operating_point[f"{machine}.speed_rpm"]) / 60.0
 
 
 def _start_index(start: float, fs: float, n: int) -> int:

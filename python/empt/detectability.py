@@ -48,7 +48,7 @@ from typing import Any, Dict, Iterable, Optional, Sequence, Union
 import numpy as np
 
 from . import _empt
-from .detect import ResonanceResidual, abc_to_dq, order_resample
+from .detect import ResonanceResidual, abc_to_dq, gearbox_period_revs, order_resample
 from .errors import InvalidOptionError
 from .model import Model, ToothFault
 from .run import as_model, simulate
@@ -260,7 +260,7 @@ def detectability(
     except KeyError as e:
         raise InvalidOptionError(f"the model's operating point has no {e.args[0]!r}", field="machine",
                                  value=machine, allowed="a PMSM and a geared stage of the model") from None
-    period_revs = period_s * shaft_hz
+    period_revs = gearbox_period_revs(op, stage, machine)
     n_periods = np.floor(durs / period_s + 1e-9).astype(int)
     if np.any(n_periods < 1):
         raise InvalidOptionError(f"durations must hold at least one period of {stage} ({period_s:.4g} s)",
@@ -291,12 +291,10 @@ def detectability(
     else:
         sigma = noise * math.sqrt(fs / 2.0)
 
-    pipe = ResonanceResidual(fs, mesh_frequency_hz=mesh_hz, fault_frequency_hz=fault_hz, band_hz=band_hz,
-                             machine_harmonics=machine_harmonics, pole_pairs=pole_pairs, period_revs=period_revs)
-    low_band = (0.5 * fault_hz, mesh_hz - 0.5 * fault_hz)
-    pipe_low = ResonanceResidual(fs, mesh_frequency_hz=mesh_hz, fault_frequency_hz=fault_hz, band_hz=band_hz,
-                                 machine_harmonics=machine_harmonics, pole_pairs=pole_pairs,
-                                 period_revs=period_revs, comb_band_hz=low_band)
+    settings = dict(mesh_frequency_hz=mesh_hz, fault_frequency_hz=fault_hz, band_hz=band_hz,
+                    machine_harmonics=machine_harmonics, pole_pairs=pole_pairs, period_revs=period_revs)
+    pipe = ResonanceResidual(fs, **settings)
+    pipe_low = ResonanceResidual(fs, comb_band_hz=(0.5 * fault_hz, mesh_hz - 0.5 * fault_hz), **settings)
     names = ["ideal"] + list(detectors)
     shape = (noise.size, durs.size)
     dp = {k: np.full(shape, np.nan) for k in names}

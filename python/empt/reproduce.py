@@ -95,12 +95,12 @@ def indicators(current, angle, fs: float, op: Dict[str, float], *, stage: str = 
     the model: the window holds whole carrier revolutions (``period_revs``), so the gear-error
     lines, which repeat once per carrier revolution, sit on bins whatever the record length.
     """
-    period_revs = op[f"{stage}.period_s"] * abs(op["generator.speed_rpm"]) / 60.0
     return det.resonance_residual(
         current, angle, fs,
         mesh_frequency_hz=op[f"{stage}.mesh_frequency_hz"],
         fault_frequency_hz=op[f"{stage}.fault_frequency_hz"],
-        band_hz=(400.0, 500.0), machine_harmonics=machine_harmonics, period_revs=period_revs)
+        band_hz=(400.0, 500.0), machine_harmonics=machine_harmonics,
+        period_revs=det.gearbox_period_revs(op, stage))
 
 
 # ----------------------------------------------------------------- helpers

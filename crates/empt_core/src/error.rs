@@ -73,18 +73,6 @@ pub type Result<T, E = EmptError> = std::result::Result<T, E>;
 
 impl ModelError {
     /// The path of the offending field, where the variant has one.
-    #[must_use]
-    pub fn field(&self) -> Option<&str> {
-        match self {
-            Self::InvalidParameter { field, .. }
-            | Self::Parse { field, .. }
-            | Self::UnknownComponent { field, .. }
-            | Self::ToothCounts { field, .. }
-            | Self::Connectivity { field, .. } => Some(field),
-            Self::SteadyState { .. } => None,
-        }
-    }
-
     fn field_mut(&mut self) -> Option<&mut String> {
         match self {
             Self::InvalidParameter { field, .. }

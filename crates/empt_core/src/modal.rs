@@ -268,21 +268,12 @@ pub struct Frf {
     pub values: Vec<Vec<Complex<f64>>>,
 }
 
-/// Linearise the full model (mechanics, machines, controllers) at the steady operating point
-/// with mean mesh stiffness, and evaluate `C (j w I - A)^-1 B` for a unit torque on `input_port`.
+/// The state matrix `A = df/dy` of the full model (mechanics, machines, controllers) at the
+/// steady operating point with every element at its mean stiffness, by central differences.
 ///
 /// # Errors
-/// Unknown port; no steady operating point.
-pub fn frf(sys: &System, input_port: &str, freqs_hz: &[f64]) -> Result<Frf, EmptError> {
-    let j_in = sys.port(input_port, "input_port")?;
-    if j_in >= sys.n_free {
-        return Err(ModelError::InvalidParameter {
-            field: "input_port".into(),
-            value: j_in as f64,
-            allowed: "a port of a free (not speed-driven) DOF".into(),
-        }
-        .into());
-    }
+/// No steady operating point.
+pub fn linearize(sys: &System) -> Result<DMatrix<f64>, EmptError> {
     let y0 = initial_state(sys)?;
     let n = y0.len();
     let mut dy = Dynamics::new(sys);
@@ -304,6 +295,26 @@ pub fn frf(sys: &System, input_port: &str, freqs_hz: &[f64]) -> Result<Frf, Empt
             a[(i, j)] = (fp[i] - fm[i]) / (2.0 * d);
         }
     }
+    Ok(a)
+}
+
+/// Linearise the full model (mechanics, machines, controllers) at the steady operating point
+/// with mean mesh stiffness, and evaluate `C (j w I - A)^-1 B` for a unit torque on `input_port`.
+///
+/// # Errors
+/// Unknown port; no steady operating point.
+pub fn frf(sys: &System, input_port: &str, freqs_hz: &[f64]) -> Result<Frf, EmptError> {
+    let j_in = sys.port(input_port, "input_port")?;
+    if j_in >= sys.n_free {
+        return Err(ModelError::InvalidParameter {
+            field: "input_port".into(),
+            value: j_in as f64,
+            allowed: "a port of a free (not speed-driven) DOF".into(),
+        }
+        .into());
+    }
+    let a = linearize(sys)?;
+    let n = a.nrows();
     let nf = sys.n_free;
     let mut b = DVector::<f64>::zeros(n);
     b[nf + j_in] = 1.0 / sys.dofs[j_in].inertia;

@@ -6,13 +6,10 @@
 //! difference decays with the slowest mode of the linearised drive (the speed and current loops
 //! with the shafts): over about a second on the testbed. [`settle_time`] is the time for that
 //! slowest decaying mode to fall by [`SETTLE_DECAY`], read off the eigenvalues of the
-//! finite-difference Jacobian of the equations of motion at the operating point.
+//! linearised system at the operating point ([`crate::modal::linearize`]).
 
-use crate::dynamics::Dynamics;
 use crate::error::{EmptError, ModelError};
-use crate::integrate::initial_state;
 use crate::model::System;
-use nalgebra::DMatrix;
 
 /// Factor by which the slowest mode must decay during the pre-roll (e^-9.2 = 1e-4).
 pub const SETTLE_DECAY: f64 = 1e-4;
@@ -37,27 +34,9 @@ pub struct Settle {
 /// are the free rigid-body angle and carry no transient).
 ///
 /// # Errors
-/// The operating-point errors of [`initial_state`].
+/// The operating-point errors of [`crate::modal::linearize`].
 pub fn settle_time(sys: &System) -> Result<Settle, EmptError> {
-    let y0 = initial_state(sys).map_err(EmptError::from)?;
-    let n = y0.len();
-    let mut dy = Dynamics::new(sys);
-    dy.set_modes(0.0, &y0);
-    let mut jac = DMatrix::<f64>::zeros(n, n);
-    let (mut yp, mut fp, mut fm) = (y0.clone(), vec![0.0; n], vec![0.0; n]);
-    let (abs, _) = crate::integrate::driver::state_scales(sys);
-    for j in 0..n {
-        // central differences, a step on the state's own scale
-        let d = 1e-6 * (y0[j].abs() + abs[j].max(1e-12) * 1e3);
-        yp[j] = y0[j] + d;
-        dy.rhs(0.0, &yp, &mut fp);
-        yp[j] = y0[j] - d;
-        dy.rhs(0.0, &yp, &mut fm);
-        yp[j] = y0[j];
-        for i in 0..n {
-            jac[(i, j)] = (fp[i] - fm[i]) / (2.0 * d);
-        }
-    }
+    let jac = crate::modal::linearize(sys)?;
     if jac.iter().any(|v| !v.is_finite()) {
         return Err(ModelError::SteadyState { message: "non-finite Jacobian at the operating point".into() }.into());
     }

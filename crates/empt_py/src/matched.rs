@@ -1,23 +1,8 @@
 //! Bindings for empt_core::signal::matched: conversion only.
-use crate::errors::to_py;
-use empt_core::error::{EmptError, SignalError};
+use crate::signal::{sig_err, vec1};
 use empt_core::signal::matched::MatchedFilter;
 use numpy::PyReadonlyArray1;
 use pyo3::prelude::*;
-
-fn sig_err(e: SignalError) -> PyErr {
-    to_py(EmptError::Signal(e))
-}
-
-fn vec1(field: &str, a: &PyReadonlyArray1<'_, f64>) -> PyResult<Vec<f64>> {
-    a.as_slice().map(<[f64]>::to_vec).map_err(|_| {
-        sig_err(SignalError::InvalidParameter {
-            field: field.into(),
-            value: f64::NAN,
-            allowed: "a C-contiguous 1-D float64 array".into(),
-        })
-    })
-}
 
 /// The matched filter planned once: template `faulty - healthy` on one grid.
 #[pyclass(name = "MatchedFilter", module = "empt._empt", frozen)]

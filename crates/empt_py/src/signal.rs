@@ -10,7 +10,7 @@ use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-fn sig_err(e: SignalError) -> PyErr {
+pub(crate) fn sig_err(e: SignalError) -> PyErr {
     to_py(EmptError::Signal(e))
 }
 
@@ -19,7 +19,7 @@ fn invalid(field: &str, value: f64, allowed: &str) -> PyErr {
 }
 
 /// A contiguous 1-D f64 array as an owned Vec (typed error for bad strides).
-fn vec1(field: &str, a: &PyReadonlyArray1<'_, f64>) -> PyResult<Vec<f64>> {
+pub(crate) fn vec1(field: &str, a: &PyReadonlyArray1<'_, f64>) -> PyResult<Vec<f64>> {
     a.as_slice().map(<[f64]>::to_vec).map_err(|_| invalid(field, f64::NAN, "a C-contiguous 1-D float64 array"))
 }
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
-from ..detect import resonance_residual
+from ..detect import gearbox_period_revs, resonance_residual
 from ..model import ToothFault
 from ..plotting import plot_spectra_compare
 from ..presets import testbed
@@ -149,8 +149,8 @@ def _indicator(res, op: Dict[str, Any], settle: float, stage: str = "stage2"):
     if f"{stage}.fault_frequency_hz" in op:
         kwargs["fault_frequency_hz"] = op[f"{stage}.fault_frequency_hz"]
     if f"{stage}.period_s" in op and "generator.speed_rpm" in op:
-        # whole carrier revolutions: the gearbox's period in generator revolutions
-        kwargs["period_revs"] = op[f"{stage}.period_s"] * abs(op["generator.speed_rpm"]) / 60.0
+        # whole carrier revolutions
+        kwargs["period_revs"] = gearbox_period_revs(op, stage)
     return resonance_residual(current, angle, res.fs, **kwargs)
 
 

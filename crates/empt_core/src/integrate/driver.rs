@@ -16,7 +16,7 @@ use std::f64::consts::PI;
 const H_MIN: f64 = 1e-14;
 
 /// Per-state error scales (mechanical angles, speeds, fluxes, controller states).
-pub(crate) fn state_scales(sys: &System) -> (Vec<f64>, Vec<f64>) {
+fn state_scales(sys: &System) -> (Vec<f64>, Vec<f64>) {
     let nf = sys.n_free;
     let mut abs = vec![1e-5; sys.n_states];
     let mut rel = vec![0.0; sys.n_states];

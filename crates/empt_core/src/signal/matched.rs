@@ -206,7 +206,13 @@ mod tests {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
         let (mut zs, mut ds) = (vec![], vec![]);
         for _ in 0..400 {
-            let y: Vec<f64> = h.iter().map(|v| { let g: f64 = StandardNormal.sample(&mut rng); v + sigma * g }).collect();
+            let y: Vec<f64> = h
+                .iter()
+                .map(|v| {
+                    let g: f64 = StandardNormal.sample(&mut rng);
+                    v + sigma * g
+                })
+                .collect();
             let r = mf.apply(&y).unwrap();
             zs.push(r.statistic);
             ds.push(r.d_prime);

@@ -54,8 +54,8 @@
 //! records of the same shape without re-planning.
 
 use crate::error::{EmptError, SignalError};
-use crate::signal::order::{angle_from_encoder_counts, angle_to_time, smooth_encoder, OrderResampler};
 use crate::signal::order::synchronous_average;
+use crate::signal::order::{angle_from_encoder_counts, angle_to_time, smooth_encoder, OrderResampler};
 use crate::signal::park::park_component;
 use crate::signal::spectrum::amplitudes_into;
 use crate::signal::stats::f_sf;
@@ -496,38 +496,34 @@ impl ResonanceResidual {
         // Steps 1-2: dq component on the angle grid.
         let m = grid.len();
         self.y.resize(m, 0.0);
+        // Phase currents are turned into dq at the samples' own angles, then resampled: a
+        // component that is nearly constant is what the interpolator sees. Interpolating the
+        // phases to the grid times and transforming at the grid angles instead multiplies every
+        // error of the time-of-angle inversion by the phases' f_e slope: on the testbed (generator
+        // angle carrying its mesh-frequency vibration) that left a healthy FI of 8.2e-5 against
+        // 1.5e-7 from the same record given in dq.
+        let mut x = std::mem::take(&mut self.d);
+        x.resize(n, 0.0);
         match current {
-            // Phase currents are turned into dq at the samples' own angles, then resampled: a
-            // component that is nearly constant is what the interpolator sees. Interpolating the
-            // phases to the grid times and transforming at the grid angles instead multiplies
-            // every error of the time-of-angle inversion by the phases' f_e slope: on the
-            // testbed (generator angle carrying its mesh-frequency vibration) that left a
-            // healthy FI of 8.2e-5 against 1.5e-7 from the same record given in dq.
-            Current::Abc { .. } | Current::Dq { .. } => {
-                let mut x = std::mem::take(&mut self.d);
-                x.resize(n, 0.0);
-                match current {
-                    Current::Abc { a, b, c } => {
-                        park_component(a, b, c, &theta, f64::from(cfg.pole_pairs), cfg.component, &mut x)?;
-                    }
-                    Current::Dq { d, q } => {
-                        check_len("current[:, 0]", d, n)?;
-                        check_len("current[:, 1]", q, n)?;
-                        check_finite("current[:, 0]", d)?;
-                        check_finite("current[:, 1]", q)?;
-                        match cfg.component {
-                            Component::Q => x.copy_from_slice(q),
-                            Component::D => x.copy_from_slice(d),
-                            Component::Magnitude => {
-                                x.iter_mut().zip(d.iter().zip(q)).for_each(|(o, (d, q))| *o = d.hypot(*q));
-                            }
-                        }
+            Current::Abc { a, b, c } => {
+                park_component(a, b, c, &theta, f64::from(cfg.pole_pairs), cfg.component, &mut x)?;
+            }
+            Current::Dq { d, q } => {
+                check_len("current[:, 0]", d, n)?;
+                check_len("current[:, 1]", q, n)?;
+                check_finite("current[:, 0]", d)?;
+                check_finite("current[:, 1]", q)?;
+                match cfg.component {
+                    Component::Q => x.copy_from_slice(q),
+                    Component::D => x.copy_from_slice(d),
+                    Component::Magnitude => {
+                        x.iter_mut().zip(d.iter().zip(q)).for_each(|(o, (d, q))| *o = d.hypot(*q));
                     }
                 }
-                self.resampler.resample_into(&x, &theta, cfg.fs, &grid, &mut self.y)?;
-                self.d = x; // keep the buffer for the next run
             }
         }
+        self.resampler.resample_into(&x, &theta, cfg.fs, &grid, &mut self.y)?;
+        self.d = x; // keep the buffer for the next run
 
         // Time-synchronous average of the angle record (before the FFT consumes `y`).
         let tsa_period_revs = cfg.period_revs.unwrap_or(1.0);
@@ -936,4 +932,3 @@ fn comb_statistic(
     let p = f_sf(t / l as f64, 2.0 * l as f64, 2.0 * mm as f64);
     Comb { statistic: Some(t), lines: l, noise_bins: mm, p_value: Some(p), orders }
 }
-
