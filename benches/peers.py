@@ -87,6 +87,10 @@ def empt_jobs(m, duration):
     for rtol in [1e-2, 3e-3, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8]:
         jobs.append(((f"empt tsit5 rtol {rtol:g}", "empt tsit5"),
                      lambda rtol=rtol: empt.simulate(m, duration, FS, method="tsit5", rtol=rtol, channels=CHANNELS)))
+    for rtol in [1e-3, 1e-6]:
+        jobs.append(((f"empt exponential rtol {rtol:g}", "empt exponential"),
+                     lambda rtol=rtol: empt.simulate(m, duration, FS, method="exponential", rtol=rtol,
+                                                     channels=CHANNELS)))
     for dt in [40e-6, 20e-6, 10e-6, 5e-6, 2.5e-6]:
         jobs.append(((f"empt galpha dt {dt * 1e6:g} us", "empt galpha"),
                      lambda dt=dt: empt.simulate(m, duration, FS, method="galpha", dt=dt, channels=CHANNELS)))

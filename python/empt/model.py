@@ -408,7 +408,7 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
-_METHODS = ("galpha", "dopri5", "tsit5")
+_METHODS = ("galpha", "dopri5", "tsit5", "exponential")
 
 
 def _check_simulation(sim: Mapping[str, Any]) -> dict:

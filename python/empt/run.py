@@ -84,10 +84,13 @@ def simulate(
         Output sample rate (Hz). Default: ``model.simulation["fs"]``.
     dt : float, optional
         Integration step (s); default chosen by the core.
-    method : {"galpha", "dopri5", "tsit5"}, optional
-        Integrator (core default if None): generalized-alpha implicit, Dormand-Prince 5(4) or
-        Tsitouras 5(4). ``"tsit5"`` takes the same tolerances and events as ``"dopri5"`` and is
-        the cheaper of the two at a given accuracy (about 12% fewer evaluations on the testbed).
+    method : {"galpha", "dopri5", "tsit5", "exponential"}, optional
+        Integrator (core default if None): generalized-alpha implicit, Dormand-Prince 5(4),
+        Tsitouras 5(4) or exponential time differencing (ETD2RK on each element-state
+        combination's linearisation, the linear part propagated exactly; see
+        ``docs/integrators.md`` for where it wins). ``"tsit5"`` takes the same tolerances and
+        events as ``"dopri5"`` and is the cheaper of the two at a given accuracy (about 12% fewer
+        evaluations on the testbed).
     channels : list of str, optional
         Output channels (``model.summary()["channels"]`` lists them); default the core's set.
     rtol : float, optional
@@ -150,8 +153,9 @@ def simulate(
                 field=key, value=repr(opts[key]), allowed="finite, > 0")
     if opts.get("method") is not None and not isinstance(opts["method"], str):
         raise InvalidOptionError(f"simulate(): method = {opts['method']!r}: allowed 'galpha', "
-                                 f"'dopri5', 'tsit5'", field="method", value=repr(opts["method"]),
-                                 allowed="galpha, dopri5, tsit5")
+                                 f"'dopri5', 'tsit5', 'exponential'", field="method",
+                                 value=repr(opts["method"]),
+                                 allowed="galpha, dopri5, tsit5, exponential")
     if opts.get("channels") is not None:
         if isinstance(opts["channels"], str):
             opts["channels"] = [c.strip() for c in opts["channels"].split(",") if c.strip()]

@@ -56,7 +56,7 @@ def add_run_options(p: argparse.ArgumentParser, *, defaults_note: str) -> None:
     p.add_argument("--duration", type=float, help=f"simulated time, s ({defaults_note})")
     p.add_argument("--fs", type=float, help=f"output sample rate, Hz ({defaults_note})")
     p.add_argument("--dt", type=float, help="integration step, s (default: the core's choice)")
-    p.add_argument("--method", choices=("galpha", "dopri5", "tsit5"),
+    p.add_argument("--method", choices=("galpha", "dopri5", "tsit5", "exponential"),
                    help="integrator (default: the core's)")
     p.add_argument("--rtol", type=float, help="relative tolerance of the adaptive method")
     p.add_argument("--no-progress", dest="progress", action="store_false",

@@ -40,7 +40,7 @@ def register(subparsers) -> None:
     p.add_argument("--settle", type=float, default=0.0,
                    help="time left out at the start of spectra and indicators, s (default 0: "
                         "simulated records start settled)")
-    p.add_argument("--method", choices=("galpha", "dopri5", "tsit5"), help="integrator")
+    p.add_argument("--method", choices=("galpha", "dopri5", "tsit5", "exponential"), help="integrator")
     p.add_argument("--dt", type=float, help="integration step, s")
     p.add_argument("--save", action="store_true", help="also write healthy.npz and faulty.npz")
     p.add_argument("--no-progress", dest="progress", action="store_false",

@@ -104,6 +104,28 @@ impl Dynamics<'_> {
         changed
     }
 
+    /// When the next switch boundary is reached at the present rates (`t + distance / rate`,
+    /// the least over the active switches; infinite without one): a stepper whose steps are not
+    /// bounded by the modes' frequencies ends a step just past it, so that the step passes one
+    /// boundary and the root finder has one function to search.
+    #[must_use]
+    pub fn next_switch_time(&self, t: f64, y: &[f64]) -> f64 {
+        let (phi, w, _) = self.sys.profile.state(t);
+        let mut best = f64::INFINITY;
+        for s in 0..self.sys.switches.len() {
+            if !self.sys.switches[s].active {
+                continue;
+            }
+            let (a, r) = self.switch_angle_at(s, t, phi, w, y);
+            if r == 0.0 {
+                continue;
+            }
+            let (dist, _) = self.next_boundary(s, a, r.signum());
+            best = best.min(t + dist / r.abs());
+        }
+        best
+    }
+
     /// Distance (along the motion) from a switch angle to its next boundary, and that boundary's
     /// unreduced angle.
     fn next_boundary(&self, s: usize, a: f64, r: f64) -> (f64, f64) {

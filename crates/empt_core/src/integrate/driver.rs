@@ -2,6 +2,7 @@
 //! until the error test accepts it, cut at the earliest event root it passed, sampled on the
 //! output grid, checked for divergence, and followed by a restart where the modes changed.
 
+use super::expo::Expo;
 use super::galpha::GAlpha;
 use super::output::Recorder;
 use super::rk::Rk;
@@ -15,6 +16,9 @@ use std::time::{Duration, Instant};
 
 /// Smallest step (s) before a run gives up.
 const H_MIN: f64 = 1e-14;
+
+/// Largest step of the exponential method (s) unless `dt` caps it.
+const EXPO_HMAX: f64 = 0.01;
 
 /// Wall time between two calls of the progress callback (which is where a run is cancelled).
 const CHECK_INTERVAL: Duration = Duration::from_millis(50);
@@ -101,6 +105,12 @@ fn new_stepper(sys: &System, opts: &SimOptions, n: usize) -> Box<dyn Stepper> {
             } else {
                 Box::new(Rk::<Ts5>::new(n, h0, hmax, opts.rtol, abs, rel))
             }
+        }
+        Method::Exponential => {
+            let hmax = opts.dt.unwrap_or(EXPO_HMAX);
+            let h0 = (1.0 / opts.fs).min(hmax).min(1e-5);
+            let backlash = sys.elements.iter().any(|e| e.half_backlash > 0.0);
+            Box::new(Expo::new(n, h0, hmax, 1.0 / opts.fs, opts.rtol, abs, rel, backlash))
         }
         Method::GAlpha { rho_inf } => {
             let h = opts.dt.unwrap_or((1.0 / opts.fs).min(2e-5));
@@ -250,6 +260,10 @@ pub fn simulate(
     let mut t_out = Vec::with_capacity(n_out);
     let mut ys = vec![0.0; n];
     let mut y_cut = vec![0.0; n];
+    // the recorded channels read these states only: the others are not interpolated at the
+    // output samples (the entries of `ys_out` outside them are never read)
+    let read = rec.states_read();
+    let mut ys_out = y.clone();
     if opts.settle == 0.0 {
         // record the t = 0 sample
         rec.record(&mut dy, 0.0, &y);
@@ -271,6 +285,14 @@ pub fn simulate(
                 h = b - t;
             }
         }
+        if stepper.ends_past_next_switch() {
+            // 5% past the predicted time (the prediction is at the present rate), so that the
+            // step passes the boundary and the root finder locates it
+            let ahead = dy.next_switch_time(t, &y) - t;
+            if ahead.is_finite() {
+                h = h.min(ahead * 1.05 + 1e-9);
+            }
+        }
         let mut limited = h < stepper.proposed();
         accepted_step(stepper.as_mut(), &mut dy, t, &y, &mut h, &mut limited, &mut budget)?;
         let (crossing, t_new, cut) = step_end(stepper.as_ref(), &mut dy, t, &y, h, &mut ys, &mut y_cut, &mut stats);
@@ -280,8 +302,12 @@ pub fn simulate(
             if tk > t_new * (1.0 + 1e-14) + 1e-300 {
                 break;
             }
-            stepper.interpolate(&y, ((tk - t) / h).clamp(0.0, 1.0), &mut ys);
-            rec.record(&mut dy, tk, &ys);
+            let theta = ((tk - t) / h).clamp(0.0, 1.0);
+            match &read {
+                Some(idx) => stepper.interpolate_some(&y, theta, idx, &mut ys_out),
+                None => stepper.interpolate(&y, theta, &mut ys_out),
+            }
+            rec.record(&mut dy, tk, &ys_out);
             t_out.push(tk);
         }
         if cut {

@@ -2,7 +2,7 @@
 //! on the stage rate with a Jacobian per mode pattern and an LU factorisation per (mode
 //! pattern, step size), both cached; cubic Hermite dense output on the end values and rates.
 
-use super::{Stats, Stepper};
+use super::{Projection, Stats, Stepper};
 use crate::dynamics::{Dynamics, Modes};
 use crate::error::{EmptError, IntegrationError};
 use nalgebra::{DMatrix, DVector};
@@ -168,7 +168,7 @@ impl Stepper for GAlpha {
             out[i] = h00 * y[i] + h10 * h * self.ydot[i] + h01 * self.ynew[i] + h11 * h * self.z[i];
         }
     }
-    fn project(&self, y: &[f64], w: &[(usize, f64)]) -> [f64; 5] {
+    fn project(&self, y: &[f64], w: &[(usize, f64)]) -> Projection {
         let h = self.h_used;
         let mut p = [0.0; 5];
         for &(j, c) in w {
@@ -177,9 +177,10 @@ impl Stepper for GAlpha {
             p[2] += c * self.ynew[j];
             p[3] += c * h * self.z[j];
         }
-        p
+        Projection::Poly(p)
     }
-    fn eval_projected(&self, p: &[f64; 5], th: f64) -> f64 {
+    fn eval_projected(&self, p: &Projection, th: f64) -> f64 {
+        let Projection::Poly(p) = p else { return f64::NAN };
         let [h00, h10, h01, h11] = hermite(th);
         h00 * p[0] + h10 * p[1] + h01 * p[2] + h11 * p[3]
     }

@@ -29,6 +29,7 @@
 //! `theta` in [0, 1]; the steppers talk to the driver through the [`Stepper`] trait only.
 
 pub mod driver;
+mod expo;
 mod galpha;
 pub mod options;
 pub mod output;
@@ -56,10 +57,10 @@ trait Stepper {
     fn interpolate_some(&self, y: &[f64], theta: f64, idx: &[usize], out: &mut [f64]);
     /// Dense-output coefficients, over the last trial step, of the combination `sum_j w_j y_j`
     /// (for [`Self::eval_projected`]: an event function's root costs a few flops per probe).
-    fn project(&self, y: &[f64], w: &[(usize, f64)]) -> [f64; 5];
+    fn project(&self, y: &[f64], w: &[(usize, f64)]) -> Projection;
     /// The combination projected by [`Self::project`] at `theta`; equal to combining
     /// [`Self::interpolate`] up to rounding.
-    fn eval_projected(&self, p: &[f64; 5], theta: f64) -> f64;
+    fn eval_projected(&self, p: &Projection, theta: f64) -> f64;
     fn accept(&mut self);
     fn reset(&mut self, dy: &mut Dynamics, t: f64, y: &[f64]);
     fn stats(&self, s: &mut Stats);
@@ -68,6 +69,19 @@ trait Stepper {
     fn limiting_state(&self) -> Option<usize> {
         None
     }
+    /// Whether the driver should end a step just past the next predicted switch (a method
+    /// whose steps would otherwise pass many).
+    fn ends_past_next_switch(&self) -> bool {
+        false
+    }
+}
+
+/// A linear combination of the states on a step's dense output, as [`Stepper::project`] gives it.
+enum Projection {
+    /// coefficients of a polynomial dense output in `theta`
+    Poly([f64; 5]),
+    /// the combination's row in a modal basis (the exponential stepper)
+    Modal(Vec<f64>),
 }
 
 /// `sum_i f(x_i)` in four interleaved partial sums: it vectorises, where one running sum keeps

@@ -12,19 +12,25 @@ pub enum Method {
     Dopri5,
     /// explicit Tsitouras 5(4), adaptive (the same step control and events as `Dopri5`)
     Tsit5,
+    /// exponential time differencing (ETD2RK) on each element-state combination's
+    /// linearisation, adaptive: the linear part propagated exactly (see `integrate::expo`)
+    Exponential,
 }
 
 impl Method {
-    /// Parse "galpha" (rho_inf 0.9), "galpha:0.5", "midpoint" (rho_inf 1), "dopri5", "tsit5".
+    /// Parse "galpha" (rho_inf 0.9), "galpha:0.5", "midpoint" (rho_inf 1), "dopri5", "tsit5",
+    /// "exponential" (or "etd2").
     pub fn parse(s: &str) -> Result<Method, IntegrationError> {
         let bad = || IntegrationError::InvalidOption {
             field: "method".into(),
             value: s.into(),
-            allowed: "\"dopri5\", \"tsit5\", \"galpha\", \"galpha:RHO\" (RHO in [0, 1]), \"midpoint\"".into(),
+            allowed: "\"dopri5\", \"tsit5\", \"exponential\", \"galpha\", \"galpha:RHO\" (RHO in [0, 1]), \"midpoint\""
+                .into(),
         };
         match s {
             "dopri5" | "rk45" | "dp5" => Ok(Method::Dopri5),
             "tsit5" => Ok(Method::Tsit5),
+            "exponential" | "etd2" => Ok(Method::Exponential),
             "galpha" | "generalized-alpha" | "newmark" => Ok(Method::GAlpha { rho_inf: 0.9 }),
             "midpoint" | "trapezoidal" => Ok(Method::GAlpha { rho_inf: 1.0 }),
             _ => {
@@ -44,6 +50,7 @@ impl Method {
         match self {
             Method::Dopri5 => "dopri5".into(),
             Method::Tsit5 => "tsit5".into(),
+            Method::Exponential => "exponential".into(),
             Method::GAlpha { rho_inf } => format!("galpha:{rho_inf}"),
         }
     }

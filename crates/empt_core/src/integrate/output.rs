@@ -172,6 +172,60 @@ impl<'s> Recorder<'s> {
         Ok(Recorder { chans, out, need_accel, sys, ydot: vec![0.0; sys.n_states] })
     }
 
+    /// The state entries the recorded channels read, sorted (None: every one, for an
+    /// acceleration needs the whole right-hand side). A stepper can interpolate only these at
+    /// the output samples.
+    pub(super) fn states_read(&self) -> Option<Vec<usize>> {
+        let sys = self.sys;
+        let nf = sys.n_free;
+        let mut idx = vec![];
+        let dof = |d: usize, idx: &mut Vec<usize>| {
+            if d < nf {
+                idx.extend([d, nf + d]);
+            }
+        };
+        for &(ch, _) in &self.chans {
+            match ch {
+                Ch::Accel(_) => return None,
+                Ch::Theta(d) | Ch::Speed(d) => dof(d, &mut idx),
+                Ch::Id(m)
+                | Ch::Iq(m)
+                | Ch::Iabc(m)
+                | Ch::Vdq(m)
+                | Ch::Vd(m)
+                | Ch::Vq(m)
+                | Ch::Torque(m)
+                | Ch::Encoder(m) => {
+                    let mach = &sys.machines[m];
+                    dof(mach.dof, &mut idx);
+                    idx.extend(mach.state..mach.state + mach.n_states());
+                }
+                Ch::Force(e)
+                | Ch::Dte(e)
+                | Ch::Stiffness(e)
+                | Ch::Contact(e)
+                | Ch::Twist(e)
+                | Ch::CouplingTorque(e) => {
+                    let el = &sys.elements[e];
+                    for &(d, _) in &el.row {
+                        dof(d, &mut idx);
+                    }
+                    if let crate::system::StiffnessLaw::Smooth { switch, faults, .. } = &el.law {
+                        let switches = std::iter::once(*switch).chain(faults.iter().map(|f| f.switch));
+                        for s in switches {
+                            for &(d, _) in &sys.switches[s].coef {
+                                dof(d, &mut idx);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        idx.sort_unstable();
+        idx.dedup();
+        Some(idx)
+    }
+
     pub(super) fn record(&mut self, dy: &mut Dynamics, t: f64, y: &[f64]) {
         let sys = self.sys;
         let nf = sys.n_free;

@@ -3,7 +3,7 @@
 //! in a variant compiled for them (fused multiply-adds, `F = true`), detected once at run time.
 
 use super::tableau::{dot, madd, Tableau};
-use super::{lane_sum, Stats, Stepper};
+use super::{lane_sum, Projection, Stats, Stepper};
 use crate::dynamics::Dynamics;
 use crate::error::EmptError;
 
@@ -47,6 +47,11 @@ impl<T: Tableau> Rk<T> {
             last_rejected: false,
             tableau: std::marker::PhantomData,
         }
+    }
+
+    /// Propose `h` for the next step (a stepper handing over to this one).
+    pub(super) fn set_h(&mut self, h: f64) {
+        self.h = h.min(self.hmax);
     }
 
     /// [`Stepper::try_step`] compiled for AVX2 and FMA (4-wide fused multiply-adds in the stage
@@ -218,7 +223,7 @@ impl<T: Tableau> Stepper for Rk<T> {
             out[i] = self.eval(y[i], [c1[i], c2[i], c3[i], c4[i]], th);
         }
     }
-    fn project(&self, y: &[f64], w: &[(usize, f64)]) -> [f64; 5] {
+    fn project(&self, y: &[f64], w: &[(usize, f64)]) -> Projection {
         let [c1, c2, c3, c4] = &self.cont;
         let mut p = [0.0; 5];
         for &(j, c) in w {
@@ -228,9 +233,10 @@ impl<T: Tableau> Stepper for Rk<T> {
             p[3] += c * c3[j];
             p[4] += c * c4[j];
         }
-        p
+        Projection::Poly(p)
     }
-    fn eval_projected(&self, p: &[f64; 5], th: f64) -> f64 {
+    fn eval_projected(&self, p: &Projection, th: f64) -> f64 {
+        let Projection::Poly(p) = p else { return f64::NAN };
         self.eval(p[0], [p[1], p[2], p[3], p[4]], th)
     }
     fn accept(&mut self) {

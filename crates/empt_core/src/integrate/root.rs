@@ -1,13 +1,13 @@
 //! Locating events inside a step: every event function a trial step passed, evaluated on the
 //! step's dense output, and the earliest root among them (Illinois regula falsi).
 
-use super::Stepper;
+use super::{Projection, Stepper};
 use crate::dynamics::{Dynamics, EventFn, LinearEvent};
 
 /// An event function passed by a trial step, ready for the root finder.
 enum Located {
     /// linear in the state: its dense-output coefficients ([`Stepper::project`])
-    Linear(LinearEvent, [f64; 5]),
+    Linear(LinearEvent, Projection),
     /// any other, with the state entries it reads
     General(EventFn, Vec<usize>),
 }

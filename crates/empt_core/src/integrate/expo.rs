@@ -1,0 +1,761 @@
+//! The exponential stepper: exponential time differencing on the linearisation of each
+//! element-state combination (ETD2RK of Cox & Matthews 2002, J. Comput. Phys. 176, with its
+//! embedded exponential-Euler estimate).
+//!
+//! Between two events every element state is held, so the equations read `y' = J y + F(t, y)`
+//! with `J` the Jacobian of the combination (central differences at the state where it is first
+//! met) and `F = f - J y` the remainder: the constant forcing of the combination, the machines'
+//! small nonlinearity (products of deviations) and any explicit time dependence. The linear part
+//! is propagated exactly in the real modal basis of `J` (`J P = P B`, `B` block diagonal with a
+//! real eigenvalue or a block `[[a, b], [-b, a]]` per conjugate pair `a + ib`); the remainder by
+//! the exponential trapezoid
+//!
+//! ```text
+//!   a       = e^{hJ} y_n + h phi1(hJ) F(t_n, y_n)                     exponential Euler
+//!   y_{n+1} = a + h phi2(hJ) (F(t_n + h, a) - F(t_n, y_n))            ETD2RK, order 2
+//! ```
+//!
+//! with `y_{n+1} - a` as the error estimate. The dense output is the same formula at any `tau`
+//! in `[0, h]` with the remainder linear in time between its two samples: exact, like the step
+//! itself, for a linear model with constant forcing. A sample costs a few complex multiplies per
+//! mode (the exponentials follow the output grid by one multiply each) and one row of `P` per
+//! recorded state, whatever the frequencies in the model; the step is bounded by the events and
+//! the remainder's smoothness, not by the kHz modes an explicit method must resolve.
+//!
+//! Each combination's decomposition is cached (at most [`CACHE_MAX`]). One that cannot be
+//! trusted (a defective or ill-conditioned eigenbasis: a free gear inside its backlash gap
+//! without drag is a Jordan block) is integrated by DOPRI5 instead, and so is the rest of a run
+//! whose combinations do not repeat (each would cost a decomposition for a few steps).
+//! With backlash the step is also held below `0.5 / max |Im lambda|`, so that a gap cannot be
+//! crossed and left again within one step unseen (the driver checks the gaps at step ends).
+
+use super::rk::Rk;
+use super::tableau::Dp5;
+use super::{lane_sum, Projection, Stats, Stepper};
+use crate::dynamics::{Dynamics, Modes};
+use crate::error::EmptError;
+use nalgebra::{Complex, DMatrix};
+use std::cell::RefCell;
+use std::collections::HashMap;
+use std::rc::Rc;
+
+type C64 = Complex<f64>;
+
+
+/// Decompositions kept at once (a full cache is emptied).
+const CACHE_MAX: usize = 256;
+/// After this many decompositions, a run that meets a new combination more often than once in
+/// [`MISS_RATIO`] changes of combination goes on with DOPRI5.
+const MISS_FLOOR: u64 = 64;
+const MISS_RATIO: u64 = 4;
+/// Trust limits of a modal basis (balanced, unit columns): the relative residual of
+/// `J P = P B` and the 1-norm condition number of `P`.
+const MAX_RESIDUAL: f64 = 1e-9;
+const MAX_CONDITION: f64 = 1e8;
+/// `|lambda tau|` below which a mode's phi functions are summed as series.
+const SERIES_BELOW: f64 = 0.1;
+
+/// One modal coordinate: a real eigenvalue (column `col` of `P`) or a conjugate pair (columns
+/// `col`, `col + 1` = real and imaginary part of the eigenvector of `lam`, `Im lam > 0`; the
+/// complex coordinate is `w[col] - i w[col + 1]`).
+#[derive(Debug, Clone, Copy)]
+struct Slot {
+    col: usize,
+    pair: bool,
+    lam: C64,
+    /// `|lam|` and `1 / lam` (infinite for a zero eigenvalue, then never used: the series is)
+    lam_abs: f64,
+    inv: C64,
+}
+
+impl Slot {
+    fn new(col: usize, pair: bool, lam: C64) -> Self {
+        Slot { col, pair, lam, lam_abs: lam.norm(), inv: lam.inv() }
+    }
+}
+
+/// The real modal basis of one combination's Jacobian.
+#[derive(Debug)]
+struct Decomp {
+    /// `P` and `P^-1`, row-major
+    p: Vec<f64>,
+    pinv: Vec<f64>,
+    slots: Vec<Slot>,
+    /// `(e^{lam dt}, dt phi1(lam dt), dt^2 phi2(lam dt))` per slot for the output spacing `dt`:
+    /// a sample from the one before in three complex multiplies
+    grid: Vec<(C64, C64, C64)>,
+    /// the largest `|Im lambda|` (rad/s)
+    max_freq: f64,
+}
+
+/// The complex modal coordinates of the last sample, followed along the output grid.
+#[derive(Debug, Default)]
+struct SampleCache {
+    step: u64,
+    tau: f64,
+    z: Vec<C64>,
+}
+
+pub(super) struct Expo {
+    n: usize,
+    cache: HashMap<Modes, Option<Rc<Decomp>>>,
+    cur: Option<Rc<Decomp>>,
+    /// the steps of a combination without a trusted basis, and of a run given up on
+    rk: Rk<Dp5>,
+    given_up: bool,
+    h: f64,
+    hmax: f64,
+    dt_out: f64,
+    rtol: f64,
+    abs: Vec<f64>,
+    rel: Vec<f64>,
+    has_backlash: bool,
+    // the last trial step
+    h_used: f64,
+    step_id: u64,
+    y0: Vec<f64>,
+    w0: Vec<f64>,
+    g0: Vec<f64>,
+    dg: Vec<f64>,
+    wa: Vec<f64>,
+    ya: Vec<f64>,
+    ynew: Vec<f64>,
+    f0: Vec<f64>,
+    f0_valid: bool,
+    fa: Vec<f64>,
+    tmp: Vec<f64>,
+    samples: RefCell<SampleCache>,
+    /// modal coordinates of a sample
+    scratch: RefCell<Vec<f64>>,
+    /// the modal coordinates at the last few event-function probes of the step `.0`
+    probes: RefCell<(u64, Vec<(f64, Vec<f64>)>)>,
+    err_old: f64,
+    last_rejected: bool,
+    rejected: u64,
+    decompositions: u64,
+    changes: u64,
+}
+
+/// `out = M x` for a row-major `n x n` matrix.
+fn matvec(m: &[f64], x: &[f64], out: &mut [f64]) {
+    let n = x.len();
+    for (i, o) in out.iter_mut().enumerate().take(n) {
+        *o = dot(&m[i * n..(i + 1) * n], x);
+    }
+}
+
+/// A dot product in four interleaved sums (it vectorises).
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();
+    for (x, y) in ca.zip(cb) {
+        for j in 0..4 {
+            acc[j] += x[j] * y[j];
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+/// `(e^{lam tau}, tau phi1(lam tau), tau^2 phi2(lam tau))` by their series: for `|lam tau|`
+/// below [`SERIES_BELOW`], where the closed forms cancel. Terms to `z^k` with `k` such that
+/// `z^(k+1) / (k+1)!` is below 1e-16.
+#[inline]
+fn phis_series(lam: C64, tau: f64, z_abs: f64) -> (C64, C64, C64) {
+    let z = lam * tau;
+    let terms = if z_abs < 0.01 {
+        6
+    } else if z_abs < 0.1 {
+        9
+    } else {
+        14
+    };
+    // t_j = z^j / j!; phi1 = sum t_j / (j + 1), phi2 = sum t_j / ((j + 1)(j + 2))
+    let one = C64::new(1.0, 0.0);
+    let (mut t, mut e, mut p1, mut p2) = (one, one, C64::new(0.0, 0.0), C64::new(0.0, 0.0));
+    for j in 0..terms {
+        let jf = j as f64;
+        p1 += t * (1.0 / (jf + 1.0));
+        p2 += t * (1.0 / ((jf + 1.0) * (jf + 2.0)));
+        t = t * z * (1.0 / (jf + 1.0));
+        e += t;
+    }
+    (e, p1 * tau, p2 * (tau * tau))
+}
+
+/// The closed forms from `e = e^{lam tau}` and `inv = 1 / lam` (for `|lam tau|` at least
+/// [`SERIES_BELOW`]: the cancellation costs `eps / |lam tau|` relative).
+#[inline]
+fn phis_from(inv: C64, tau: f64, e: C64) -> (C64, C64, C64) {
+    let p1 = (e - 1.0) * inv;
+    let p2 = (p1 - tau) * inv;
+    (e, p1, p2)
+}
+
+/// Both: the series below [`SERIES_BELOW`], else the closed forms on `e^{lam tau}` (computed
+/// here unless given).
+#[inline]
+fn phis(s: &Slot, tau: f64, e: Option<C64>) -> (C64, C64, C64) {
+    let z_abs = s.lam_abs * tau;
+    if z_abs < SERIES_BELOW {
+        phis_series(s.lam, tau, z_abs)
+    } else {
+        phis_from(s.inv, tau, e.unwrap_or_else(|| (s.lam * tau).exp()))
+    }
+}
+
+impl Decomp {
+    /// The complex coordinate of slot `s` of the real modal vector `w`.
+    #[inline]
+    fn get(&self, s: &Slot, w: &[f64]) -> C64 {
+        if s.pair {
+            C64::new(w[s.col], -w[s.col + 1])
+        } else {
+            C64::new(w[s.col], 0.0)
+        }
+    }
+
+    #[inline]
+    fn set(s: &Slot, z: C64, w: &mut [f64]) {
+        w[s.col] = z.re;
+        if s.pair {
+            w[s.col + 1] = -z.im;
+        }
+    }
+
+    /// `out = P^-1 f - B w` (the remainder in modal coordinates).
+    fn remainder(&self, f: &[f64], w: &[f64], out: &mut [f64]) {
+        matvec(&self.pinv, f, out);
+        for s in &self.slots {
+            let g = self.get(s, out) - s.lam * self.get(s, w);
+            Self::set(s, g, out);
+        }
+    }
+}
+
+/// Parlett-Reinsch balancing (powers of two): `d` with `D^-1 J D` of comparable row and column
+/// norms, for an accurate eigenbasis.
+fn balance(j: &DMatrix<f64>) -> Vec<f64> {
+    let n = j.nrows();
+    let mut d = vec![1.0; n];
+    let mut a = j.clone();
+    for _ in 0..100 {
+        let mut done = true;
+        for i in 0..n {
+            let (mut c, mut r) = (0.0, 0.0);
+            for k in 0..n {
+                if k != i {
+                    c += a[(k, i)].abs();
+                    r += a[(i, k)].abs();
+                }
+            }
+            if c == 0.0 || r == 0.0 {
+                continue;
+            }
+            let s = c + r;
+            let mut f = 1.0;
+            let (mut c2, mut r2) = (c, r);
+            while c2 < r2 / 2.0 {
+                c2 *= 2.0;
+                r2 /= 2.0;
+                f *= 2.0;
+            }
+            while c2 >= r2 * 2.0 {
+                c2 /= 2.0;
+                r2 *= 2.0;
+                f /= 2.0;
+            }
+            if (c2 + r2) < 0.95 * s {
+                done = false;
+                d[i] *= f;
+                for k in 0..n {
+                    a[(i, k)] /= f;
+                    a[(k, i)] *= f;
+                }
+            }
+        }
+        if done {
+            break;
+        }
+    }
+    d
+}
+
+/// The real modal basis of `j`, or None where it cannot be trusted.
+fn decompose(j: &DMatrix<f64>, dt_out: f64) -> Option<Decomp> {
+    let n = j.nrows();
+    if !j.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let d = balance(j);
+    let jb = DMatrix::from_fn(n, n, |r, c| j[(r, c)] * d[c] / d[r]);
+    let norm = jb.norm().max(f64::MIN_POSITIVE);
+    let jc = jb.map(|v| C64::new(v, 0.0));
+    let schur = nalgebra::Schur::try_new(jc, f64::EPSILON, 100 * n.max(10))?;
+    let (q, t) = schur.unpack();
+    for r in 0..n {
+        for c in 0..r {
+            if t[(r, c)].norm() > 1e-12 * norm {
+                return None;
+            }
+        }
+    }
+    // eigenvectors of the triangular factor by back substitution (LAPACK's trevc: a vanishing
+    // denominator, a repeated eigenvalue, is raised to eps |J|)
+    let small = 1e-14 * norm;
+    let mut x = DMatrix::<C64>::zeros(n, n);
+    for k in 0..n {
+        let lk = t[(k, k)];
+        x[(k, k)] = C64::new(1.0, 0.0);
+        for i in (0..k).rev() {
+            let mut s = C64::new(0.0, 0.0);
+            for jj in i + 1..=k {
+                s += t[(i, jj)] * x[(jj, k)];
+            }
+            let mut den = t[(i, i)] - lk;
+            if den.norm() < small {
+                den = C64::new(small, 0.0);
+            }
+            x[(i, k)] = -s / den;
+        }
+    }
+    let v = q * x;
+    // the real basis: a real eigenvalue's vector, or a pair's real and imaginary parts
+    let tol_im = 1e-10 * norm;
+    let mut p = DMatrix::<f64>::zeros(n, n);
+    let mut slots = vec![];
+    let mut col = 0;
+    let (mut n_pos, mut n_neg) = (0, 0);
+    for k in 0..n {
+        let lam = t[(k, k)];
+        let vk = v.column(k);
+        if lam.im > tol_im {
+            n_pos += 1;
+            if col + 2 > n {
+                return None;
+            }
+            let nr = vk.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
+            for r in 0..n {
+                p[(r, col)] = vk[r].re / nr;
+                p[(r, col + 1)] = vk[r].im / nr;
+            }
+            slots.push(Slot::new(col, true, lam));
+            col += 2;
+        } else if lam.im < -tol_im {
+            n_neg += 1;
+        } else {
+            if col + 1 > n {
+                return None;
+            }
+            // the phase that makes the vector real
+            let big = vk.iter().copied().max_by(|a, b| a.norm().total_cmp(&b.norm()))?;
+            let ph = big.conj() / big.norm().max(f64::MIN_POSITIVE);
+            let re: Vec<f64> = vk.iter().map(|z| (z * ph).re).collect();
+            let nr = re.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if nr == 0.0 || !nr.is_finite() {
+                return None;
+            }
+            for r in 0..n {
+                p[(r, col)] = re[r] / nr;
+            }
+            slots.push(Slot::new(col, false, C64::new(lam.re, 0.0)));
+            col += 1;
+        }
+    }
+    if n_pos != n_neg || col != n {
+        return None;
+    }
+    // J P = P B, to the residual limit
+    let jp = &jb * &p;
+    let mut res = 0.0;
+    for s in &slots {
+        for r in 0..n {
+            let (a, b) = (s.lam.re, s.lam.im);
+            if s.pair {
+                let (vr, vi) = (p[(r, s.col)], p[(r, s.col + 1)]);
+                // J vr = a vr - b vi, J vi = b vr + a vi
+                res += (jp[(r, s.col)] - (a * vr - b * vi)).powi(2);
+                res += (jp[(r, s.col + 1)] - (b * vr + a * vi)).powi(2);
+            } else {
+                res += (jp[(r, s.col)] - a * p[(r, s.col)]).powi(2);
+            }
+        }
+    }
+    if !(res.sqrt() <= MAX_RESIDUAL * norm * (n as f64).sqrt()) {
+        return None;
+    }
+    let pinv = p.clone().lu().try_inverse()?;
+    let cond = p.column_iter().map(|c| c.lp_norm(1)).fold(0.0, f64::max)
+        * pinv.column_iter().map(|c| c.lp_norm(1)).fold(0.0, f64::max);
+    if !(cond <= MAX_CONDITION) {
+        return None;
+    }
+    // back to the unbalanced coordinates: P = D Pb, P^-1 = Pb^-1 D^-1
+    let p_rows: Vec<f64> = (0..n).flat_map(|r| (0..n).map(move |c| (r, c))).map(|(r, c)| d[r] * p[(r, c)]).collect();
+    let pinv_rows: Vec<f64> =
+        (0..n).flat_map(|r| (0..n).map(move |c| (r, c))).map(|(r, c)| pinv[(r, c)] / d[c]).collect();
+    let grid = slots.iter().map(|s| phis(s, dt_out, None)).collect();
+    let max_freq = slots.iter().map(|s| s.lam.im.abs()).fold(0.0, f64::max);
+    Some(Decomp { p: p_rows, pinv: pinv_rows, slots, grid, max_freq })
+}
+
+impl Expo {
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn new(
+        n: usize,
+        h0: f64,
+        hmax: f64,
+        dt_out: f64,
+        rtol: f64,
+        abs: Vec<f64>,
+        rel: Vec<f64>,
+        has_backlash: bool,
+    ) -> Self {
+        let rk = Rk::<Dp5>::new(n, h0, hmax, rtol, abs.clone(), rel.clone());
+        Expo {
+            n,
+            cache: HashMap::new(),
+            cur: None,
+            rk,
+            given_up: false,
+            h: h0,
+            hmax,
+            dt_out,
+            rtol,
+            abs,
+            rel,
+            has_backlash,
+            h_used: h0,
+            step_id: 0,
+            y0: vec![0.0; n],
+            w0: vec![0.0; n],
+            g0: vec![0.0; n],
+            dg: vec![0.0; n],
+            wa: vec![0.0; n],
+            ya: vec![0.0; n],
+            ynew: vec![0.0; n],
+            f0: vec![0.0; n],
+            f0_valid: false,
+            fa: vec![0.0; n],
+            tmp: vec![0.0; n],
+            samples: RefCell::new(SampleCache::default()),
+            scratch: RefCell::new(vec![0.0; n]),
+            probes: RefCell::new((0, vec![])),
+            err_old: 1e-4,
+            last_rejected: false,
+            rejected: 0,
+            decompositions: 0,
+            changes: 0,
+        }
+    }
+
+    /// The Jacobian at `(t, y)` with the modes held, by central differences (exact for the
+    /// linear and the quadratic terms, which are all the equations hold but for drag laws and a
+    /// saturated voltage).
+    fn jacobian(&self, dy: &mut Dynamics, t: f64, y: &[f64]) -> DMatrix<f64> {
+        let n = self.n;
+        let mut j = DMatrix::<f64>::zeros(n, n);
+        let mut yp = y.to_vec();
+        let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
+        for c in 0..n {
+            let d = 1e-6 * y[c].abs().max(1e3 * self.abs[c]);
+            yp[c] = y[c] + d;
+            dy.rhs(t, &yp, &mut fp);
+            yp[c] = y[c] - d;
+            dy.rhs(t, &yp, &mut fm);
+            yp[c] = y[c];
+            for r in 0..n {
+                j[(r, c)] = (fp[r] - fm[r]) / (2.0 * d);
+            }
+        }
+        j
+    }
+
+    /// The largest step the current basis allows (with backlash: below half a period over pi
+    /// of the fastest mode).
+    fn hcap(&self) -> f64 {
+        match &self.cur {
+            Some(d) if self.has_backlash && d.max_freq > 0.0 => self.hmax.min(0.5 / d.max_freq),
+            _ => self.hmax,
+        }
+    }
+
+    /// The modal coordinates at `tau` in the last trial step into `w`. With `follow`, a
+    /// sample one output spacing after the last one is advanced from it exactly (the remainder
+    /// is linear in time over the step: `z(s + dt) = e z(s) + dt phi1 (g0 + g' s) + dt^2 phi2 g'`).
+    fn modal_at(&self, d: &Decomp, tau: f64, follow: bool, w: &mut [f64]) {
+        let h = self.h_used;
+        let mut cache = self.samples.borrow_mut();
+        let on_grid = follow
+            && cache.step == self.step_id
+            && cache.z.len() == d.slots.len()
+            && (tau - cache.tau - self.dt_out).abs() <= 1e-9 * self.dt_out;
+        let inv_h = 1.0 / h;
+        if on_grid {
+            let s_prev = cache.tau;
+            for (k, s) in d.slots.iter().enumerate() {
+                let (e, a, b) = d.grid[k];
+                let slope = d.get(s, &self.dg) * inv_h;
+                let z = e * cache.z[k] + a * (d.get(s, &self.g0) + slope * s_prev) + b * slope;
+                cache.z[k] = z;
+                Decomp::set(s, z, w);
+            }
+        } else {
+            if follow && cache.z.len() != d.slots.len() {
+                cache.z.resize(d.slots.len(), C64::new(0.0, 0.0));
+            }
+            for (k, s) in d.slots.iter().enumerate() {
+                let (e, p1, p2) = phis(s, tau, None);
+                let z = e * d.get(s, &self.w0) + p1 * d.get(s, &self.g0) + p2 * inv_h * d.get(s, &self.dg);
+                if follow {
+                    cache.z[k] = z;
+                }
+                Decomp::set(s, z, w);
+            }
+        }
+        if follow {
+            cache.step = self.step_id;
+            cache.tau = tau;
+        }
+    }
+
+    fn try_modal(&mut self, dy: &mut Dynamics, t: f64, y: &[f64], h: f64, limited: bool) -> bool {
+        let d = self.cur.clone().expect("a modal step has a basis");
+        let n = self.n;
+        if !self.f0_valid {
+            dy.rhs(t, y, &mut self.f0);
+            self.f0_valid = true;
+        }
+        self.y0.copy_from_slice(y);
+        matvec(&d.pinv, y, &mut self.w0);
+        d.remainder(&self.f0, &self.w0, &mut self.g0);
+        // predictor (exponential Euler) and its end coefficients
+        let mut ends = Vec::with_capacity(d.slots.len());
+        for s in &d.slots {
+            let (e, p1, p2) = phis(s, h, None);
+            let za = e * d.get(s, &self.w0) + p1 * d.get(s, &self.g0);
+            Decomp::set(s, za, &mut self.wa);
+            ends.push(p2);
+        }
+        // ya = y + P (wa - w0)
+        for i in 0..n {
+            self.tmp[i] = self.wa[i] - self.w0[i];
+        }
+        matvec(&d.p, &self.tmp, &mut self.ya);
+        for i in 0..n {
+            self.ya[i] += y[i];
+        }
+        dy.rhs(t + h, &self.ya, &mut self.fa);
+        let mut ga = std::mem::take(&mut self.dg);
+        d.remainder(&self.fa, &self.wa, &mut ga);
+        for i in 0..n {
+            ga[i] -= self.g0[i];
+        }
+        self.dg = ga;
+        // corrector: w1 = wa + h phi2 (ga - g0), into tmp as the increment w1 - w0
+        for (s, p2) in d.slots.iter().zip(&ends) {
+            let z = d.get(s, &self.wa) - d.get(s, &self.w0) + p2 / h * d.get(s, &self.dg);
+            Decomp::set(s, z, &mut self.tmp);
+        }
+        matvec(&d.p, &self.tmp, &mut self.ynew);
+        for i in 0..n {
+            self.ynew[i] += y[i];
+        }
+        for i in 0..n {
+            let sc = self.rtol * (self.rel[i] * y[i].abs().max(self.ynew[i].abs()) + self.abs[i]);
+            self.tmp[i] = (self.ynew[i] - self.ya[i]) / sc;
+        }
+        let err = (lane_sum(&self.tmp, |v| v * v) / n as f64).sqrt();
+        self.h_used = h;
+        self.step_id += 1;
+        if !err.is_finite() {
+            self.h = h * 0.2;
+            self.rejected += 1;
+            self.last_rejected = true;
+            return false;
+        }
+        // the estimate is of the first-order method: exponent 1/2
+        let e = err.max(1e-10);
+        let fac = (0.9 * e.powf(-0.5)).clamp(0.2, 5.0);
+        if err <= 1.0 {
+            if !limited || fac < 1.0 {
+                let fac = if self.last_rejected { fac.min(1.0) } else { fac };
+                self.h = (h * fac).min(self.hcap());
+            }
+            self.err_old = e.max(1e-4);
+            self.last_rejected = false;
+            true
+        } else {
+            self.rejected += 1;
+            self.last_rejected = true;
+            self.h = h * fac.min(1.0);
+            false
+        }
+    }
+
+    fn modal(&self) -> bool {
+        self.cur.is_some() && !self.given_up
+    }
+}
+
+impl Stepper for Expo {
+    fn proposed(&self) -> f64 {
+        if self.modal() {
+            self.h.min(self.hcap())
+        } else {
+            self.rk.proposed()
+        }
+    }
+    fn try_step(&mut self, dy: &mut Dynamics, t: f64, y: &[f64], h: f64, limited: bool) -> Result<bool, EmptError> {
+        if !self.modal() {
+            return self.rk.try_step(dy, t, y, h, limited);
+        }
+        Ok(self.try_modal(dy, t, y, h, limited))
+    }
+    fn y_new(&self) -> &[f64] {
+        if self.modal() {
+            &self.ynew
+        } else {
+            self.rk.y_new()
+        }
+    }
+    fn interpolate(&self, y: &[f64], th: f64, out: &mut [f64]) {
+        let Some(d) = self.cur.as_ref().filter(|_| self.modal()) else {
+            return self.rk.interpolate(y, th, out);
+        };
+        let mut w = self.scratch.borrow_mut();
+        self.modal_at(d, th * self.h_used, true, &mut w);
+        for (wi, w0) in w.iter_mut().zip(&self.w0) {
+            *wi -= w0;
+        }
+        matvec(&d.p, &w, out);
+        for (o, yi) in out.iter_mut().zip(y) {
+            *o += yi;
+        }
+    }
+    fn interpolate_some(&self, y: &[f64], th: f64, idx: &[usize], out: &mut [f64]) {
+        let Some(d) = self.cur.as_ref().filter(|_| self.modal()) else {
+            return self.rk.interpolate_some(y, th, idx, out);
+        };
+        let n = self.n;
+        let mut w = self.scratch.borrow_mut();
+        self.modal_at(d, th * self.h_used, true, &mut w);
+        for (wi, w0) in w.iter_mut().zip(&self.w0) {
+            *wi -= w0;
+        }
+        for &i in idx {
+            out[i] = y[i] + dot(&d.p[i * n..(i + 1) * n], &w);
+        }
+    }
+    fn project(&self, y: &[f64], wts: &[(usize, f64)]) -> Projection {
+        let Some(d) = self.cur.as_ref().filter(|_| self.modal()) else {
+            return self.rk.project(y, wts);
+        };
+        let n = self.n;
+        // the row sum_j c_j P[j, :], then the constant sum_j c_j y_j - row . w0 last
+        let mut row = vec![0.0; n + 1];
+        let mut c0 = 0.0;
+        for &(j, c) in wts {
+            for k in 0..n {
+                row[k] += c * d.p[j * n + k];
+            }
+            c0 += c * y[j];
+        }
+        row[n] = c0 - dot(&row[..n], &self.w0);
+        Projection::Modal(row)
+    }
+    fn eval_projected(&self, p: &Projection, th: f64) -> f64 {
+        let (Projection::Modal(row), Some(d)) = (p, self.cur.as_ref().filter(|_| self.modal())) else {
+            return self.rk.eval_projected(p, th);
+        };
+        let n = self.n;
+        // the root finder evaluates every passed event function at the same few times (the
+        // step's ends, the root found so far): those are remembered
+        let mut memo = self.probes.borrow_mut();
+        if memo.0 != self.step_id {
+            *memo = (self.step_id, vec![]);
+        }
+        let k = match memo.1.iter().position(|(tau, _)| *tau == th) {
+            Some(k) => k,
+            None => {
+                let mut w = vec![0.0; n];
+                if th == 0.0 {
+                    w.copy_from_slice(&self.w0);
+                } else {
+                    self.modal_at(d, th * self.h_used, false, &mut w);
+                }
+                if memo.1.len() >= 4 {
+                    memo.1.remove(0);
+                }
+                memo.1.push((th, w));
+                memo.1.len() - 1
+            }
+        };
+        dot(&row[..n], &memo.1[k].1) + row[n]
+    }
+    fn accept(&mut self) {
+        if self.modal() {
+            self.f0_valid = false;
+        } else {
+            self.rk.accept();
+        }
+    }
+    fn reset(&mut self, dy: &mut Dynamics, t: f64, y: &[f64]) {
+        self.f0_valid = false;
+        let was_modal = self.modal();
+        if !self.given_up {
+            self.changes += 1;
+            let known = self.cache.get(&dy.modes).cloned();
+            self.cur = match known {
+                Some(d) => d,
+                None => {
+                    if self.decompositions >= MISS_FLOOR && self.decompositions * MISS_RATIO > self.changes {
+                        // the combinations do not repeat: DOPRI5 from here on
+                        self.given_up = true;
+                        None
+                    } else {
+                        let j = self.jacobian(dy, t, y);
+                        self.decompositions += 1;
+                        let d = decompose(&j, self.dt_out).map(Rc::new);
+                        if self.cache.len() >= CACHE_MAX {
+                            self.cache.clear();
+                        }
+                        self.cache.insert(dy.modes.clone(), d.clone());
+                        d
+                    }
+                }
+            };
+        }
+        if self.modal() {
+            if !was_modal {
+                self.h = self.rk.proposed();
+            }
+        } else {
+            if was_modal {
+                self.rk.set_h(self.h);
+            }
+            self.rk.reset(dy, t, y);
+        }
+    }
+    fn stats(&self, s: &mut Stats) {
+        self.rk.stats(s);
+        s.rejected += self.rejected;
+        s.jacobians = self.decompositions;
+        s.factorizations = self.decompositions;
+    }
+    fn ends_past_next_switch(&self) -> bool {
+        self.modal()
+    }
+    fn limiting_state(&self) -> Option<usize> {
+        if !self.modal() {
+            return self.rk.limiting_state();
+        }
+        self.tmp
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| !v.is_nan())
+            .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
+            .map(|(i, _)| i)
+    }
+}

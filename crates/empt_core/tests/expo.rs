@@ -1,0 +1,189 @@
+//! The exponential method (`Method::Exponential`, ETD2RK on each element-state combination's
+//! linearisation) against independent values: the closed-form response of a linear
+//! constant-coefficient model, DOPRI5 at rtol 1e-10 on the testbed, a run-up and the rattle rig
+//! (backlash), its order on a model with explicit time dependence, and the DOPRI5 fallback where
+//! the modal basis is defective.
+mod common;
+
+use empt_core::integrate::{simulate, Method, SimOptions, SimOutput};
+use empt_core::model::System;
+use serde_json::{json, Value};
+
+fn run(sys: &System, method: Method, duration: f64, fs: f64, rtol: f64, channels: &[&str]) -> SimOutput {
+    let o = SimOptions {
+        duration,
+        fs,
+        method,
+        rtol,
+        channels: Some(channels.iter().map(|s| s.to_string()).collect()),
+        ..Default::default()
+    };
+    simulate(sys, &o, &mut |_| true).unwrap()
+}
+
+fn ch<'a>(out: &'a SimOutput, name: &str) -> &'a [f64] {
+    &out.get(name).unwrap().data
+}
+
+/// max |a - b| over the peak-to-peak of b
+fn rel_err(a: &[f64], b: &[f64]) -> f64 {
+    let ptp = b.iter().cloned().fold(f64::MIN, f64::max) - b.iter().cloned().fold(f64::MAX, f64::min);
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / ptp
+}
+
+/// An inertia on a damped shaft from a speed source at rest: one damped oscillator.
+fn oscillator(j: f64, k: f64, c: f64, forcing: Option<[f64; 3]>, rpm: f64) -> Value {
+    let mut comps = vec![
+        json!({"type": "speed_source", "name": "drive", "speed": {"kind": "constant", "rpm": rpm}}),
+        json!({"type": "inertia", "name": "b", "inertia": j}),
+        json!({"type": "coupling", "name": "shaft", "between": ["drive", "b"], "stiffness": k, "damping": c}),
+    ];
+    if let Some(h) = forcing {
+        comps.push(json!({"type": "torque_source", "name": "pulse", "port": "b", "harmonics": [h]}));
+    }
+    json!({"components": comps})
+}
+
+#[test]
+fn exact_on_a_linear_constant_coefficient_model_in_a_few_steps() {
+    let (j, k, c): (f64, f64, f64) = (0.005, 1.0e4, 0.5);
+    let sys = common::build(&oscillator(j, k, c, None, 0.0));
+    let w = (k / j).sqrt();
+    let zeta = c / (2.0 * (k * j).sqrt());
+    let wd = w * (1.0 - zeta * zeta).sqrt();
+    let q0 = 1e-3;
+    let mut o = SimOptions {
+        duration: 0.05,
+        fs: 20000.0,
+        method: Method::Exponential,
+        rtol: 1e-3,
+        channels: Some(vec!["b.theta".into()]),
+        initial_deviation: vec![("b".into(), q0, 0.0)],
+        ..Default::default()
+    };
+    let out = simulate(&sys, &o, &mut |_| true).unwrap();
+    // the matrix exponential of [[0, 1], [-k/J, -c/J]] applied to (q0, 0), in closed form
+    let exact = |t: f64| q0 * (-zeta * w * t).exp() * ((wd * t).cos() + zeta * w / wd * (wd * t).sin());
+    let err = out.t.iter().zip(ch(&out, "b.theta")).map(|(t, x)| (x - exact(*t)).abs()).fold(0.0, f64::max);
+    assert!(err < 1e-10 * q0, "error {err} of {q0}");
+    // 11 periods of the 225 Hz mode in 0.05 s: the steps are bounded by the step cap (10 ms),
+    // not by the mode (DOPRI5 takes hundreds)
+    assert!(out.stats.steps <= 10, "{} steps", out.stats.steps);
+    o.method = Method::Dopri5;
+    let rk = simulate(&sys, &o, &mut |_| true).unwrap();
+    assert!(rk.stats.steps > 4 * out.stats.steps, "dopri5 {} steps, exponential {}", rk.stats.steps, out.stats.steps);
+}
+
+#[test]
+fn agrees_with_dopri5_at_1e_10_on_the_cracked_testbed() {
+    let sys = common::build(&common::testbed_json(600.0, 12.1, Some(common::annulus_crack())));
+    let names = ["stage2.ring_planet1.force", "generator.i_abc", "generator.speed"];
+    let reference = run(&sys, Method::Dopri5, 0.1, 50000.0, 1e-10, &names);
+    let expo = run(&sys, Method::Exponential, 0.1, 50000.0, 1e-6, &names);
+    for name in names {
+        let e = rel_err(ch(&expo, name), ch(&reference, name));
+        assert!(e < 1e-6, "{name}: {e:.2e} of its peak-to-peak");
+    }
+    // one step per mesh switch: the kHz modes do not bound the step
+    assert!(expo.stats.steps < reference.stats.steps / 20, "{} vs {}", expo.stats.steps, reference.stats.steps);
+}
+
+#[test]
+fn agrees_with_dopri5_on_a_run_up() {
+    let mut v = common::testbed_json(600.0, 12.1, Some(common::annulus_crack()));
+    for c in v["components"].as_array_mut().unwrap() {
+        if c["name"] == "motor" {
+            c["drive"]["speed"] = json!({"kind": "ramp", "from_rpm": 300.0, "to_rpm": 600.0, "start": 0.02, "duration": 0.2});
+        }
+    }
+    let sys = common::build(&v);
+    let names = ["stage2.ring_planet1.force", "generator.i_abc"];
+    let reference = run(&sys, Method::Dopri5, 0.25, 20000.0, 1e-10, &names);
+    let expo = run(&sys, Method::Exponential, 0.25, 20000.0, 1e-6, &names);
+    for name in names {
+        let e = rel_err(ch(&expo, name), ch(&reference, name));
+        assert!(e < 1e-5, "{name}: {e:.2e} of its peak-to-peak");
+    }
+}
+
+#[test]
+fn agrees_with_dopri5_on_the_rattle_rig_with_backlash() {
+    let rig = json!({"components": [
+        {"type": "speed_source", "name": "flywheel", "speed": {"kind": "constant", "rpm": 800}, "fluctuation": 12.57, "fluctuation_order": 3.0},
+        {"type": "coupling", "name": "clutch", "between": ["flywheel", "gears.pinion"], "stiffness": 1000.0, "damping": 0.0},
+        {"type": "spur", "name": "gears", "teeth_pinion": 25, "teeth_wheel": 25, "base_radius_pinion": 0.0469846,
+         "base_radius_wheel": 0.0469846, "inertia_pinion": 7.0e-3, "inertia_wheel": 1.16e-3,
+         "mesh": {"stiffness": {"kind": "constant", "k": 2.4e8}, "damping": 1347.597, "half_backlash": 50e-6}},
+        {"type": "drag", "name": "wheel_bearings", "port": "gears.wheel", "model": {"kind": "coulomb", "torque": 0.02}},
+        {"type": "drag", "name": "wheel_churning", "port": "gears.wheel", "model": {"kind": "viscous", "coefficient": 3.0e-4}}]});
+    let sys = common::build(&rig);
+    let names = ["gears.mesh.force", "gears.wheel.speed"];
+    let reference = run(&sys, Method::Dopri5, 0.2, 20000.0, 1e-10, &names);
+    let expo = run(&sys, Method::Exponential, 0.2, 20000.0, 1e-6, &names);
+    for name in names {
+        let e = rel_err(ch(&expo, name), ch(&reference, name));
+        assert!(e < 1e-4, "{name}: {e:.2e} of its peak-to-peak");
+    }
+    assert!(expo.stats.events > 10, "the rig rattles: {} contact changes", expo.stats.events);
+}
+
+#[test]
+fn second_order_under_explicit_time_dependence() {
+    // a 30 Hz pulsating torque (order 3 at 600 rpm) on the 225 Hz oscillator: the remainder
+    // F(t) is the forcing, which the method takes as linear over a step. The forcing is small
+    // (1e-3 N.m: twists of 3e-7 rad, below the error scales), so the error test never binds
+    // and `dt` fixes the step; the model is linear, so the relative error does not depend on
+    // the amplitude.
+    let sys = common::build(&oscillator(0.005, 1.0e4, 0.5, Some([3.0, 1e-3, 0.3]), 600.0));
+    let names = ["shaft.twist"];
+    let reference = run(&sys, Method::Dopri5, 0.2, 500.0, 1e-12, &names);
+    let err = |dt: f64| {
+        let o = SimOptions {
+            duration: 0.2,
+            fs: 500.0,
+            method: Method::Exponential,
+            dt: Some(dt),
+            rtol: 1e-1,
+            channels: Some(vec![names[0].into()]),
+            ..Default::default()
+        };
+        let out = simulate(&sys, &o, &mut |_| true).unwrap();
+        let n = (0.2 / dt).round() as u64;
+        assert!((n..n + 5).contains(&out.stats.steps), "dt fixes the step: {} steps", out.stats.steps);
+        rel_err(ch(&out, names[0]), ch(&reference, names[0]))
+    };
+    let (e1, e2) = (err(1e-3), err(5e-4));
+    let order = (e1 / e2).log2();
+    assert!((order - 2.0).abs() < 0.2, "order {order} ({e1:.2e} -> {e2:.2e})");
+    // 66 steps per forcing period: 4e-4 of the twist's peak-to-peak
+    assert!(e2 < 1e-3, "{e2}");
+}
+
+#[test]
+fn a_defective_basis_falls_back_to_dopri5() {
+    // two free inertias on a spring: the rigid-body mode is a Jordan block (q' = u, u' = 0),
+    // which has no eigenbasis; the run goes on with DOPRI5 and keeps its accuracy
+    let (j1, j2, k): (f64, f64, f64) = (0.02, 0.005, 1.0e4);
+    let v = json!({"components": [
+        {"type": "inertia", "name": "a", "inertia": j1},
+        {"type": "inertia", "name": "b", "inertia": j2},
+        {"type": "coupling", "name": "shaft", "between": ["a", "b"], "stiffness": k, "damping": 0.0}],
+        "reference": {"port": "a", "speed": {"kind": "constant", "rpm": 0.0}}});
+    let sys = common::build(&v);
+    let w = (k * (1.0 / j1 + 1.0 / j2)).sqrt();
+    let th0 = 1e-3;
+    let o = SimOptions {
+        duration: 0.05,
+        fs: 20000.0,
+        method: Method::Exponential,
+        rtol: 1e-9,
+        channels: Some(vec!["shaft.twist".into()]),
+        initial_deviation: vec![("a".into(), th0 * j2 / (j1 + j2), 0.0), ("b".into(), -th0 * j1 / (j1 + j2), 0.0)],
+        ..Default::default()
+    };
+    let out = simulate(&sys, &o, &mut |_| true).unwrap();
+    let err =
+        out.t.iter().zip(ch(&out, "shaft.twist")).map(|(t, x)| (x - th0 * (w * t).cos()).abs()).fold(0.0, f64::max);
+    assert!(err < 1e-5 * th0, "{err}");
+    assert_eq!(out.method, "exponential");
+}
