@@ -346,6 +346,13 @@ impl LinearEvent {
     pub fn value(&self, profile: &crate::profile::SpeedProfile, t: f64, lin: f64) -> f64 {
         ((self.kappa_coef * profile.angle(t) + self.offset + lin) - self.target) * self.sign
     }
+
+    /// Its rate at `t` where the rate of `sum_j w_j y_j` is `lin_rate`.
+    #[inline]
+    #[must_use]
+    pub fn rate(&self, profile: &crate::profile::SpeedProfile, t: f64, lin_rate: f64) -> f64 {
+        (self.kappa_coef * profile.speed(t) + lin_rate) * self.sign
+    }
 }
 
 fn worse(a: Crossing, b: Crossing) -> Crossing {

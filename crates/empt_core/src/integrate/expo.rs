@@ -86,14 +86,49 @@ struct Decomp {
     grid: Vec<(C64, C64, C64)>,
     /// the largest `|Im lambda|` (rad/s)
     max_freq: f64,
+    /// `P` by slot, row-major `n x slots`: a state's increment is
+    /// `sum_k re[i, k] Re dz_k + im[i, k] Im dz_k` for the complex modal increments `dz`
+    p_slot_re: Vec<f64>,
+    p_slot_im: Vec<f64>,
 }
 
-/// The complex modal coordinates of the last sample, followed along the output grid.
+/// The complex modal coordinates of the last output sample (split into real and imaginary
+/// parts, one entry per slot), followed along the output grid, with the step's constants.
 #[derive(Debug, Default)]
 struct SampleCache {
     step: u64,
     tau: f64,
-    z: Vec<C64>,
+    zr: Vec<f64>,
+    zi: Vec<f64>,
+    /// the step's start
+    z0r: Vec<f64>,
+    z0i: Vec<f64>,
+    /// `z(s + dt) = e z(s) + c1 + c2 s`
+    er: Vec<f64>,
+    ei: Vec<f64>,
+    c1r: Vec<f64>,
+    c1i: Vec<f64>,
+    c2r: Vec<f64>,
+    c2i: Vec<f64>,
+}
+
+impl SampleCache {
+    fn resize(&mut self, ns: usize) {
+        for v in [
+            &mut self.zr,
+            &mut self.zi,
+            &mut self.z0r,
+            &mut self.z0i,
+            &mut self.er,
+            &mut self.ei,
+            &mut self.c1r,
+            &mut self.c1i,
+            &mut self.c2r,
+            &mut self.c2i,
+        ] {
+            v.resize(ns, 0.0);
+        }
+    }
 }
 
 pub(super) struct Expo {
@@ -397,7 +432,18 @@ fn decompose(j: &DMatrix<f64>, dt_out: f64) -> Option<Decomp> {
         (0..n).flat_map(|r| (0..n).map(move |c| (r, c))).map(|(r, c)| pinv[(r, c)] / d[c]).collect();
     let grid = slots.iter().map(|s| phis(s, dt_out, None)).collect();
     let max_freq = slots.iter().map(|s| s.lam.im.abs()).fold(0.0, f64::max);
-    Some(Decomp { p: p_rows, pinv: pinv_rows, slots, grid, max_freq })
+    let ns = slots.len();
+    let (mut p_slot_re, mut p_slot_im) = (vec![0.0; n * ns], vec![0.0; n * ns]);
+    for i in 0..n {
+        for (k, s) in slots.iter().enumerate() {
+            p_slot_re[i * ns + k] = p_rows[i * n + s.col];
+            if s.pair {
+                // w[col + 1] = -Im z
+                p_slot_im[i * ns + k] = -p_rows[i * n + s.col + 1];
+            }
+        }
+    }
+    Some(Decomp { p: p_rows, pinv: pinv_rows, slots, grid, max_freq, p_slot_re, p_slot_im })
 }
 
 impl Expo {
@@ -481,42 +527,60 @@ impl Expo {
         }
     }
 
-    /// The modal coordinates at `tau` in the last trial step into `w`. With `follow`, a
-    /// sample one output spacing after the last one is advanced from it exactly (the remainder
-    /// is linear in time over the step: `z(s + dt) = e z(s) + dt phi1 (g0 + g' s) + dt^2 phi2 g'`).
-    fn modal_at(&self, d: &Decomp, tau: f64, follow: bool, w: &mut [f64]) {
-        let h = self.h_used;
-        let mut cache = self.samples.borrow_mut();
-        let on_grid = follow
-            && cache.step == self.step_id
-            && cache.z.len() == d.slots.len()
-            && (tau - cache.tau - self.dt_out).abs() <= 1e-9 * self.dt_out;
-        let inv_h = 1.0 / h;
+    /// The modal coordinates at `tau` in the last trial step into `w`.
+    fn modal_at(&self, d: &Decomp, tau: f64, w: &mut [f64]) {
+        let inv_h = 1.0 / self.h_used;
+        for s in &d.slots {
+            let (e, p1, p2) = phis(s, tau, None);
+            let z = e * d.get(s, &self.w0) + p1 * d.get(s, &self.g0) + p2 * inv_h * d.get(s, &self.dg);
+            Decomp::set(s, z, w);
+        }
+    }
+
+    /// The states `idx` at `tau` in the last trial step into `out` (`y` the step's start). A
+    /// sample one output spacing after the last is advanced from it exactly, the remainder being
+    /// linear in time over the step: `z(s + dt) = e z(s) + dt phi1 (g0 + g' s) + dt^2 phi2 g'`,
+    /// two complex multiply-adds per mode, in split arrays that vectorise.
+    fn sample_some(&self, d: &Decomp, tau: f64, y: &[f64], idx: &[usize], out: &mut [f64]) {
+        let ns = d.slots.len();
+        let mut c = self.samples.borrow_mut();
+        let on_grid =
+            c.step == self.step_id && c.zr.len() == ns && (tau - c.tau - self.dt_out).abs() <= 1e-9 * self.dt_out;
         if on_grid {
-            let s_prev = cache.tau;
-            for (k, s) in d.slots.iter().enumerate() {
-                let (e, a, b) = d.grid[k];
-                let slope = d.get(s, &self.dg) * inv_h;
-                let z = e * cache.z[k] + a * (d.get(s, &self.g0) + slope * s_prev) + b * slope;
-                cache.z[k] = z;
-                Decomp::set(s, z, w);
+            let sp = c.tau;
+            let SampleCache { zr, zi, er, ei, c1r, c1i, c2r, c2i, .. } = &mut *c;
+            let (zr, zi) = (&mut zr[..ns], &mut zi[..ns]);
+            let (er, ei, c1r, c1i, c2r, c2i) = (&er[..ns], &ei[..ns], &c1r[..ns], &c1i[..ns], &c2r[..ns], &c2i[..ns]);
+            for k in 0..ns {
+                let (a, b) = (zr[k], zi[k]);
+                zr[k] = er[k] * a - ei[k] * b + c1r[k] + c2r[k] * sp;
+                zi[k] = er[k] * b + ei[k] * a + c1i[k] + c2i[k] * sp;
             }
         } else {
-            if follow && cache.z.len() != d.slots.len() {
-                cache.z.resize(d.slots.len(), C64::new(0.0, 0.0));
-            }
+            // a new step: its first sample in closed form, and its constants
+            c.resize(ns);
+            let inv_h = 1.0 / self.h_used;
             for (k, s) in d.slots.iter().enumerate() {
+                let (g0, z0) = (d.get(s, &self.g0), d.get(s, &self.w0));
+                let slope = d.get(s, &self.dg) * inv_h;
                 let (e, p1, p2) = phis(s, tau, None);
-                let z = e * d.get(s, &self.w0) + p1 * d.get(s, &self.g0) + p2 * inv_h * d.get(s, &self.dg);
-                if follow {
-                    cache.z[k] = z;
-                }
-                Decomp::set(s, z, w);
+                let z = e * z0 + p1 * g0 + p2 * slope;
+                let (ge, ga, gb) = d.grid[k];
+                let (c1, c2) = (ga * g0 + gb * slope, ga * slope);
+                (c.zr[k], c.zi[k], c.z0r[k], c.z0i[k]) = (z.re, z.im, z0.re, z0.im);
+                (c.er[k], c.ei[k], c.c1r[k], c.c1i[k], c.c2r[k], c.c2i[k]) = (ge.re, ge.im, c1.re, c1.im, c2.re, c2.im);
             }
+            c.step = self.step_id;
         }
-        if follow {
-            cache.step = self.step_id;
-            cache.tau = tau;
+        c.tau = tau;
+        let (zr, zi, z0r, z0i) = (&c.zr[..ns], &c.zi[..ns], &c.z0r[..ns], &c.z0i[..ns]);
+        for &i in idx {
+            let (pr, pi) = (&d.p_slot_re[i * ns..(i + 1) * ns], &d.p_slot_im[i * ns..(i + 1) * ns]);
+            let mut acc = [0.0f64; 4];
+            for k in 0..ns {
+                acc[k & 3] += pr[k] * (zr[k] - z0r[k]) + pi[k] * (zi[k] - z0i[k]);
+            }
+            out[i] = y[i] + (acc[0] + acc[1]) + (acc[2] + acc[3]);
         }
     }
 
@@ -625,7 +689,7 @@ impl Stepper for Expo {
             return self.rk.interpolate(y, th, out);
         };
         let mut w = self.scratch.borrow_mut();
-        self.modal_at(d, th * self.h_used, true, &mut w);
+        self.modal_at(d, th * self.h_used, &mut w);
         for (wi, w0) in w.iter_mut().zip(&self.w0) {
             *wi -= w0;
         }
@@ -638,15 +702,7 @@ impl Stepper for Expo {
         let Some(d) = self.cur.as_ref().filter(|_| self.modal()) else {
             return self.rk.interpolate_some(y, th, idx, out);
         };
-        let n = self.n;
-        let mut w = self.scratch.borrow_mut();
-        self.modal_at(d, th * self.h_used, true, &mut w);
-        for (wi, w0) in w.iter_mut().zip(&self.w0) {
-            *wi -= w0;
-        }
-        for &i in idx {
-            out[i] = y[i] + dot(&d.p[i * n..(i + 1) * n], &w);
-        }
+        self.sample_some(d, th * self.h_used, y, idx, out);
     }
     fn project(&self, y: &[f64], wts: &[(usize, f64)]) -> Projection {
         let Some(d) = self.cur.as_ref().filter(|_| self.modal()) else {
@@ -683,7 +739,7 @@ impl Stepper for Expo {
                 if th == 0.0 {
                     w.copy_from_slice(&self.w0);
                 } else {
-                    self.modal_at(d, th * self.h_used, false, &mut w);
+                    self.modal_at(d, th * self.h_used, &mut w);
                 }
                 if memo.1.len() >= 4 {
                     memo.1.remove(0);

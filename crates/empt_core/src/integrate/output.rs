@@ -184,10 +184,30 @@ impl<'s> Recorder<'s> {
                 idx.extend([d, nf + d]);
             }
         };
+        let q = |d: usize, idx: &mut Vec<usize>| {
+            if d < nf {
+                idx.push(d);
+            }
+        };
         for &(ch, _) in &self.chans {
             match ch {
                 Ch::Accel(_) => return None,
-                Ch::Theta(d) | Ch::Speed(d) => dof(d, &mut idx),
+                Ch::Theta(d) => q(d, &mut idx),
+                Ch::Speed(d) => {
+                    if d < nf {
+                        idx.push(nf + d);
+                    }
+                }
+                Ch::Id(m) | Ch::Iq(m) | Ch::Iabc(m) | Ch::Torque(m) | Ch::Encoder(m)
+                    if !matches!(sys.machines[m].drive, MachineDrive::Engine { .. }) =>
+                {
+                    // the currents (and the torque) from the fluxes, the phases from the angle
+                    let mach = &sys.machines[m];
+                    q(mach.dof, &mut idx);
+                    if !matches!(ch, Ch::Encoder(_)) && !matches!(mach.drive, MachineDrive::TorqueSource { .. }) {
+                        idx.extend([mach.state, mach.state + 1]);
+                    }
+                }
                 Ch::Id(m)
                 | Ch::Iq(m)
                 | Ch::Iabc(m)

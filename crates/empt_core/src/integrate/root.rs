@@ -6,8 +6,9 @@ use crate::dynamics::{Dynamics, EventFn, LinearEvent};
 
 /// An event function passed by a trial step, ready for the root finder.
 enum Located {
-    /// linear in the state: its dense-output coefficients ([`Stepper::project`])
-    Linear(LinearEvent, Projection),
+    /// linear in the state: its dense-output coefficients ([`Stepper::project`]), and those
+    /// of its rate (the same weights on the speeds: the function's `q` are free DOFs)
+    Linear(LinearEvent, Projection, Projection),
     /// any other, with the state entries it reads
     General(EventFn, Vec<usize>),
 }
@@ -39,16 +40,19 @@ pub(super) fn earliest_root(
                 );
                 // the secant's root: the order to search them in
                 let est = if f1 > f0 { t + h * (-f0 / (f1 - f0)).clamp(0.0, 1.0) } else { t };
-                (est, Located::Linear(lin, p))
+                let nf = sys.n_free;
+                let rate: Vec<(usize, f64)> = lin.weights.iter().map(|&(j, c)| (nf + j, c)).collect();
+                let pr = stepper.project(y, &rate);
+                (est, Located::Linear(lin, p, pr))
             }
             None => (t + h, Located::General(*ev, dy.event_states(ev))),
         })
         .collect();
     located.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut t_root = t + h;
-    for (_, ev) in &located {
+    for (est, ev) in &located {
         let f = |tau: f64, dy: &mut Dynamics, ys: &mut Vec<f64>| match ev {
-            Located::Linear(lin, p) => lin.value(profile, tau, stepper.eval_projected(p, (tau - t) / h)),
+            Located::Linear(lin, p, _) => lin.value(profile, tau, stepper.eval_projected(p, (tau - t) / h)),
             Located::General(ev, idx) => {
                 // only the entries the event function reads are interpolated
                 stepper.interpolate_some(y, (tau - t) / h, idx, ys);
@@ -60,11 +64,52 @@ pub(super) fn earliest_root(
         if t_root < t + h && f(t_root, dy, ys) < 0.0 {
             continue;
         }
-        if let Some(r) = illinois(t, t_root, dy, ys, f) {
+        // a linear function by Newton from the secant's root (its rate is known), checked as
+        // the bracket would close; Illinois where that does not converge
+        let newton = match ev {
+            Located::Linear(lin, p, pr) => {
+                let g = |tau: f64| {
+                    let th = (tau - t) / h;
+                    (lin.value(profile, tau, stepper.eval_projected(p, th)), lin.rate(profile, tau, stepper.eval_projected(pr, th)))
+                };
+                newton(t, t_root, *est, g)
+            }
+            Located::General(..) => None,
+        };
+        let found = match newton {
+            Some(r) if f(r, dy, ys) >= 0.0 && f(r - root_tol(r), dy, ys) < 0.0 => Some(r),
+            _ => illinois(t, t_root, dy, ys, f),
+        };
+        if let Some(r) = found {
             t_root = t_root.min(r);
         }
     }
     t_root
+}
+
+/// The time tolerance of a root at `b`: to rounding (see [`illinois`]).
+fn root_tol(b: f64) -> f64 {
+    1e-15f64.max(4.0 * f64::EPSILON * b.abs())
+}
+
+/// Newton's iteration on `g` (value, rate) from `x0` inside `[a, b]`: the root to the
+/// tolerance, nudged to its far side, or None (no convergence in 8 steps, a non-positive rate).
+fn newton(a: f64, b: f64, x0: f64, mut g: impl FnMut(f64) -> (f64, f64)) -> Option<f64> {
+    let mut x = x0.clamp(a, b);
+    for _ in 0..8 {
+        let (v, r) = g(x);
+        if !(r > 0.0) || !v.is_finite() {
+            return None;
+        }
+        let xn = (x - v / r).clamp(a, b);
+        let tol = root_tol(xn);
+        if (xn - x).abs() <= tol {
+            // the far side of the tolerance bracket, as the Illinois search returns it
+            return Some(if g(xn).0 >= 0.0 { xn } else { (xn + tol).min(b) });
+        }
+        x = xn;
+    }
+    None
 }
 
 /// Illinois (modified regula falsi) root of `f` on [a, b] with f(a) < 0 < f(b) expected.
@@ -84,7 +129,7 @@ where
     // to rounding: the step is cut at the root, and a switch late by even 5e-11 s (half the
     // simultaneity window, tried) leaves an error of ~1.5e-6 of the mesh-force ripple on the
     // testbed at rtol 1e-11, against 6e-10 at this tolerance
-    let tol = 1e-15f64.max(4.0 * f64::EPSILON * b.abs());
+    let tol = root_tol(b);
     let mut side = 0;
     for _ in 0..100 {
         if b - a <= tol {
