@@ -110,6 +110,9 @@ struct SampleCache {
     c1i: Vec<f64>,
     c2r: Vec<f64>,
     c2i: Vec<f64>,
+    /// `z - z0` of the last sample
+    dzr: Vec<f64>,
+    dzi: Vec<f64>,
 }
 
 impl SampleCache {
@@ -153,6 +156,7 @@ pub(super) struct Expo {
     g0: Vec<f64>,
     dg: Vec<f64>,
     wa: Vec<f64>,
+    w1: Vec<f64>,
     ya: Vec<f64>,
     ynew: Vec<f64>,
     f0: Vec<f64>,
@@ -479,6 +483,7 @@ impl Expo {
             g0: vec![0.0; n],
             dg: vec![0.0; n],
             wa: vec![0.0; n],
+            w1: vec![0.0; n],
             ya: vec![0.0; n],
             ynew: vec![0.0; n],
             f0: vec![0.0; n],
@@ -573,15 +578,45 @@ impl Expo {
             c.step = self.step_id;
         }
         c.tau = tau;
-        let (zr, zi, z0r, z0i) = (&c.zr[..ns], &c.zi[..ns], &c.z0r[..ns], &c.z0i[..ns]);
+        // the increments from the step's start, then one pair of dot products per state
+        let SampleCache { zr, zi, z0r, z0i, dzr, dzi, .. } = &mut *c;
+        dzr.resize(ns, 0.0);
+        dzi.resize(ns, 0.0);
+        for k in 0..ns {
+            dzr[k] = zr[k] - z0r[k];
+            dzi[k] = zi[k] - z0i[k];
+        }
         for &i in idx {
             let (pr, pi) = (&d.p_slot_re[i * ns..(i + 1) * ns], &d.p_slot_im[i * ns..(i + 1) * ns]);
-            let mut acc = [0.0f64; 4];
-            for k in 0..ns {
-                acc[k & 3] += pr[k] * (zr[k] - z0r[k]) + pi[k] * (zi[k] - z0i[k]);
-            }
-            out[i] = y[i] + (acc[0] + acc[1]) + (acc[2] + acc[3]);
+            out[i] = y[i] + dot(pr, dzr) + dot(pi, dzi);
         }
+    }
+
+    /// `f` of the modal coordinates at `theta` in the last trial step. The root finder
+    /// evaluates every passed event function at the same few times (the step's ends, the root
+    /// found so far) and the cut step is interpolated at the last of them: the last four are
+    /// remembered, and the ends are known.
+    fn with_modal<R>(&self, d: &Decomp, th: f64, f: impl FnOnce(&[f64]) -> R) -> R {
+        if th == 0.0 {
+            return f(&self.w0);
+        }
+        if th == 1.0 {
+            return f(&self.w1);
+        }
+        let mut memo = self.probes.borrow_mut();
+        if memo.0 != self.step_id {
+            *memo = (self.step_id, vec![]);
+        }
+        let k = match memo.1.iter().position(|(t, _)| *t == th) {
+            Some(k) => k,
+            None => {
+                let mut w = if memo.1.len() >= 4 { memo.1.remove(0).1 } else { vec![0.0; self.n] };
+                self.modal_at(d, th * self.h_used, &mut w);
+                memo.1.push((th, w));
+                memo.1.len() - 1
+            }
+        };
+        f(&memo.1[k].1)
     }
 
     fn try_modal(&mut self, dy: &mut Dynamics, t: f64, y: &[f64], h: f64, limited: bool) -> bool {
@@ -617,10 +652,11 @@ impl Expo {
             ga[i] -= self.g0[i];
         }
         self.dg = ga;
-        // corrector: w1 = wa + h phi2 (ga - g0), into tmp as the increment w1 - w0
+        // corrector: w1 = wa + h phi2 (ga - g0), and into tmp the increment w1 - w0
         for (s, p2) in d.slots.iter().zip(&ends) {
-            let z = d.get(s, &self.wa) - d.get(s, &self.w0) + p2 / h * d.get(s, &self.dg);
-            Decomp::set(s, z, &mut self.tmp);
+            let z = d.get(s, &self.wa) + p2 / h * d.get(s, &self.dg);
+            Decomp::set(s, z, &mut self.w1);
+            Decomp::set(s, z - d.get(s, &self.w0), &mut self.tmp);
         }
         matvec(&d.p, &self.tmp, &mut self.ynew);
         for i in 0..n {
@@ -689,10 +725,12 @@ impl Stepper for Expo {
             return self.rk.interpolate(y, th, out);
         };
         let mut w = self.scratch.borrow_mut();
-        self.modal_at(d, th * self.h_used, &mut w);
-        for (wi, w0) in w.iter_mut().zip(&self.w0) {
-            *wi -= w0;
-        }
+        // (a step cut at an event is interpolated where the root finder last probed)
+        self.with_modal(d, th, |wm| {
+            for ((wi, a), b) in w.iter_mut().zip(wm).zip(&self.w0) {
+                *wi = a - b;
+            }
+        });
         matvec(&d.p, &w, out);
         for (o, yi) in out.iter_mut().zip(y) {
             *o += yi;
@@ -726,29 +764,7 @@ impl Stepper for Expo {
             return self.rk.eval_projected(p, th);
         };
         let n = self.n;
-        // the root finder evaluates every passed event function at the same few times (the
-        // step's ends, the root found so far): those are remembered
-        let mut memo = self.probes.borrow_mut();
-        if memo.0 != self.step_id {
-            *memo = (self.step_id, vec![]);
-        }
-        let k = match memo.1.iter().position(|(tau, _)| *tau == th) {
-            Some(k) => k,
-            None => {
-                let mut w = vec![0.0; n];
-                if th == 0.0 {
-                    w.copy_from_slice(&self.w0);
-                } else {
-                    self.modal_at(d, th * self.h_used, &mut w);
-                }
-                if memo.1.len() >= 4 {
-                    memo.1.remove(0);
-                }
-                memo.1.push((th, w));
-                memo.1.len() - 1
-            }
-        };
-        dot(&row[..n], &memo.1[k].1) + row[n]
+        self.with_modal(d, th, |w| dot(&row[..n], w) + row[n])
     }
     fn accept(&mut self) {
         if self.modal() {

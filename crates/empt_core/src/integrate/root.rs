@@ -77,8 +77,8 @@ pub(super) fn earliest_root(
             Located::General(..) => None,
         };
         let found = match newton {
-            Some(r) if f(r, dy, ys) >= 0.0 && f(r - root_tol(r), dy, ys) < 0.0 => Some(r),
-            _ => illinois(t, t_root, dy, ys, f),
+            Some(r) => Some(r),
+            None => illinois(t, t_root, dy, ys, f),
         };
         if let Some(r) = found {
             t_root = t_root.min(r);
@@ -93,7 +93,8 @@ fn root_tol(b: f64) -> f64 {
 }
 
 /// Newton's iteration on `g` (value, rate) from `x0` inside `[a, b]`: the root to the
-/// tolerance, nudged to its far side, or None (no convergence in 8 steps, a non-positive rate).
+/// tolerance, on its far side, or None (no convergence in 8 steps, a non-positive rate, a
+/// root not bracketed to the tolerance).
 fn newton(a: f64, b: f64, x0: f64, mut g: impl FnMut(f64) -> (f64, f64)) -> Option<f64> {
     let mut x = x0.clamp(a, b);
     for _ in 0..8 {
@@ -104,8 +105,17 @@ fn newton(a: f64, b: f64, x0: f64, mut g: impl FnMut(f64) -> (f64, f64)) -> Opti
         let xn = (x - v / r).clamp(a, b);
         let tol = root_tol(xn);
         if (xn - x).abs() <= tol {
-            // the far side of the tolerance bracket, as the Illinois search returns it
-            return Some(if g(xn).0 >= 0.0 { xn } else { (xn + tol).min(b) });
+            // the far side of the tolerance bracket, as the Illinois search returns it: past the
+            // root by less than `tol` (over `tol` the function is linear to rounding, so its
+            // value and rate there decide it)
+            let (vn, rn) = g(xn);
+            return if vn >= 0.0 && vn < rn * tol {
+                Some(xn)
+            } else if vn < 0.0 && vn + rn * tol >= 0.0 && xn + tol <= b {
+                Some(xn + tol)
+            } else {
+                None
+            };
         }
         x = xn;
     }
