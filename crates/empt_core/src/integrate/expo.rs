@@ -90,6 +90,8 @@ struct Decomp {
     /// `sum_k re[i, k] Re dz_k + im[i, k] Im dz_k` for the complex modal increments `dz`
     p_slot_re: Vec<f64>,
     p_slot_im: Vec<f64>,
+    /// the rows `sum_j c_j P[j, :]` of the event functions met (keyed by their weights)
+    rows: RefCell<HashMap<Vec<(usize, u64)>, Rc<Vec<f64>>>>,
 }
 
 /// The complex modal coordinates of the last output sample (split into real and imaginary
@@ -175,16 +177,33 @@ pub(super) struct Expo {
     changes: u64,
 }
 
-/// `out = M x` for a row-major `n x n` matrix.
+/// `out = M x` for a row-major `n x n` matrix (on CPUs with AVX2 and FMA in a variant compiled
+/// for them, detected at run time).
 fn matvec(m: &[f64], x: &[f64], out: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::dynamics::simd::Fma::detect().is_some() {
+        // SAFETY: the CPU has AVX2 and FMA (checked just above)
+        return unsafe { matvec_avx2(m, x, out) };
+    }
+    matvec_plain(m, x, out);
+}
+
+#[inline(always)]
+fn matvec_plain(m: &[f64], x: &[f64], out: &mut [f64]) {
     let n = x.len();
     for (i, o) in out.iter_mut().enumerate().take(n) {
         *o = dot(&m[i * n..(i + 1) * n], x);
     }
 }
 
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn matvec_avx2(m: &[f64], x: &[f64], out: &mut [f64]) {
+    matvec_plain(m, x, out);
+}
+
 /// A dot product in four interleaved sums (it vectorises).
-#[inline]
+#[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     let mut acc = [0.0f64; 4];
     let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
@@ -447,7 +466,7 @@ fn decompose(j: &DMatrix<f64>, dt_out: f64) -> Option<Decomp> {
             }
         }
     }
-    Some(Decomp { p: p_rows, pinv: pinv_rows, slots, grid, max_freq, p_slot_re, p_slot_im })
+    Some(Decomp { p: p_rows, pinv: pinv_rows, slots, grid, max_freq, p_slot_re, p_slot_im, rows: RefCell::default() })
 }
 
 impl Expo {
@@ -747,24 +766,31 @@ impl Stepper for Expo {
             return self.rk.project(y, wts);
         };
         let n = self.n;
-        // the row sum_j c_j P[j, :], then the constant sum_j c_j y_j - row . w0 last
-        let mut row = vec![0.0; n + 1];
-        let mut c0 = 0.0;
-        for &(j, c) in wts {
-            for k in 0..n {
-                row[k] += c * d.p[j * n + k];
-            }
-            c0 += c * y[j];
-        }
-        row[n] = c0 - dot(&row[..n], &self.w0);
-        Projection::Modal(row)
+        // the row sum_j c_j P[j, :], once per basis and combination
+        let key: Vec<(usize, u64)> = wts.iter().map(|&(j, c)| (j, c.to_bits())).collect();
+        let row = d
+            .rows
+            .borrow_mut()
+            .entry(key)
+            .or_insert_with(|| {
+                let mut row = vec![0.0; n];
+                for &(j, c) in wts {
+                    for k in 0..n {
+                        row[k] += c * d.p[j * n + k];
+                    }
+                }
+                Rc::new(row)
+            })
+            .clone();
+        let c0: f64 = wts.iter().map(|&(j, c)| c * y[j]).sum();
+        let c = c0 - dot(&row, &self.w0);
+        Projection::Modal(row, c)
     }
     fn eval_projected(&self, p: &Projection, th: f64) -> f64 {
-        let (Projection::Modal(row), Some(d)) = (p, self.cur.as_ref().filter(|_| self.modal())) else {
+        let (Projection::Modal(row, c), Some(d)) = (p, self.cur.as_ref().filter(|_| self.modal())) else {
             return self.rk.eval_projected(p, th);
         };
-        let n = self.n;
-        self.with_modal(d, th, |w| dot(&row[..n], w) + row[n])
+        self.with_modal(d, th, |w| dot(row, w) + c)
     }
     fn accept(&mut self) {
         if self.modal() {

@@ -80,8 +80,9 @@ trait Stepper {
 enum Projection {
     /// coefficients of a polynomial dense output in `theta`
     Poly([f64; 5]),
-    /// the combination's row in a modal basis (the exponential stepper)
-    Modal(Vec<f64>),
+    /// the combination's row in a modal basis (the exponential stepper, which keeps it per
+    /// basis) and the constant `sum_j w_j y_j - row . w0`
+    Modal(std::rc::Rc<Vec<f64>>, f64),
 }
 
 /// `sum_i f(x_i)` in four interleaved partial sums: it vectorises, where one running sum keeps
