@@ -118,6 +118,69 @@ struct SampleCache {
 }
 
 impl SampleCache {
+    /// One output spacing on from the sample at `sp` (on CPUs with AVX2 and FMA in a variant
+    /// compiled for them).
+    fn advance(&mut self, sp: f64) {
+        #[cfg(target_arch = "x86_64")]
+        if crate::dynamics::simd::Fma::detect().is_some() {
+            // SAFETY: the CPU has AVX2 and FMA (checked just above)
+            return unsafe { self.advance_avx2(sp) };
+        }
+        self.advance_plain(sp);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn advance_avx2(&mut self, sp: f64) {
+        self.advance_plain(sp);
+    }
+
+    #[inline(always)]
+    fn advance_plain(&mut self, sp: f64) {
+        let ns = self.zr.len();
+        let SampleCache { zr, zi, er, ei, c1r, c1i, c2r, c2i, .. } = self;
+        let (zr, zi) = (&mut zr[..ns], &mut zi[..ns]);
+        let (er, ei, c1r, c1i, c2r, c2i) = (&er[..ns], &ei[..ns], &c1r[..ns], &c1i[..ns], &c2r[..ns], &c2i[..ns]);
+        for k in 0..ns {
+            let (a, b) = (zr[k], zi[k]);
+            zr[k] = er[k] * a - ei[k] * b + c1r[k] + c2r[k] * sp;
+            zi[k] = er[k] * b + ei[k] * a + c1i[k] + c2i[k] * sp;
+        }
+    }
+
+    /// The states `idx` of the sample into `out`: `y` (the step's start) plus the increments'
+    /// dot products with the rows of `P`.
+    fn project(&mut self, d: &Decomp, y: &[f64], idx: &[usize], out: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        if crate::dynamics::simd::Fma::detect().is_some() {
+            // SAFETY: the CPU has AVX2 and FMA (checked just above)
+            return unsafe { self.project_avx2(d, y, idx, out) };
+        }
+        self.project_plain(d, y, idx, out);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn project_avx2(&mut self, d: &Decomp, y: &[f64], idx: &[usize], out: &mut [f64]) {
+        self.project_plain(d, y, idx, out);
+    }
+
+    #[inline(always)]
+    fn project_plain(&mut self, d: &Decomp, y: &[f64], idx: &[usize], out: &mut [f64]) {
+        let ns = self.zr.len();
+        let SampleCache { zr, zi, z0r, z0i, dzr, dzi, .. } = self;
+        dzr.resize(ns, 0.0);
+        dzi.resize(ns, 0.0);
+        for k in 0..ns {
+            dzr[k] = zr[k] - z0r[k];
+            dzi[k] = zi[k] - z0i[k];
+        }
+        for &i in idx {
+            let (pr, pi) = (&d.p_slot_re[i * ns..(i + 1) * ns], &d.p_slot_im[i * ns..(i + 1) * ns]);
+            out[i] = y[i] + dot(pr, dzr) + dot(pi, dzi);
+        }
+    }
+
     fn resize(&mut self, ns: usize) {
         for v in [
             &mut self.zr,
@@ -572,14 +635,7 @@ impl Expo {
             c.step == self.step_id && c.zr.len() == ns && (tau - c.tau - self.dt_out).abs() <= 1e-9 * self.dt_out;
         if on_grid {
             let sp = c.tau;
-            let SampleCache { zr, zi, er, ei, c1r, c1i, c2r, c2i, .. } = &mut *c;
-            let (zr, zi) = (&mut zr[..ns], &mut zi[..ns]);
-            let (er, ei, c1r, c1i, c2r, c2i) = (&er[..ns], &ei[..ns], &c1r[..ns], &c1i[..ns], &c2r[..ns], &c2i[..ns]);
-            for k in 0..ns {
-                let (a, b) = (zr[k], zi[k]);
-                zr[k] = er[k] * a - ei[k] * b + c1r[k] + c2r[k] * sp;
-                zi[k] = er[k] * b + ei[k] * a + c1i[k] + c2i[k] * sp;
-            }
+            c.advance(sp);
         } else {
             // a new step: its first sample in closed form, and its constants
             c.resize(ns);
@@ -597,18 +653,7 @@ impl Expo {
             c.step = self.step_id;
         }
         c.tau = tau;
-        // the increments from the step's start, then one pair of dot products per state
-        let SampleCache { zr, zi, z0r, z0i, dzr, dzi, .. } = &mut *c;
-        dzr.resize(ns, 0.0);
-        dzi.resize(ns, 0.0);
-        for k in 0..ns {
-            dzr[k] = zr[k] - z0r[k];
-            dzi[k] = zi[k] - z0i[k];
-        }
-        for &i in idx {
-            let (pr, pi) = (&d.p_slot_re[i * ns..(i + 1) * ns], &d.p_slot_im[i * ns..(i + 1) * ns]);
-            out[i] = y[i] + dot(pr, dzr) + dot(pi, dzi);
-        }
+        c.project(d, y, idx, out);
     }
 
     /// `f` of the modal coordinates at `theta` in the last trial step. The root finder

@@ -280,6 +280,23 @@ impl<'s> Recorder<'s> {
                     let mach = &sys.machines[m];
                     let (q, u, _) = qd(mach.dof, dy);
                     let theta = sys.kappa[mach.dof] * phi + q;
+                    // the currents of a PMSM from its fluxes (the whole machine evaluation, with
+                    // its controller, only for the voltages, the torque and an engine)
+                    let pmsm = matches!(mach.drive, MachineDrive::VectorControl { .. } | MachineDrive::Resistive { .. });
+                    if pmsm && matches!(ch, Ch::Id(_) | Ch::Iq(_) | Ch::Iabc(_)) {
+                        let (i_d, i_q) = mach.params.currents(y[mach.state], y[mach.state + 1]);
+                        match ch {
+                            Ch::Id(_) => data.push(i_d),
+                            Ch::Iq(_) => data.push(i_q),
+                            _ => data.extend_from_slice(&dq_to_abc_sample(i_d, i_q, mach.params.pole_pairs * theta)),
+                        }
+                        continue;
+                    }
+                    if let Ch::Encoder(_) = ch {
+                        let ppr = mach.encoder_ppr as f64;
+                        data.push((theta * ppr / (2.0 * PI)).floor() * 2.0 * PI / ppr);
+                        continue;
+                    }
                     let ev = dy.machine(m, t, y, sys.kappa[mach.dof] * w + u);
                     match ch {
                         Ch::Id(_) => data.push(ev.i_d),
