@@ -1,10 +1,12 @@
-//! [`simulate`]: the step loop. Each step is proposed (ending on any profile breakpoint), tried
+//! The step loop's parts, and [`simulate`]: a [`Session`] advanced over the whole run, its
+//! accepted steps sampled on the output grid. Each step is proposed (ending on any profile breakpoint), tried
 //! until the error test accepts it, cut at the earliest event root it passed, sampled on the
 //! output grid, checked for divergence, and followed by a restart where the modes changed.
 
 use super::galpha::GAlpha;
 use super::output::Recorder;
 use super::rk::Rk;
+use super::session::Session;
 use super::tableau::{Dp5, Ts5};
 use super::{all_finite, initial_state, root, Method, SimOptions, SimOutput, Stats, Stepper};
 use crate::dynamics::{Crossing, Dynamics};
@@ -20,12 +22,12 @@ const H_MIN: f64 = 1e-14;
 const CHECK_INTERVAL: Duration = Duration::from_millis(50);
 
 /// The step counter of a run against its budget, and the clock of the cancellation checks.
-struct Budget {
-    tries: u64,
-    max: u64,
+pub(super) struct Budget {
+    pub(super) tries: u64,
+    pub(super) max: u64,
     /// the trial count at which the clock is read next
-    next_clock: u64,
-    last_check: Instant,
+    pub(super) next_clock: u64,
+    pub(super) last_check: Instant,
 }
 
 impl Budget {
@@ -47,7 +49,7 @@ impl Budget {
 
     /// Whether the wall time since the last check has passed [`CHECK_INTERVAL`] (the clock is
     /// read every 16 trial steps).
-    fn check_due(&mut self) -> bool {
+    pub(super) fn check_due(&mut self) -> bool {
         if self.tries < self.next_clock {
             return false;
         }
@@ -90,7 +92,7 @@ fn state_scales(sys: &System) -> (Vec<f64>, Vec<f64>) {
 }
 
 /// The stepper of `opts.method`, with its first step size.
-fn new_stepper(sys: &System, opts: &SimOptions, n: usize) -> Box<dyn Stepper> {
+pub(super) fn new_stepper(sys: &System, opts: &SimOptions, n: usize) -> Box<dyn Stepper> {
     let (abs, rel) = state_scales(sys);
     match opts.method {
         Method::Dopri5 | Method::Tsit5 => {
@@ -110,7 +112,7 @@ fn new_stepper(sys: &System, opts: &SimOptions, n: usize) -> Box<dyn Stepper> {
 }
 
 /// The steady operating point plus the requested initial deviations.
-fn start_state(sys: &System, opts: &SimOptions) -> Result<Vec<f64>, EmptError> {
+pub(super) fn start_state(sys: &System, opts: &SimOptions) -> Result<Vec<f64>, EmptError> {
     let mut y = initial_state(sys)?;
     for (i, (port, dq, du)) in opts.initial_deviation.iter().enumerate() {
         let d = sys.port(port, &format!("initial[{i}]"))?;
@@ -130,7 +132,7 @@ fn start_state(sys: &System, opts: &SimOptions) -> Result<Vec<f64>, EmptError> {
 
 /// Every speed-profile breakpoint (the nominal one's and the machines' own), and the first
 /// recorded sample `t = 0` after a pre-roll, sorted.
-fn breakpoints(sys: &System, settle: f64) -> Vec<f64> {
+pub(super) fn breakpoints(sys: &System, settle: f64) -> Vec<f64> {
     let mut b: Vec<f64> = sys.profile.breakpoints().to_vec();
     if settle > 0.0 {
         // a step ends on the first recorded sample
@@ -147,7 +149,7 @@ fn breakpoints(sys: &System, settle: f64) -> Vec<f64> {
 
 /// Try steps from `(t, y)` until one passes the error test, shrinking `h` as the stepper
 /// proposes (`limited` set once it did).
-fn accepted_step(
+pub(super) fn accepted_step(
     stepper: &mut dyn Stepper,
     dy: &mut Dynamics,
     t: f64,
@@ -177,7 +179,7 @@ fn accepted_step(
 /// is exact to its order up to the root. (Cutting the step at a predicted event instead
 /// needed a second, tiny step to cross it: two steps per mesh switch.)
 #[allow(clippy::too_many_arguments)]
-fn step_end(
+pub(super) fn step_end(
     stepper: &dyn Stepper,
     dy: &mut Dynamics,
     t: f64,
@@ -203,7 +205,13 @@ fn step_end(
 
 /// Divergence after a step: a non-finite state, or a speed deviation above `speed_limit`
 /// (100x the nominal speed of each DOF).
-fn check_divergence(sys: &System, dy: &Dynamics, t: f64, y: &[f64], speed_limit: &[f64]) -> Result<(), EmptError> {
+pub(super) fn check_divergence(
+    sys: &System,
+    dy: &Dynamics,
+    t: f64,
+    y: &[f64],
+    speed_limit: &[f64],
+) -> Result<(), EmptError> {
     if !all_finite(y) {
         let i = y.iter().position(|v| !v.is_finite()).unwrap_or(0);
         return Err(IntegrationError::Diverged { t, dof: dy.state_name(i), cause: "non-finite state".into() }.into());
@@ -237,92 +245,42 @@ pub fn simulate(
 ) -> Result<SimOutput, EmptError> {
     let n_out = opts.output_samples()?;
     let mut rec = Recorder::new(sys, opts.channels.as_deref(), n_out)?;
-    let mut y = start_state(sys, opts)?;
-    let n = y.len();
-    let mut dy = Dynamics::new(sys);
-    // with a pre-roll the run starts at -settle; outputs are the samples at t >= 0
-    let mut t = -opts.settle;
-    dy.set_modes(t, &y);
-    let mut stepper = new_stepper(sys, opts, n);
-    stepper.reset(&mut dy, t, &y);
-    let mut stats = Stats::default();
+    let mut session = Session::new(sys.clone(), opts)?;
     // output times t_k = k / fs; the number recorded so far is t_out.len()
     let mut t_out = Vec::with_capacity(n_out);
-    let mut ys = vec![0.0; n];
-    let mut y_cut = vec![0.0; n];
     if opts.settle == 0.0 {
         // record the t = 0 sample
-        rec.record(&mut dy, 0.0, &y);
+        let mut dy = Dynamics::new(sys);
+        dy.set_modes(0.0, session.state());
+        rec.record(&mut dy, 0.0, session.state());
         t_out.push(0.0);
     }
-    let breakpoints = breakpoints(sys, opts.settle);
-    let mut next_progress = 0.01;
-    let mut budget = Budget { tries: 0, max: opts.step_budget(), next_clock: 16, last_check: Instant::now() };
-    let speed_limit: Vec<f64> =
-        (0..sys.n_free).map(|i| 100.0 * (sys.kappa[i].abs() * sys.profile.initial_speed().abs() + 10.0)).collect();
-    loop {
-        let remaining = opts.duration - t;
-        if remaining <= 1e-12 * opts.duration.max(1.0) {
-            break;
-        }
-        let mut h = stepper.proposed().min(remaining);
-        for &b in &breakpoints {
-            if b > t + 1e-15 && b < t + h {
-                h = b - t;
-            }
-        }
-        let mut limited = h < stepper.proposed();
-        accepted_step(stepper.as_mut(), &mut dy, t, &y, &mut h, &mut limited, &mut budget)?;
-        let (crossing, t_new, cut) = step_end(stepper.as_ref(), &mut dy, t, &y, h, &mut ys, &mut y_cut, &mut stats);
-        // outputs inside (t, t_new], with the modes of this step
+    let fs = opts.fs;
+    let mut ys = vec![0.0; session.state().len()];
+    // outputs inside (t, t_new] of each accepted step, with the modes of that step
+    let mut observe = |dy: &mut Dynamics, stepper: &dyn Stepper, t: f64, y: &[f64], h: f64, t_new: f64| {
         while t_out.len() < n_out {
-            let tk = t_out.len() as f64 / opts.fs;
+            let tk = t_out.len() as f64 / fs;
             if tk > t_new * (1.0 + 1e-14) + 1e-300 {
                 break;
             }
-            stepper.interpolate(&y, ((tk - t) / h).clamp(0.0, 1.0), &mut ys);
-            rec.record(&mut dy, tk, &ys);
+            stepper.interpolate(y, ((tk - t) / h).clamp(0.0, 1.0), &mut ys);
+            rec.record(dy, tk, &ys);
             t_out.push(tk);
         }
-        if cut {
-            y.copy_from_slice(&y_cut);
-        } else {
-            y.copy_from_slice(stepper.y_new());
-        }
-        stepper.accept();
-        t = t_new;
-        stats.steps += 1;
-        check_divergence(sys, &dy, t, &y, &speed_limit)?;
-        let at_breakpoint = breakpoints.iter().any(|&b| (b - t).abs() < 1e-13);
-        // modes can change only where an event function reached a boundary (check_step sees
-        // every switch that could, and every backlash gap)
-        // (a cut step always restarts: its end is not the stepper's)
-        if at_breakpoint {
-            dy.forget_predictions();
-        }
-        if (crossing != Crossing::None && dy.set_modes(t, &y)) || at_breakpoint || cut {
-            stats.events += 1;
-            stepper.reset(&mut dy, t, &y);
-        }
-        let done = (t + opts.settle) / (opts.duration + opts.settle);
-        let on_clock = budget.check_due();
-        if done >= next_progress || on_clock {
-            if done >= next_progress {
-                next_progress = (done + 0.01).min(1.0 + 1e-9);
-            }
-            if !progress(done) {
-                return Err(IntegrationError::Cancelled { t }.into());
-            }
-        }
-    }
+    };
+    session.advance_observed(opts.duration, &mut observe, progress)?;
     // pad any last sample lost to rounding at the very end
-    while t_out.len() < n_out {
-        let tk = t_out.len() as f64 / opts.fs;
-        rec.record(&mut dy, tk, &y);
-        t_out.push(tk);
+    if t_out.len() < n_out {
+        let mut dy = Dynamics::new(sys);
+        dy.set_modes(session.time(), session.state());
+        while t_out.len() < n_out {
+            let tk = t_out.len() as f64 / opts.fs;
+            rec.record(&mut dy, tk, session.state());
+            t_out.push(tk);
+        }
     }
-    stats.rhs = dy.n_rhs;
-    stepper.stats(&mut stats);
+    let stats = session.stats();
     progress(1.0);
     Ok(SimOutput { t: t_out, fs: opts.fs, channels: rec.out, stats, method: opts.method.name() })
 }

@@ -22,7 +22,9 @@
 //! - [`rk`]: the adaptive explicit stepper on any tableau; [`galpha`]: the implicit one;
 //! - [`root`]: locating the earliest event root on a step's dense output;
 //! - [`output`]: the channel table, the recorder and the result ([`SimOutput`]);
-//! - [`driver`]: [`simulate`], the step loop joining them.
+//! - [`driver`]: the step loop's parts and [`simulate`];
+//! - [`session`]: [`Session`], the step loop as a run that can be resumed (and its [`Input`]s),
+//!   which [`simulate`] advances once over the whole run.
 //!
 //! Conventions: time in s, the state `y = [q, u, machine states]` in deviation coordinates
 //! (see [`crate::dynamics`]); a stepper's dense output is parametrised by the step fraction
@@ -34,12 +36,14 @@ pub mod options;
 pub mod output;
 mod rk;
 mod root;
+pub mod session;
 pub mod steady;
 mod tableau;
 
 pub use driver::simulate;
 pub use options::{Method, SimOptions};
-pub use output::{available_channels, Channel, SimOutput, Stats};
+pub use output::{available_channels, channel_info, Channel, SimOutput, Stats};
+pub use session::{Input, Session};
 pub use steady::initial_state;
 
 use crate::dynamics::Dynamics;

@@ -111,6 +111,46 @@ fn channel_table(sys: &System) -> Vec<(String, Ch, bool)> {
     v
 }
 
+impl Ch {
+    /// Columns of the channel.
+    fn width(self) -> usize {
+        match self {
+            Ch::Iabc(_) => 3,
+            Ch::Vdq(_) => 2,
+            _ => 1,
+        }
+    }
+
+    /// SI unit of the channel (a mesh force is a line-of-action force; a coupling's "force"
+    /// is its torque).
+    fn unit(self, sys: &System) -> &'static str {
+        match self {
+            Ch::Theta(_) | Ch::Encoder(_) | Ch::Twist(_) => "rad",
+            Ch::Speed(_) => "rad/s",
+            Ch::Accel(_) => "rad/s2",
+            Ch::Iq(m) if matches!(sys.machines[m].drive, MachineDrive::Engine { .. }) => "1",
+            Ch::Id(_) | Ch::Iq(_) | Ch::Iabc(_) => "A",
+            Ch::Vdq(_) | Ch::Vd(_) | Ch::Vq(_) => "V",
+            Ch::Torque(_) | Ch::CouplingTorque(_) => "N.m",
+            Ch::Force(_) => "N",
+            Ch::Dte(_) => "m",
+            Ch::Stiffness(_) => "N/m",
+            Ch::Contact(_) => "1",
+        }
+    }
+}
+
+/// Every channel a model can record, default set first: `(name, columns, SI unit, in the
+/// default set)`.
+#[must_use]
+pub fn channel_info(sys: &System) -> Vec<(String, usize, &'static str, bool)> {
+    let t = channel_table(sys);
+    let row = |c: &(String, Ch, bool)| (c.0.clone(), c.1.width(), c.1.unit(sys), c.2);
+    let mut out: Vec<_> = t.iter().filter(|c| c.2).map(row).collect();
+    out.extend(t.iter().filter(|c| !c.2).map(row));
+    out
+}
+
 /// Every channel name a model can record, default set first.
 #[must_use]
 pub fn available_channels(sys: &System) -> Vec<String> {
@@ -141,30 +181,25 @@ impl<'s> Recorder<'s> {
         let mut width_total = 1; // the time column
         for name in &wanted {
             if let Some((_, ch, _)) = table.iter().find(|c| c.0 == *name) {
-                width_total += match ch {
-                    Ch::Iabc(_) => 3,
-                    Ch::Vdq(_) => 2,
-                    _ => 1,
-                };
+                width_total += ch.width();
             }
         }
-        // the recorded samples, and once more as the arrays handed to the caller
-        crate::resources::check_memory(
-            &format!("the output ({n_out} samples x {width_total} columns)"),
-            2.0 * crate::resources::f64_bytes(n_out as f64 * width_total as f64),
-            "record fewer channels, a shorter run or a lower fs",
-        )
-        .map_err(IntegrationError::TooLarge)?;
+        // the recorded samples, and once more as the arrays handed to the caller (a single
+        // sample, a session's probe of its present values, is not worth reading the limits)
+        if n_out > 1 {
+            crate::resources::check_memory(
+                &format!("the output ({n_out} samples x {width_total} columns)"),
+                2.0 * crate::resources::f64_bytes(n_out as f64 * width_total as f64),
+                "record fewer channels, a shorter run or a lower fs",
+            )
+            .map_err(IntegrationError::TooLarge)?;
+        }
         for name in wanted {
             let Some((_, ch, _)) = table.iter().find(|c| c.0 == name) else {
                 let known: Vec<&str> = table.iter().map(|c| c.0.as_str()).collect();
                 return Err(IntegrationError::UnknownChannel { name, known: known.join(", ") });
             };
-            let width = match ch {
-                Ch::Iabc(_) => 3,
-                Ch::Vdq(_) => 2,
-                _ => 1,
-            };
+            let width = ch.width();
             chans.push((*ch, width));
             out.push(Channel { name, width, data: Vec::with_capacity(n_out * width) });
         }
