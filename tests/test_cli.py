@@ -83,7 +83,7 @@ def test_every_command_group_is_registered():
     # imported normally (empt.cli.GROUPS), not looked up by name at run time
     sub = next(a for a in cli.build_parser()._actions if a.dest == "command")
     assert set(sub.choices) == {"demo", "simulate", "modes", "info", "detect", "rattle",
-                                "sweep", "reproduce", "runup"}
+                                "sweep", "reproduce", "runup", "fmu"}
 
 
 @pytest.fixture

@@ -38,6 +38,8 @@ from . import rattle, realism, reproduce
 from . import gears
 from .detectability import DetectabilityResult, detectability
 from .runup import RunupResult, runup
+from . import fmi
+from .fmi import Session, cosimulate, export_fmu
 from .sweep import *  # noqa: F401,F403  (binds empt.sweep to the function sweep())
 from .sweep import __all__ as _sweep_all
 from .plotting.roc import plot_auc_versus, plot_roc
@@ -52,4 +54,5 @@ __all__ = ["EmptError", "errors", "Model", "ToothFault", "testbed", "load_scenar
            "detect", "frequencies", "io", "read_measurement",
            "plot_roc", "plot_auc_versus", "add_sweep_command", "add_detect_command",
            "detectability", "DetectabilityResult", "runup", "RunupResult",
+           "fmi", "export_fmu", "cosimulate", "Session",
            ] + list(_detect_all) + list(_freq_all) + list(_rattle_all) + list(_sweep_all)

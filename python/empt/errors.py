@@ -93,6 +93,12 @@ class CancelledError(IntegrationError):
     """The run was interrupted (KeyboardInterrupt or a progress callback)."""
 
 
+# --- FMI
+class FmuBuildError(EmptError, RuntimeError):
+    """The FMU runtime library could not be built or found (``.command``: what was run,
+    ``.detail``: its output or the reason)."""
+
+
 # --- signal processing
 class SignalError(EmptError):
     """Bad input to the fault-detection pipeline."""

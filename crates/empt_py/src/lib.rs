@@ -5,6 +5,7 @@ mod errors;
 mod gears;
 mod matched;
 mod rattle;
+mod session;
 mod signal;
 mod sim;
 mod sweep;
@@ -19,5 +20,6 @@ fn _empt(m: &Bound<'_, PyModule>) -> PyResult<()> {
     matched::register(m)?;
     sweep::register(m)?;
     gears::register(m)?;
+    session::register(m)?;
     Ok(())
 }

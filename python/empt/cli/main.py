@@ -4,7 +4,7 @@ Each command group is a module of this package with a ``register(subparsers)`` f
 adds its parsers and sets ``func=`` (a function of the parsed ``args`` returning an exit code):
 :mod:`~empt.cli.simulation` (``demo``, ``simulate``, ``modes``, ``info``),
 :mod:`~empt.cli.detect`, :mod:`~empt.cli.rattle`, :mod:`~empt.cli.sweep`,
-:mod:`~empt.cli.reproduce`, :mod:`~empt.cli.runup`.
+:mod:`~empt.cli.reproduce`, :mod:`~empt.cli.runup`, :mod:`~empt.cli.fmu`.
 """
 
 from __future__ import annotations
@@ -17,13 +17,13 @@ from typing import Optional, Sequence
 
 from ..errors import CancelledError, EmptError
 from ..plotting import use_agg
-from . import detect, rattle, reproduce, runup, simulation, sweep
+from . import detect, fmu, rattle, reproduce, runup, simulation, sweep
 from ._common import err
 
 __all__ = ["main", "build_parser", "GROUPS"]
 
 #: The command groups, in the order of ``empt --help``.
-GROUPS = (simulation, detect, rattle, sweep, reproduce, runup)
+GROUPS = (simulation, detect, rattle, sweep, reproduce, runup, fmu)
 
 
 class _Parser(argparse.ArgumentParser):

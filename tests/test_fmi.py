@@ -1,0 +1,261 @@
+"""FMI co-simulation: the exported FMU through FMPy against empt.simulate, the speed ramp as an
+input against the built-in ramp profile, the model description against FMPy's validation, an
+exported FMU imported back as a component, and the typed errors of bad requests.
+
+Every comparison is against a value computed another way: `empt.simulate` of the same model
+(the whole run in one call, no FMI layer), its own error at the tolerance used (the distance
+to a run at rtol 1e-11) as the yardstick of "to the integrator's tolerance", and for the ramp
+the closed-form bound of a zero-order hold's error.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import empt
+from empt import fmi
+from empt.errors import InvalidOptionError, UnknownChannelError
+
+fmpy = pytest.importorskip("fmpy")
+
+RTOL = 1e-6
+OUTPUTS = ["motor.speed", "generator.speed", "generator.i_abc", "generator.i_q",
+           "stage2.ring_planet1.force"]
+# the FMU's scalar variables for OUTPUTS
+FMU_VARS = ["motor.speed", "generator.speed", "generator.i_abc.a", "generator.i_abc.b",
+            "generator.i_abc.c", "generator.i_q", "stage2.ring_planet1.force"]
+RPM = math.pi / 30
+
+
+@pytest.fixture(scope="module")
+def model():
+    return empt.testbed("I")
+
+
+@pytest.fixture(scope="module")
+def fmu_path(tmp_path_factory, model):
+    path = tmp_path_factory.mktemp("fmu") / "testbed.fmu"
+    return fmi.export_fmu(model, path, inputs=["motor.speed_command"], outputs=OUTPUTS,
+                          rtol=RTOL, settle=0.0, stop_time=0.05, step_size=1e-3)
+
+
+def _columns(res, names=OUTPUTS):
+    """The empt result's channels as the FMU's scalar columns."""
+    cols = []
+    for n in names:
+        a = np.asarray(res[n])
+        cols.extend([a] if a.ndim == 1 else [a[:, j] for j in range(a.shape[1])])
+    return np.column_stack(cols)
+
+
+def _fmu_columns(result):
+    return np.column_stack([result[v] for v in FMU_VARS])
+
+
+def _tolerance(model, duration, fs, **kw):
+    """The integrator's own error at RTOL over the run: per column, the largest distance of
+    a run at RTOL from one at 1e-11 (two runs each that far from the truth differ by at most
+    twice it)."""
+    a = _columns(empt.simulate(model, duration=duration, fs=fs, rtol=RTOL, channels=OUTPUTS,
+                               settle=0, **kw))
+    ref = _columns(empt.simulate(model, duration=duration, fs=fs, rtol=1e-11, channels=OUTPUTS,
+                                 settle=0, **kw))
+    return a, ref, np.max(np.abs(a - ref), axis=0)
+
+
+@pytest.mark.parametrize("step", [20e-6, 1e-3])
+def test_fmu_with_constant_input_matches_simulate(model, fmu_path, step):
+    duration = 0.05
+    # a constant command other than the model's 600 rpm: the FMU starts on its operating point
+    cmd = 650 * RPM
+    # (the load bank keeps its resistance: the testbed's is set by the torque at 600 rpm)
+    r_load = {i["name"]: i["start"] for i in fmi.model_inputs(model)}["generator.load_resistance"]
+    direct = model.with_overrides({"motor.drive.speed": {"kind": "constant", "rpm": 650.0},
+                                   "generator.drive": {"kind": "resistive_load",
+                                                       "resistance": r_load}})
+    sim, ref, err = _tolerance(direct, duration, 1 / step)
+    signal = np.array([(0.0, cmd), (duration, cmd)],
+                      dtype=[("time", np.float64), ("motor.speed_command", np.float64)])
+    r = fmpy.simulate_fmu(str(fmu_path), start_time=0.0, stop_time=duration, step_size=step,
+                          output_interval=step, input=signal, output=FMU_VARS, validate=True)
+    assert len(r) == len(sim)
+    np.testing.assert_allclose(r["time"], np.arange(len(sim)) * step, rtol=0, atol=1e-12)
+    got = _fmu_columns(r)
+    diff = np.max(np.abs(got - sim), axis=0)
+    scale = np.max(np.abs(ref), axis=0)
+    # within twice the integrator's own error at RTOL (and rounding)
+    assert np.all(diff <= 2 * err + 1e-12 * scale), (diff, err)
+    # and the run is the commanded one: 650 rpm on the motor
+    assert abs(np.mean(r["motor.speed"]) - cmd) < 1e-3 * cmd
+
+
+def test_speed_ramp_input_reaches_the_state_of_the_ramp_profile(model, fmu_path):
+    """FMPy samples the ramp at each communication point and the FMU holds it over the step: a
+    staircase, which is the ramp delayed by half a step plus a zero-mean sawtooth of amplitude
+    `rate * step / 2`. After the ramp the two runs command the same speed and have turned the
+    same nominal angle; what is left of the sawtooth is bounded by its amplitude."""
+    step, duration = 20e-6, 0.1
+    start, ramp, w0, w1 = 0.02, 0.05, 600.0, 700.0
+    t_in = np.array([0.0, start, start + ramp, duration])
+    w_in = np.array([w0, w0, w1, w1]) * RPM
+    signal = np.array(list(zip(t_in, w_in)),
+                      dtype=[("time", np.float64), ("motor.speed_command", np.float64)])
+    r = fmpy.simulate_fmu(str(fmu_path), start_time=0.0, stop_time=duration, step_size=step,
+                          output_interval=step, input=signal, output=FMU_VARS)
+    built_in = model.with_overrides({"motor.drive.speed": {
+        "kind": "ramp", "from_rpm": w0, "to_rpm": w1, "start": start + step / 2,
+        "duration": ramp}})
+    res = empt.simulate(built_in, duration=duration, fs=1 / step, rtol=RTOL, channels=OUTPUTS,
+                        settle=0)
+    sim = _columns(res)
+    got = _fmu_columns(r)
+    sawtooth = (w1 - w0) * RPM / ramp * step / 2
+    # the end state: speeds within the sawtooth's amplitude (times the gear ratio for the
+    # generator, whose speed is the motor's times kappa)
+    kappa = float(np.mean(res["generator.speed"]) / np.mean(res["motor.speed"]))
+    assert abs(got[-1, 0] - sim[-1, 0]) <= sawtooth
+    assert abs(got[-1, 1] - sim[-1, 1]) <= sawtooth * abs(kappa)
+    # (and the ramp did move the drive: more than half-way to the new command by the end)
+    assert got[-1, 0] - w0 * RPM > 0.5 * (w1 - w0) * RPM
+    # the load current and the mesh force to the same relative accuracy as the speed command
+    rel = sawtooth / (w1 * RPM)
+    for j in (2, 3, 4, 5, 6):
+        assert abs(got[-1, j] - sim[-1, j]) <= 10 * rel * np.max(np.abs(sim[:, j])), j
+
+
+def test_model_description_validates(fmu_path):
+    md = fmpy.read_model_description(str(fmu_path), validate=True)
+    assert md.fmiVersion == "3.0"
+    assert md.coSimulation is not None
+    from fmpy.validation import validate_fmu
+    assert validate_fmu(str(fmu_path)) == []
+    units = {v.name: v.unit for v in md.modelVariables}
+    assert units["generator.speed"] == "rad/s"
+    assert units["generator.i_abc.a"] == "A"
+    assert units["stage2.ring_planet1.force"] == "N"
+    assert units["motor.speed_command"] == "rad/s"
+    causality = {v.name: v.causality for v in md.modelVariables}
+    assert causality["motor.speed_command"] == "input"
+    assert causality["rtol"] == "parameter" and causality["method"] == "parameter"
+    assert {u.name for u in md.unitDefinitions} >= {"rad/s", "A", "N"}
+
+
+def test_solver_options_are_parameters(model, fmu_path):
+    """`rtol` and `method` set as FMU parameters are the integrator's: the FMU at tsit5 and
+    rtol 1e-9 matches empt.simulate at those options more closely than at the defaults."""
+    duration, step = 0.02, 1e-3
+    r = fmpy.simulate_fmu(str(fmu_path), stop_time=duration, step_size=step, output=FMU_VARS,
+                          start_values={"rtol": 1e-9, "method": "tsit5"})
+    tight = _columns(empt.simulate(model, duration=duration, fs=1 / step, rtol=1e-9,
+                                   method="tsit5", channels=OUTPUTS, settle=0))
+    loose = _columns(empt.simulate(model, duration=duration, fs=1 / step, rtol=1e-3,
+                                   channels=OUTPUTS, settle=0))
+    got = _fmu_columns(r)
+    force = 6  # the mesh force
+    assert np.max(np.abs(got[:, force] - tight[:, force])) < np.max(np.abs(loose[:, force] - tight[:, force]))
+
+
+def test_exported_fmu_imported_back_reproduces_the_direct_simulation(model, fmu_path):
+    duration, step = 0.05, 1e-3
+    rec = [f"tb.{v}" for v in FMU_VARS]
+    res = empt.cosimulate(None, {"tb": fmu_path}, duration=duration, step=step, record=rec)
+    sim, ref, err = _tolerance(model, duration, 1 / step)
+    got = np.column_stack([res[r] for r in rec])
+    assert got.shape == sim.shape
+    diff = np.max(np.abs(got - sim), axis=0)
+    assert np.all(diff <= 2 * err + 1e-12 * np.max(np.abs(ref), axis=0)), (diff, err)
+
+
+def test_cosimulation_feeds_an_fmu_from_the_model(model, fmu_path):
+    """The empt testbed's measured motor speed commands the FMU's motor at every communication
+    step (a zero-order hold of a signal that stays within its ripple of 600 rpm): the FMU's
+    generator speed stays within that ripple, scaled by the gear ratio, of the direct run."""
+    duration, step = 0.03, 1e-4
+    res = empt.cosimulate(model, {"tb": fmu_path}, duration=duration, step=step,
+                          connections=[("motor.speed", "tb.motor.speed_command")],
+                          record=["motor.speed", "tb.generator.speed", "generator.speed"],
+                          settle=0)
+    w = 600 * RPM
+    ripple = np.max(np.abs(res["motor.speed"] - w))
+    assert ripple > 0
+    direct = res["generator.speed"]      # the empt side: the same model, its own command
+    kappa = float(np.mean(direct) / w)
+    assert np.max(np.abs(res["tb.generator.speed"] - direct)) <= 2 * ripple * abs(kappa) + 1e-9
+
+
+def test_session_in_pieces_matches_one_run(model):
+    s = empt.Session(model, rtol=RTOL, settle=0)
+    pieces = []
+    for k in range(1, 11):
+        s.advance_to(k * 1e-3)
+        pieces.append(s.values(["generator.speed", "stage2.ring_planet1.force"]))
+    sim, ref, err = (lambda a: a)(_tolerance(model, 0.01, 1e3))
+    # columns 1 (generator.speed) and 6 (the force) of OUTPUTS' flattening
+    got = np.array(pieces)
+    want = sim[1:, [1, 6]]
+    assert np.all(np.abs(got - want) <= 2 * err[[1, 6]] + 1e-12)
+
+
+def test_bad_requests_are_typed_errors(model, tmp_path):
+    with pytest.raises(InvalidOptionError) as e:
+        fmi.export_fmu(model, tmp_path / "x.fmu", inputs=["motor.torque"])
+    assert e.value.field == "inputs" and "motor.speed_command" in e.value.allowed
+    with pytest.raises(UnknownChannelError) as e:
+        fmi.export_fmu(model, tmp_path / "x.fmu", outputs=["generator.sped"])
+    assert "generator.speed" in e.value.suggestions
+    with pytest.raises(InvalidOptionError) as e:
+        fmi.export_fmu(model, tmp_path / "x.fmu", fmi_version="2.0")
+    assert e.value.field == "fmi_version"
+    with pytest.raises(InvalidOptionError) as e:
+        fmi.export_fmu(model, tmp_path / "x.fmu", rtol=0.0)
+    assert e.value.field == "rtol"
+    s = empt.Session(model, settle=0)
+    with pytest.raises(InvalidOptionError) as e:
+        s.set_input("generator.load_resistance", -1.0)
+    assert e.value.field == "generator.load_resistance" and "1e-6" in e.value.allowed
+    with pytest.raises(InvalidOptionError):
+        s.advance_to(-1.0)
+
+
+def test_fmu_errors_are_fmi_errors_not_crashes(fmu_path):
+    """A bad parameter in the FMU is fmi3Error with the field named in the log; the process
+    lives on."""
+    messages = []
+
+    def logger(*args):
+        messages.append(" ".join(a.decode() if isinstance(a, bytes) else str(a) for a in args))
+
+    with pytest.raises(Exception):
+        fmpy.simulate_fmu(str(fmu_path), stop_time=0.01, step_size=1e-3,
+                          start_values={"rtol": 5.0}, logger=logger)
+    assert any("rtol" in m and "1e-14" in m for m in messages), messages
+    # a communication point that is not the FMU's time (a rollback) is refused the same way
+    from fmpy.fmi3 import FMU3Slave
+    md = fmpy.read_model_description(str(fmu_path))
+    d = fmpy.extract(str(fmu_path))
+    f = FMU3Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="x")
+    f.instantiate(logMessage=logger)
+    f.enterInitializationMode(startTime=0.0, stopTime=0.01)
+    f.exitInitializationMode()
+    f.doStep(0.0, 1e-3)
+    with pytest.raises(Exception):
+        f.doStep(0.0, 1e-3)
+    assert any("currentCommunicationPoint" in m for m in messages)
+    f.terminate()
+    f.freeInstance()
+
+
+def test_cli_fmu(tmp_path, capsys):
+    from empt.cli import main
+    out = tmp_path / "gearbox.fmu"
+    assert main(["fmu", "testbed", "-o", str(out), "--inputs", "motor.speed_command",
+                 "--outputs", "generator.speed,generator.i_abc", "--settle", "0"]) == 0
+    md = fmpy.read_model_description(str(out), validate=True)
+    assert {v.name for v in md.modelVariables} >= {"generator.speed", "generator.i_abc.c",
+                                                   "motor.speed_command"}
+    assert main(["fmu", "testbed", "--list"]) == 0
+    text = capsys.readouterr().out
+    assert "generator.load_resistance" in text and "stage2.ring_planet1.force" in text
