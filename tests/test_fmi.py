@@ -259,3 +259,53 @@ def test_cli_fmu(tmp_path, capsys):
     assert main(["fmu", "testbed", "--list"]) == 0
     text = capsys.readouterr().out
     assert "generator.load_resistance" in text and "stage2.ring_planet1.force" in text
+
+
+def test_a_faulty_scenario_file_exports_and_matches_simulate(tmp_path):
+    """A shipped scenario with its tooth fault (testbed-cracked), outputs by default (the
+    core's default set), against empt.simulate with the same pre-roll."""
+    model = fmi.as_model("testbed-cracked")
+    path = fmi.export_fmu(model, tmp_path / "cracked.fmu", rtol=RTOL,
+                          outputs=["generator.i_q", "stage2.ring_planet1.force"])
+    duration, step = 0.05, 1e-3
+    r = fmpy.simulate_fmu(str(path), stop_time=duration, step_size=step, output_interval=step,
+                          output=["generator.i_q", "stage2.ring_planet1.force"])
+    names = ["generator.i_q", "stage2.ring_planet1.force"]
+    sim = empt.simulate(model, duration=duration, fs=1 / step, rtol=RTOL, channels=names)
+    ref = empt.simulate(model, duration=duration, fs=1 / step, rtol=1e-11, channels=names)
+    for n in names:
+        err = np.max(np.abs(sim[n] - ref[n]))
+        assert np.max(np.abs(r[n] - sim[n])) <= 2 * err + 1e-12 * np.max(np.abs(ref[n])), n
+    # the default outputs are the core's default set
+    md = fmpy.read_model_description(str(fmi.export_fmu(model, tmp_path / "d.fmu", settle=0)))
+    outs = {v.name for v in md.modelVariables if v.causality == "output"}
+    defaults = {c[0] for c in fmi.channel_units(model) if c[3]}
+    assert "generator.i_abc.a" in outs and "generator.speed" in outs
+    assert {o.rsplit(".", 1)[0] if o not in defaults else o for o in outs} == defaults
+
+
+def test_a_load_step_settles_on_the_operating_point_of_the_new_load(model, tmp_path):
+    """The generator's load resistance as input, stepped from the testbed's 16.69 Ohm to
+    20 Ohm at 0.05 s: a carrier revolution (0.4 s) ending 1.45 s later, the mean generator
+    currents are the steady operating point of the testbed built with 20 Ohm (the core's
+    closed form), to within the transient left after the slowest mode's decay."""
+    path = fmi.export_fmu(model, tmp_path / "load.fmu", inputs=["generator.load_resistance"],
+                          outputs=["generator.i_d", "generator.i_q"], rtol=RTOL, settle=0.0)
+    r0 = {i["name"]: i["start"] for i in fmi.model_inputs(model)}["generator.load_resistance"]
+    t_step, t_end, r1, step = 0.05, 1.5, 20.0, 1e-3
+    signal = np.array([(0.0, r0), (t_step - step / 2, r0), (t_step - step / 2, r1), (t_end, r1)],
+                      dtype=[("time", float), ("generator.load_resistance", float)])
+    r = fmpy.simulate_fmu(str(path), stop_time=t_end, step_size=step, output_interval=step,
+                          input=signal, output=["generator.i_d", "generator.i_q"])
+    new = model.with_overrides({"generator.drive": {"kind": "resistive_load", "resistance": r1}})
+    op0 = model.summary()["operating_point"]
+    op1 = new.summary()["operating_point"]
+    import empt._empt as core
+    rate = core.settle_time(model.to_json())[1]          # slowest decay rate (1/s)
+    window = r["time"] >= t_end - 0.4 - 1e-9
+    for k in ("i_d", "i_q"):
+        jump = abs(op1[f"generator.{k}"] - op0[f"generator.{k}"])
+        left = jump * math.exp(-rate * (t_end - 0.4 - t_step))
+        mean = float(np.mean(r[f"generator.{k}"][window]))
+        assert jump > 0.1
+        assert abs(mean - op1[f"generator.{k}"]) <= left + 1e-3 * jump, (k, mean, op1)
