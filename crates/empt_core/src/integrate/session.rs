@@ -10,7 +10,7 @@
 use super::driver::{self, Budget};
 use super::output::Recorder;
 use super::{SimOptions, Stats, Stepper};
-use crate::dynamics::{Crossing, Dynamics};
+use crate::dynamics::{Crossing, Dynamics, Modes};
 use crate::error::{EmptError, IntegrationError};
 use crate::profile::SpeedProfile;
 use crate::system::{MachineDrive, System};
@@ -209,6 +209,9 @@ pub struct Session {
     speed_limit: Vec<f64>,
     /// an input changed: the stepper restarts before the next step
     restart: bool,
+    /// the element modes at the end of the last advance (each advance rebuilds its
+    /// `Dynamics` from the state; modes that differ restart the stepper)
+    modes: Option<Modes>,
     n_rhs: u64,
 }
 
@@ -241,6 +244,7 @@ impl Session {
             budget,
             speed_limit,
             restart: true,
+            modes: None,
             n_rhs: 0,
         })
     }
@@ -328,12 +332,15 @@ impl Session {
             }
             .into());
         }
-        let Session { sys, stepper, y, t, stats, breakpoints, budget, speed_limit, restart, n_rhs } = self;
+        let Session { sys, stepper, y, t, stats, breakpoints, budget, speed_limit, restart, modes, n_rhs } = self;
         let n = y.len();
         let t0 = *t;
         let span = t_end - t0;
         let mut dy = Dynamics::new(sys);
         dy.set_modes(*t, y);
+        if modes.as_ref() != Some(&dy.modes) {
+            *restart = true;
+        }
         if *restart {
             stepper.reset(&mut dy, *t, y);
             *restart = false;
@@ -392,6 +399,7 @@ impl Session {
             Ok(())
         })();
         *n_rhs += dy.n_rhs;
+        *modes = Some(dy.modes.clone());
         result?;
         // a remainder below the loop's threshold: the state is that of the last step's end
         *t = t_end;
