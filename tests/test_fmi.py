@@ -206,7 +206,7 @@ def test_bad_requests_are_typed_errors(model, tmp_path):
         fmi.export_fmu(model, tmp_path / "x.fmu", outputs=["generator.sped"])
     assert "generator.speed" in e.value.suggestions
     with pytest.raises(InvalidOptionError) as e:
-        fmi.export_fmu(model, tmp_path / "x.fmu", fmi_version="2.0")
+        fmi.export_fmu(model, tmp_path / "x.fmu", fmi_version="1.0")
     assert e.value.field == "fmi_version"
     with pytest.raises(InvalidOptionError) as e:
         fmi.export_fmu(model, tmp_path / "x.fmu", rtol=0.0)
@@ -309,3 +309,27 @@ def test_a_load_step_settles_on_the_operating_point_of_the_new_load(model, tmp_p
         mean = float(np.mean(r[f"generator.{k}"][window]))
         assert jump > 0.1
         assert abs(mean - op1[f"generator.{k}"]) <= left + 1e-3 * jump, (k, mean, op1)
+
+
+def test_fmi2_export_validates_runs_and_imports_back(model, tmp_path):
+    """The same runtime as an FMI 2.0 co-simulation FMU: FMPy's validation, a run with a
+    constant input against empt.simulate, and the FMI 2.0 import path of empt.cosimulate."""
+    path = fmi.export_fmu(model, tmp_path / "tb2.fmu", fmi_version="2.0",
+                          inputs=["motor.speed_command"], outputs=OUTPUTS, rtol=RTOL, settle=0.0)
+    md = fmpy.read_model_description(str(path), validate=True)
+    assert md.fmiVersion == "2.0"
+    from fmpy.validation import validate_fmu
+    assert validate_fmu(str(path)) == []
+    duration, step = 0.02, 1e-3
+    sim, ref, err = _tolerance(model, duration, 1 / step)
+    cmd = 600 * RPM
+    signal = np.array([(0.0, cmd), (duration, cmd)],
+                      dtype=[("time", np.float64), ("motor.speed_command", np.float64)])
+    r = fmpy.simulate_fmu(str(path), stop_time=duration, step_size=step, output_interval=step,
+                          input=signal, output=FMU_VARS)
+    diff = np.max(np.abs(_fmu_columns(r) - sim), axis=0)
+    assert np.all(diff <= 2 * err + 1e-12 * np.max(np.abs(ref), axis=0)), (diff, err)
+    rec = [f"tb.{v}" for v in FMU_VARS]
+    res = empt.cosimulate(None, {"tb": path}, duration=duration, step=step, record=rec)
+    got = np.column_stack([res[x] for x in rec])
+    assert np.all(np.max(np.abs(got - sim), axis=0) <= 2 * err + 1e-12 * np.max(np.abs(ref), axis=0))

@@ -35,7 +35,7 @@ __all__ = ["export_fmu", "cosimulate", "Session", "model_inputs", "channel_units
            "runtime_library", "FmuBuildError", "FMI_VERSIONS"]
 
 #: FMI versions :func:`export_fmu` writes.
-FMI_VERSIONS = ("3.0",)
+FMI_VERSIONS = ("3.0", "2.0")
 
 # value references of the fixed variables; inputs from 100, outputs from 1000
 VR_TIME, VR_RTOL, VR_SETTLE, VR_METHOD = 0, 1, 2, 3
@@ -142,6 +142,13 @@ def _platform_folder() -> str:
     return f"{arch}-{system}"
 
 
+def _platform_folder_2() -> str:
+    """The FMI 2.0 binaries folder of this platform (``linux64``)."""
+    bits = "64" if sys.maxsize > 2**32 else "32"
+    system = {"linux": "linux", "darwin": "darwin", "windows": "win"}[platform.system().lower()]
+    return system + bits
+
+
 # --- export
 def _xml(v: Any) -> str:
     return _sax.quoteattr(str(v))
@@ -222,6 +229,80 @@ def model_description(name: str, identifier: str, token: str, inputs: Sequence[M
     return "\n".join(x) + "\n"
 
 
+def model_description_2(name: str, identifier: str, token: str,
+                        inputs: Sequence[Mapping[str, Any]], outputs: Sequence[Tuple[str, int, str]],
+                        *, rtol: float, method: str, settle: float, start_time: float,
+                        stop_time: Optional[float], step_size: float, description: str = "") -> str:
+    """The FMI 2.0 ``modelDescription.xml`` of an exported model: the variables of
+    :func:`model_description` (without ``time``, which FMI 2.0 does not declare), as
+    ``ScalarVariable``s."""
+    version = _core("__version__")
+    units = {"s"} | {i["unit"] for i in inputs} | {u for _, _, u in outputs if u in _BASE_UNITS}
+    now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    x = ['<?xml version="1.0" encoding="UTF-8"?>',
+         f'<fmiModelDescription fmiVersion="2.0" modelName={_xml(name)} guid={_xml(token)} '
+         f'description={_xml(description)} generationTool={_xml("empt " + version)} '
+         f'generationDateAndTime="{now}" variableNamingConvention="flat" '
+         f'numberOfEventIndicators="0">',
+         f'  <CoSimulation modelIdentifier={_xml(identifier)} '
+         f'canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="false" '
+         f'canSerializeFMUstate="false"/>',
+         '  <UnitDefinitions>']
+    for u in sorted(units):
+        exps = " ".join(f'{k}="{v}"' for k, v in _BASE_UNITS[u].items())
+        x.append(f'    <Unit name={_xml(u)}><BaseUnit {exps}/></Unit>')
+    x += ['  </UnitDefinitions>',
+          '  <LogCategories>',
+          '    <Category name="logStatusError" description="errors, with the field and its allowed range"/>',
+          '    <Category name="logStatusFatal" description="internal errors"/>',
+          '  </LogCategories>']
+    stop = f' stopTime="{_num(stop_time)}"' if stop_time is not None else ""
+    x.append(f'  <DefaultExperiment startTime="{_num(start_time)}"{stop} tolerance="{_num(rtol)}" '
+             f'stepSize="{_num(step_size)}"/>')
+    x.append('  <ModelVariables>')
+    x.append(f'    <ScalarVariable name="rtol" valueReference="{VR_RTOL}" causality="parameter" '
+             f'variability="fixed" description="integrator tolerance (a tolerance given by the '
+             f'master replaces it)"><Real start="{_num(rtol)}" min="1e-14" max="0.1"/></ScalarVariable>')
+    x.append(f'    <ScalarVariable name="settle" valueReference="{VR_SETTLE}" causality="parameter" '
+             f'variability="fixed" description="pre-roll before t = 0 from the steady operating '
+             f'point"><Real start="{_num(settle)}" min="0" max="1e4" unit="s"/></ScalarVariable>')
+    x.append(f'    <ScalarVariable name="method" valueReference="{VR_METHOD}" causality="parameter" '
+             f'variability="fixed" description="integrator: dopri5, tsit5, galpha, galpha:RHO, '
+             f'midpoint"><String start={_xml(method)}/></ScalarVariable>')
+    index = 3
+    for k, i in enumerate(inputs):
+        x.append(f'    <ScalarVariable name={_xml(i["name"])} valueReference="{VR_INPUTS + k}" '
+                 f'causality="input" variability="continuous" '
+                 f'description={_xml(i["description"] + "; piecewise constant over a step")}>'
+                 f'<Real start="{_num(i["start"])}" min="{_num(i["min"])}" max="{_num(i["max"])}" '
+                 f'unit={_xml(i["unit"])}/></ScalarVariable>')
+        index += 1
+    out_index = []
+    vr = VR_OUTPUTS
+    for chan, width, unit in outputs:
+        unit_attr = f' unit={_xml(unit)}' if unit in _BASE_UNITS else ""
+        for j in range(width):
+            name = chan if width == 1 else f"{chan}.{_COLUMN_NAMES[width][j]}"
+            what = f"channel {chan}" + ("" if width == 1 else f", column {_COLUMN_NAMES[width][j]}")
+            index += 1
+            x.append(f'    <ScalarVariable name={_xml(name)} valueReference="{vr}" '
+                     f'causality="output" variability="continuous" initial="calculated" '
+                     f'description={_xml(what)}><Real{unit_attr}/></ScalarVariable>')
+            out_index.append(index)
+            vr += 1
+    x.append('  </ModelVariables>')
+    x.append('  <ModelStructure>')
+    x.append('    <Outputs>')
+    x += [f'      <Unknown index="{i}"/>' for i in out_index]
+    x.append('    </Outputs>')
+    x.append('    <InitialUnknowns>')
+    x += [f'      <Unknown index="{i}"/>' for i in out_index]
+    x.append('    </InitialUnknowns>')
+    x.append('  </ModelStructure>')
+    x.append('</fmiModelDescription>')
+    return "\n".join(x) + "\n"
+
+
 def _settle(model, settle) -> float:
     if isinstance(settle, str):
         if settle != "auto":
@@ -259,7 +340,7 @@ def export_fmu(model: ModelLike, path: Union[str, os.PathLike], *,
                settle: Union[str, float] = "auto", start_time: float = 0.0,
                stop_time: Optional[float] = None, step_size: float = 1e-3,
                model_identifier: Optional[str] = None, progress: bool = True) -> Path:
-    """Write a model as an FMI 3.0 co-simulation FMU.
+    """Write a model as an FMI 3.0 (or 2.0) co-simulation FMU.
 
     Parameters
     ----------
@@ -277,7 +358,9 @@ def export_fmu(model: ModelLike, path: Union[str, os.PathLike], *,
         Channels (``model.summary()["channels"]``); a 3-column channel (``generator.i_abc``)
         becomes three variables ``.a .b .c``, ``v_dq`` two, ``.d .q``. Default: the core's
         default set.
-    fmi_version : "3.0"
+    fmi_version : "3.0" or "2.0"
+        The same runtime serves both (it exports both APIs); an FMI 2.0 FMU has no ``time``
+        variable and its binary is under ``binaries/linux64``.
     rtol, method, settle
         Defaults of the FMU's parameters ``rtol``, ``method``, ``settle`` (``"auto"``: the
         pre-roll :func:`empt.simulate` takes, so the FMU's ``t = 0`` is on the settled response).
@@ -294,7 +377,7 @@ def export_fmu(model: ModelLike, path: Union[str, os.PathLike], *,
     """
     if fmi_version not in FMI_VERSIONS:
         raise InvalidOptionError(f"fmi_version = {fmi_version!r}: allowed {', '.join(FMI_VERSIONS)} "
-                                 f"(empt writes FMI 3.0 co-simulation FMUs)", field="fmi_version",
+                                 f"(empt writes co-simulation FMUs)", field="fmi_version",
                                  value=repr(fmi_version), allowed=", ".join(FMI_VERSIONS))
     for key, v, lo, hi in (("rtol", rtol, 1e-14, 0.1), ("step_size", step_size, 0.0, 1e5)):
         if not is_positive_number(v) or not lo <= v <= hi:
@@ -343,7 +426,8 @@ def export_fmu(model: ModelLike, path: Union[str, os.PathLike], *,
     token = "{" + str(uuid.uuid4()) + "}"
     ins = [available[n] for n in in_names]
     outs = [(n, table[n][1], table[n][2]) for n in out_names]
-    xml = model_description(m.name or identifier, identifier, token, ins, outs, rtol=rtol,
+    write = model_description if fmi_version == "3.0" else model_description_2
+    xml = write(m.name or identifier, identifier, token, ins, outs, rtol=rtol,
                             method=method, settle=settle_s, start_time=start_time,
                             stop_time=stop_time, step_size=step_size,
                             description=f"empt power-train {m.name or ''} (co-simulation, empt's "
@@ -362,7 +446,8 @@ def export_fmu(model: ModelLike, path: Union[str, os.PathLike], *,
     path.parent.mkdir(parents=True, exist_ok=True)
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("modelDescription.xml", xml)
-        z.write(lib, f"binaries/{_platform_folder()}/{identifier}{ext}")
+        folder = _platform_folder() if fmi_version == "3.0" else _platform_folder_2()
+        z.write(lib, f"binaries/{folder}/{identifier}{ext}")
         z.writestr("resources/config.json", json.dumps(config, indent=1))
     return path
 

@@ -92,7 +92,7 @@ pub struct Instance {
     phase: Phase,
 }
 
-fn err(s: impl std::fmt::Display) -> String {
+pub(crate) fn err(s: impl std::fmt::Display) -> String {
     s.to_string()
 }
 
@@ -366,35 +366,67 @@ impl Instance {
 // ---------------------------------------------------------------- the C API
 
 type Logger = Option<unsafe extern "C" fn(*mut c_void, i32, *const c_char, *const c_char)>;
+/// FMI 2.0's logger: `(environment, instanceName, status, category, message, ...)`, a printf
+/// format (the message is passed with '%' written out, so it formats as itself)
+type Logger2 = Option<unsafe extern "C" fn(*mut c_void, *const c_char, i32, *const c_char, *const c_char, ...)>;
 
-/// What `fmi3Instance` points to.
+/// Where a message goes: the FMI 3.0 or the FMI 2.0 callback.
+#[derive(Clone, Copy)]
+enum Log {
+    V3(Logger),
+    V2(Logger2),
+}
+
+/// What `fmi3Instance` (and `fmi2Component`) points to.
 struct Handle {
     inst: Option<Instance>,
     env: *mut c_void,
-    logger: Logger,
+    logger: Log,
+    name: CString,
     /// `method`, as a C string for fmi3GetString (valid until the next call)
     string: CString,
     log_on: bool,
+    /// FMI 2.0: the experiment of fmi2SetupExperiment, used by fmi2EnterInitializationMode
+    setup: (Option<f64>, f64, Option<f64>),
 }
 
 impl Handle {
+    fn new(inst: Option<Instance>, env: *mut c_void, logger: Log, name: &str) -> Handle {
+        Handle {
+            inst,
+            env,
+            logger,
+            name: CString::new(name.replace('\0', " ")).unwrap_or_default(),
+            string: CString::default(),
+            log_on: true,
+            setup: (None, 0.0, None),
+        }
+    }
+
     fn log(&self, status: i32, category: &str, message: &str) {
-        if let Some(f) = self.logger {
-            let cat = CString::new(category).unwrap_or_default();
-            let msg = CString::new(message.replace('\0', " ")).unwrap_or_default();
-            // SAFETY: the callback and environment are the master's, given at instantiation
-            unsafe { f(self.env, status, cat.as_ptr(), msg.as_ptr()) };
+        let cat = CString::new(category).unwrap_or_default();
+        match self.logger {
+            Log::V3(Some(f)) => {
+                let msg = CString::new(message.replace('\0', " ")).unwrap_or_default();
+                // SAFETY: the callback and environment are the master's, given at instantiation
+                unsafe { f(self.env, status, cat.as_ptr(), msg.as_ptr()) };
+            }
+            Log::V2(Some(f)) => {
+                let msg = CString::new(message.replace('\0', " ").replace('%', " percent")).unwrap_or_default();
+                // SAFETY: as above
+                unsafe { f(self.env, self.name.as_ptr(), status, cat.as_ptr(), msg.as_ptr()) };
+            }
+            _ => {}
         }
     }
 }
 
-fn log_direct(logger: Logger, env: *mut c_void, message: &str) {
-    let h = Handle { inst: None, env, logger, string: CString::default(), log_on: true };
-    h.log(ERROR, "logStatusError", message);
+fn log_direct(logger: Log, env: *mut c_void, message: &str) {
+    Handle::new(None, env, logger, "empt").log(ERROR, "logStatusError", message);
 }
 
 /// Run `f` on the instance behind `instance`: a panic or an error is `fmi3Error`, logged.
-fn with<F>(instance: *mut c_void, what: &str, f: F) -> i32
+pub(crate) fn with<F>(instance: *mut c_void, what: &str, f: F) -> i32
 where
     F: FnOnce(&mut Handle) -> Result<i32, String>,
 {
@@ -422,13 +454,13 @@ where
     }
 }
 
-fn inst(h: &mut Handle) -> Result<&mut Instance, String> {
+pub(crate) fn inst(h: &mut Handle) -> Result<&mut Instance, String> {
     h.inst.as_mut().ok_or_else(|| "instance not initialised".to_string())
 }
 
 /// # Safety
 /// `p` is null or a NUL-terminated string.
-unsafe fn c_str<'a>(p: *const c_char) -> Option<&'a str> {
+pub(crate) unsafe fn c_str<'a>(p: *const c_char) -> Option<&'a str> {
     if p.is_null() {
         None
     } else {
@@ -438,7 +470,7 @@ unsafe fn c_str<'a>(p: *const c_char) -> Option<&'a str> {
 
 /// # Safety
 /// `p` points to `n` values (or n is 0).
-unsafe fn slice<'a, T>(p: *const T, n: usize) -> &'a [T] {
+pub(crate) unsafe fn slice<'a, T>(p: *const T, n: usize) -> &'a [T] {
     if n == 0 || p.is_null() {
         &[]
     } else {
@@ -478,19 +510,17 @@ pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
         Instance::from_resources(res, c_str(token))
     }));
     match r {
-        Ok(Ok(i)) => Box::into_raw(Box::new(Handle {
-            inst: Some(i),
-            env,
-            logger,
-            string: CString::default(),
-            log_on: logging_on,
-        })) as *mut c_void,
+        Ok(Ok(i)) => {
+            let mut h = Handle::new(Some(i), env, Log::V3(logger), c_str(_instance_name).unwrap_or("empt"));
+            h.log_on = logging_on;
+            Box::into_raw(Box::new(h)) as *mut c_void
+        }
         Ok(Err(msg)) => {
-            log_direct(logger, env, &format!("fmi3InstantiateCoSimulation: {msg}"));
+            log_direct(Log::V3(logger), env, &format!("fmi3InstantiateCoSimulation: {msg}"));
             std::ptr::null_mut()
         }
         Err(_) => {
-            log_direct(logger, env, "fmi3InstantiateCoSimulation: internal error");
+            log_direct(Log::V3(logger), env, "fmi3InstantiateCoSimulation: internal error");
             std::ptr::null_mut()
         }
     }
@@ -779,3 +809,5 @@ pub extern "C" fn fmi3InstantiateScheduledExecution() -> *mut c_void {
 
 #[allow(dead_code)]
 const _STATUS: [i32; 2] = [WARNING, FATAL];
+
+pub mod fmi2;

@@ -21,6 +21,8 @@ def register(subparsers) -> None:
                                     "(--list shows them; default none)")
     p.add_argument("--outputs", help="comma-separated output channels (default: the core's "
                                      "default set)")
+    p.add_argument("--fmi-version", default="3.0", choices=("3.0", "2.0"),
+                   help="FMI version (default 3.0)")
     p.add_argument("--rtol", type=float, default=1e-6, help="default tolerance (default 1e-6)")
     p.add_argument("--method", default="dopri5", help="default integrator (default dopri5)")
     p.add_argument("--settle", default="auto",
@@ -50,6 +52,7 @@ def cmd_fmu(args) -> int:
     settle = args.settle if args.settle == "auto" else float(args.settle)
     path = export_fmu(model, args.output, inputs=channels_arg(args.inputs),
                       outputs=channels_arg(args.outputs), rtol=args.rtol, method=args.method,
-                      settle=settle, step_size=args.step_size, stop_time=args.stop_time)
+                      settle=settle, step_size=args.step_size, stop_time=args.stop_time,
+                      fmi_version=args.fmi_version)
     print(f"wrote {path}")
     return 0
