@@ -59,7 +59,8 @@ pub unsafe extern "C" fn fmi2Instantiate(
     _visible: i32,
     logging_on: i32,
 ) -> *mut c_void {
-    let (logger, env) = if callbacks.is_null() { (None, std::ptr::null_mut()) } else { ((*callbacks).logger, (*callbacks).env) };
+    let (logger, env) =
+        if callbacks.is_null() { (None, std::ptr::null_mut()) } else { ((*callbacks).logger, (*callbacks).env) };
     let r = catch_unwind(AssertUnwindSafe(|| {
         if fmu_type != 1 {
             return Err("fmuType: allowed fmi2CoSimulation (1); this FMU has no model exchange".to_string());
