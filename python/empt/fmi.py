@@ -80,8 +80,8 @@ def channel_units(model: ModelLike) -> List[Tuple[str, int, str, bool]]:
 def runtime_library(*, progress: bool = True) -> Path:
     """The FMU runtime (``libempt_fmu.so``): ``$EMPT_FMU_RUNTIME`` if set, else built from the
     source tree this empt was built from with ``cargo build --release -p empt_fmu`` (the first
-    time about 3 minutes on 2 cores; then a no-op check of under a second: cargo's target
-    directory is the cache).
+    time about 2 minutes on 2 cores, 1 min 54 s measured; then a no-op check of under a
+    second: cargo's target directory is the cache).
 
     Raises
     ------
@@ -111,7 +111,7 @@ def runtime_library(*, progress: bool = True) -> Path:
            "--message-format", "json-render-diagnostics"]
     if progress:
         print("empt: the FMU runtime: cargo build --release -p empt_fmu (the first build takes "
-              "about 3 minutes on 2 cores, later ones under a second)", file=sys.stderr, flush=True)
+              "about 2 minutes on 2 cores, later ones under a second)", file=sys.stderr, flush=True)
     proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=None if progress else subprocess.PIPE,
                           text=True, cwd=src)
     if proc.returncode != 0:

@@ -14,7 +14,7 @@ def register(subparsers) -> None:
         description="Write a scenario (file, preset, shipped name) as an FMI 3.0 co-simulation "
                     "FMU carrying empt's integrator: inputs among the drives' commands and loads, "
                     "outputs any channels, solver options as parameters (docs/fmi.md). The "
-                    "first export builds the FMU runtime (cargo, about 3 minutes).")
+                    "first export builds the FMU runtime (cargo, about 2 minutes).")
     p.add_argument("scenario", help=SCENARIO_HELP)
     p.add_argument("-o", "--output", default="model.fmu", help="FMU file (default model.fmu)")
     p.add_argument("--inputs", help="comma-separated inputs, e.g. motor.speed_command "
