@@ -168,21 +168,28 @@ def test_exported_fmu_imported_back_reproduces_the_direct_simulation(model, fmu_
     assert np.all(diff <= 2 * err + 1e-12 * np.max(np.abs(ref), axis=0)), (diff, err)
 
 
-def test_cosimulation_feeds_an_fmu_from_the_model(model, fmu_path):
-    """The empt testbed's measured motor speed commands the FMU's motor at every communication
-    step (a zero-order hold of a signal that stays within its ripple of 600 rpm): the FMU's
-    generator speed stays within that ripple, scaled by the gear ratio, of the direct run."""
+@pytest.mark.parametrize("direction", ["model to FMU", "FMU to model"])
+def test_cosimulation_exchanges_values_both_ways(model, fmu_path, direction):
+    """One side's measured motor speed commands the other side's motor at every communication
+    step (a zero-order hold of a signal that stays within its ripple of 600 rpm): the driven
+    side's generator speed stays within that ripple, scaled by the gear ratio, of the side
+    that runs on its own 600 rpm command."""
     duration, step = 0.03, 1e-4
+    if direction == "model to FMU":
+        link, free, driven = ("motor.speed", "tb.motor.speed_command"), "", "tb."
+    else:
+        link, free, driven = ("tb.motor.speed", "motor.speed_command"), "tb.", ""
     res = empt.cosimulate(model, {"tb": fmu_path}, duration=duration, step=step,
-                          connections=[("motor.speed", "tb.motor.speed_command")],
-                          record=["motor.speed", "tb.generator.speed", "generator.speed"],
-                          settle=0)
+                          connections=[link],
+                          record=[f"{free}motor.speed", f"{free}generator.speed",
+                                  f"{driven}generator.speed"], settle=0)
     w = 600 * RPM
-    ripple = np.max(np.abs(res["motor.speed"] - w))
+    ripple = np.max(np.abs(res[f"{free}motor.speed"] - w))
     assert ripple > 0
-    direct = res["generator.speed"]      # the empt side: the same model, its own command
+    direct = res[f"{free}generator.speed"]
     kappa = float(np.mean(direct) / w)
-    assert np.max(np.abs(res["tb.generator.speed"] - direct)) <= 2 * ripple * abs(kappa) + 1e-9
+    moved = np.max(np.abs(res[f"{driven}generator.speed"] - direct))
+    assert 0 < moved <= 2 * ripple * abs(kappa) + 1e-9
 
 
 def test_session_in_pieces_matches_one_run(model):
