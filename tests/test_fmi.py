@@ -340,3 +340,42 @@ def test_fmi2_export_validates_runs_and_imports_back(model, tmp_path):
     res = empt.cosimulate(None, {"tb": path}, duration=duration, step=step, record=rec)
     got = np.column_stack([res[x] for x in rec])
     assert np.all(np.max(np.abs(got - sim), axis=0) <= 2 * err + 1e-12 * np.max(np.abs(ref), axis=0))
+
+
+def _brake_rig(mean=-5.0):
+    """A model built from components: a speed-controlled PMSM, a shaft, a drum, a brake
+    torque on the drum."""
+    return empt.Model({"name": "brake-rig", "components": [
+        {"type": "pmsm", "name": "motor", "pole_pairs": 2, "rs": 1.28, "ld": 0.039,
+         "lq": 0.1604, "flux_linkage": 0.66, "inertia": 0.013,
+         "drive": {"kind": "vector_control", "v_max": 600.0,
+                   "speed": {"kind": "constant", "rpm": 600.0}}},
+        {"type": "inertia", "name": "drum", "inertia": 0.05},
+        {"type": "coupling", "name": "shaft", "between": ["motor", "drum"], "stiffness": 2000.0,
+         "damping": 0.5},
+        {"type": "torque_source", "name": "brake", "port": "drum", "mean": mean}]})
+
+
+def test_a_component_model_with_a_torque_input(tmp_path):
+    """The brake torque as input, stepped from 5 to 8 N.m: 1.5 s later the motor's i_q is the
+    operating point of the rig built with 8 N.m (the core's torque balance), to within what
+    the slowest mode leaves of the jump."""
+    rig = _brake_rig()
+    path = fmi.export_fmu(rig, tmp_path / "rig.fmu", inputs=["brake.torque"],
+                          outputs=["motor.i_q", "shaft.torque"], rtol=RTOL, settle=0.0)
+    t_step, t_end, step = 0.05, 1.55, 1e-3
+    signal = np.array([(0.0, -5.0), (t_step - step / 2, -5.0), (t_step - step / 2, -8.0),
+                       (t_end, -8.0)], dtype=[("time", float), ("brake.torque", float)])
+    r = fmpy.simulate_fmu(str(path), stop_time=t_end, step_size=step, output_interval=step,
+                          input=signal, output=["motor.i_q", "shaft.torque"])
+    op0 = rig.summary()["operating_point"]
+    op1 = _brake_rig(-8.0).summary()["operating_point"]
+    import empt._empt as core
+    rate = core.settle_time(rig.to_json())[1]
+    jump = abs(op1["motor.i_q"] - op0["motor.i_q"])
+    left = jump * math.exp(-rate * (t_end - t_step))
+    assert jump > 1.0
+    assert abs(r["motor.i_q"][0] - op0["motor.i_q"]) < 1e-9 * jump
+    assert abs(r["motor.i_q"][-1] - op1["motor.i_q"]) <= left + 1e-4 * jump
+    # the shaft carries the brake torque
+    assert abs(r["shaft.torque"][-1] - 8.0) <= 8.0 * math.exp(-rate * (t_end - t_step)) + 1e-3
