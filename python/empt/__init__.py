@@ -13,6 +13,7 @@ Modules, each importing only those above it: :mod:`~empt.errors`; :mod:`~empt.mo
 (the description), :mod:`~empt.presets`, :mod:`~empt.scenario` (files); :mod:`~empt.results`
 (result objects), :mod:`~empt.run` (simulate, modes, frf); :mod:`~empt.frequencies`,
 :mod:`~empt.detect`, :mod:`~empt.io`, :mod:`~empt.realism`, :mod:`~empt.rattle`, :mod:`~empt.runup`;
+:mod:`~empt.fmi` (FMU export, co-simulation);
 :mod:`empt.sweep <empt.sweep.plan>` (a package: plan, run, store, roc); :mod:`~empt.reproduce`;
 :mod:`~empt.plotting` (one module per figure family; result objects' ``.plot()`` import it when
 called); :mod:`~empt.cli` (the ``empt`` command, one module per command group).
