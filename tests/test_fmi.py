@@ -10,6 +10,7 @@ the closed-form bound of a zero-order hold's error.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -379,3 +380,33 @@ def test_a_component_model_with_a_torque_input(tmp_path):
     assert abs(r["motor.i_q"][-1] - op1["motor.i_q"]) <= left + 1e-4 * jump
     # the shaft carries the brake torque
     assert abs(r["shaft.torque"][-1] - 8.0) <= 8.0 * math.exp(-rate * (t_end - t_step)) + 1e-3
+
+
+def test_the_fmu_runs_in_a_c_host_without_python(fmu_path, model, tmp_path):
+    """tests/data/fmi3_host.c, a master in C, dlopens the FMU's binary (RTLD_NOW: every symbol
+    it needs resolved from the C library alone) and steps it: the same numbers as
+    empt.simulate, and a step from the wrong time is fmi3Error."""
+    import shutil
+    import subprocess
+    import zipfile
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    host = tmp_path / "host"
+    subprocess.run([cc, "-O1", "-o", str(host), str(Path(__file__).parent / "data" / "fmi3_host.c"),
+                    "-ldl"], check=True)
+    d = tmp_path / "x"
+    with zipfile.ZipFile(fmu_path) as z:
+        z.extractall(d)
+    md = fmpy.read_model_description(str(fmu_path))
+    lib = next((d / "binaries" / "x86_64-linux").glob("*.so"))
+    n, step = 20, 1e-3
+    p = subprocess.run([str(host), str(lib), str(d / "resources") + "/", md.guid, str(n), str(step),
+                        str(len(FMU_VARS))], capture_output=True, text=True, env={})
+    assert p.returncode == 0, p.stderr
+    assert "currentCommunicationPoint" in p.stderr
+    got = np.array([[float(x) for x in line.split()] for line in p.stdout.splitlines()])
+    sim, ref, err = _tolerance(model, n * step, 1 / step)
+    np.testing.assert_allclose(got[:, 0], np.arange(1, n + 1) * step, rtol=0, atol=1e-12)
+    diff = np.max(np.abs(got[:, 1:] - sim[1:]), axis=0)
+    assert np.all(diff <= 2 * err + 1e-12 * np.max(np.abs(ref), axis=0)), (diff, err)
