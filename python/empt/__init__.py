@@ -13,6 +13,7 @@ Modules, each importing only those above it: :mod:`~empt.errors`; :mod:`~empt.mo
 (the description), :mod:`~empt.presets`, :mod:`~empt.scenario` (files); :mod:`~empt.results`
 (result objects), :mod:`~empt.run` (simulate, modes, frf); :mod:`~empt.frequencies`,
 :mod:`~empt.detect`, :mod:`~empt.io`, :mod:`~empt.realism`, :mod:`~empt.rattle`, :mod:`~empt.runup`;
+:mod:`~empt.fmi` (FMU export, co-simulation);
 :mod:`empt.sweep <empt.sweep.plan>` (a package: plan, run, store, roc); :mod:`~empt.reproduce`;
 :mod:`~empt.plotting` (one module per figure family; result objects' ``.plot()`` import it when
 called); :mod:`~empt.cli` (the ``empt`` command, one module per command group).
@@ -38,6 +39,8 @@ from . import rattle, realism, reproduce
 from . import gears
 from .detectability import DetectabilityResult, detectability
 from .runup import RunupResult, runup
+from . import fmi
+from .fmi import Session, cosimulate, export_fmu
 from .sweep import *  # noqa: F401,F403  (binds empt.sweep to the function sweep())
 from .sweep import __all__ as _sweep_all
 from .plotting.roc import plot_auc_versus, plot_roc
@@ -52,4 +55,5 @@ __all__ = ["EmptError", "errors", "Model", "ToothFault", "testbed", "load_scenar
            "detect", "frequencies", "io", "read_measurement",
            "plot_roc", "plot_auc_versus", "add_sweep_command", "add_detect_command",
            "detectability", "DetectabilityResult", "runup", "RunupResult",
+           "fmi", "export_fmu", "cosimulate", "Session",
            ] + list(_detect_all) + list(_freq_all) + list(_rattle_all) + list(_sweep_all)
