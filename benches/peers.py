@@ -13,6 +13,7 @@ A peer that does not install, compile or run is reported as such in the table.
 
     python -m benches.peers                 # everything (about 10-20 min on 2 shared cores)
     python -m benches.peers --only peers    # just the work-precision part
+    python -m benches.peers --only fast     # re-measure empt and numba side by side, keep the rest
     python -m benches.peers --only growth   # just growth and memory
 
 Writes benches/results/peers.json, docs/figures/work_precision.png, docs/figures/growth.png.
@@ -608,6 +609,10 @@ def write_tables(payload, paths=None):
     head = (f"Measured by `python -m benches.peers` on {payload.get('machine', machine())}; "
             f"minimum of {payload.get('repeat', '?')} runs; faulty testbed, 1 s at 50 kHz output; error = "
             "stage-2 ring-mesh force RMS error over its RMS ripple against empt at rtol 1e-11.")
+    if payload.get("fast_only"):
+        head += (" empt and numba were re-measured side by side (interleaved, one run) by "
+                 "`python -m benches.peers --only fast`; the slower peers' rows are those of the last "
+                 "full run.")
     block = head + "\n\n" + _table(summ, rows)
     full = ["| solver | wall (s) | x real time | mesh-force error / ripple | 400-500 Hz current error |", "|---|---|---|---|---|"]
     for r in rows:
@@ -679,7 +684,10 @@ def main(argv=None):
     ap.add_argument("--duration", type=float, default=1.0)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--max-wall", type=float, default=60.0)
-    ap.add_argument("--only", choices=["peers", "growth", "memory"], default=None)
+    ap.add_argument("--only", choices=["peers", "fast", "growth", "memory"], default=None,
+                    help="fast: re-measure empt and numba side by side (interleaved) and replace their "
+                         "rows in benches/results/peers.json, keeping the slower peers' rows of the last "
+                         "full run")
     ap.add_argument("--tables", action="store_true",
                     help="only rewrite the README and docs/benchmarks.md blocks from benches/results/peers.json")
     a = ap.parse_args(argv)
@@ -692,6 +700,25 @@ def main(argv=None):
         path = results / "peers.json"
         payload = json.loads(path.read_text()) if path.exists() else {}
         payload["memory"] = memory()
+        path.write_text(json.dumps(payload, indent=1, default=float))
+        return 0
+    if a.only == "fast":
+        path = results / "peers.json"
+        payload = json.loads(path.read_text()) if path.exists() else {}
+        m = model()
+        tb = NumpyTestbed(m.spec)
+        ref = reference(a.duration)
+        print(f"machine: {machine()}", flush=True)
+        fast = fast_rows(m, tb, a.duration, ref, a.repeat)
+        fams = {r["family"] for r in fast}
+        kept = [r for r in payload.get("rows", []) if r.get("family") not in fams
+                and not r.get("family", "").startswith("empt")]
+        payload["rows"] = fast + kept
+        payload["repeat"] = a.repeat
+        payload["machine"] = machine()
+        payload["fast_only"] = True
+        plot(payload["rows"], FIG / "work_precision.png")
+        write_tables(payload)
         path.write_text(json.dumps(payload, indent=1, default=float))
         return 0
     print(f"machine: {machine()}", flush=True)

@@ -1,6 +1,6 @@
 //! Event-aware time integration.
 //!
-//! Two methods behind one driver:
+//! Three kinds of method behind one driver:
 //! - [`Method::GAlpha`]: first-order generalized-alpha (Jansen, Whiting & Hulbert 2000), the
 //!   first-order form of the Newmark family the thesis uses; A-stable, second order, with
 //!   high-frequency dissipation set by `rho_inf` (1 = none: the implicit midpoint rule). Every
@@ -8,6 +8,9 @@
 //!   matrix is factorised once per (element-state pattern, step size) and reused.
 //! - [`Method::Dopri5`], [`Method::Tsit5`]: explicit Runge-Kutta 5(4) pairs with error control
 //!   and their 4th-order dense output.
+//! - [`Method::Exponential`]: exponential time differencing (ETD2RK) on the linearisation of each
+//!   element-state combination, the linear part propagated exactly in its modal basis; steps
+//!   bounded by the events and the remainder's smoothness, not by the modes' frequencies.
 //!
 //! Every discontinuity (mesh-stiffness switch, fault-window edge, backlash contact change, speed
 //! profile breakpoint) is located inside the step: profile breakpoints end a step, and a step
@@ -20,6 +23,7 @@
 //! - [`steady`]: the steady operating point [`initial_state`] a run starts from;
 //! - [`tableau`]: the Runge-Kutta tableaux and their dense outputs (DOPRI5, Tsit5);
 //! - [`rk`]: the adaptive explicit stepper on any tableau; [`galpha`]: the implicit one;
+//!   [`expo`]: the exponential one, with its cache of modal bases;
 //! - [`root`]: locating the earliest event root on a step's dense output;
 //! - [`output`]: the channel table, the recorder and the result ([`SimOutput`]);
 //! - [`driver`]: the step loop's parts and [`simulate`];
