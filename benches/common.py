@@ -65,7 +65,8 @@ def run_empt(m, duration, method, rtol=None, dt=None, channels=CHANNELS, repeat=
     res = None
     for _ in range(repeat):
         t0 = time.perf_counter()
-        res = empt.simulate(m, duration, FS, dt=dt, method=method, channels=channels, rtol=rtol)
+        # from the steady operating point at t = 0, as the peers start (no pre-roll)
+        res = empt.simulate(m, duration, FS, dt=dt, method=method, channels=channels, rtol=rtol, settle=0.0)
         best = min(best, time.perf_counter() - t0)
     return best, res
 

@@ -84,17 +84,17 @@ def empt_jobs(m, duration):
     jobs = []
     for rtol in [1e-2, 3e-3, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8]:
         jobs.append(((f"empt dopri5 rtol {rtol:g}", "empt dopri5"),
-                     lambda rtol=rtol: empt.simulate(m, duration, FS, method="dopri5", rtol=rtol, channels=CHANNELS)))
+                     lambda rtol=rtol: empt.simulate(m, duration, FS, method="dopri5", rtol=rtol, channels=CHANNELS, settle=0.0)))
     for rtol in [1e-2, 3e-3, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8]:
         jobs.append(((f"empt tsit5 rtol {rtol:g}", "empt tsit5"),
-                     lambda rtol=rtol: empt.simulate(m, duration, FS, method="tsit5", rtol=rtol, channels=CHANNELS)))
+                     lambda rtol=rtol: empt.simulate(m, duration, FS, method="tsit5", rtol=rtol, channels=CHANNELS, settle=0.0)))
     for rtol in [1e-3, 1e-6]:
         jobs.append(((f"empt exponential rtol {rtol:g}", "empt exponential"),
                      lambda rtol=rtol: empt.simulate(m, duration, FS, method="exponential", rtol=rtol,
-                                                     channels=CHANNELS)))
+                                                     channels=CHANNELS, settle=0.0)))
     for dt in [40e-6, 20e-6, 10e-6, 5e-6, 2.5e-6]:
         jobs.append(((f"empt galpha dt {dt * 1e6:g} us", "empt galpha"),
-                     lambda dt=dt: empt.simulate(m, duration, FS, method="galpha", dt=dt, channels=CHANNELS)))
+                     lambda dt=dt: empt.simulate(m, duration, FS, method="galpha", dt=dt, channels=CHANNELS, settle=0.0)))
     return jobs
 
 

@@ -403,6 +403,63 @@ fn balance(j: &DMatrix<f64>) -> Vec<f64> {
     d
 }
 
+/// The complex Schur form `J = Q T Q^H` (`T` upper triangular) from the real one: each 2x2 block
+/// of the quasi-triangular factor is triangularised by a unitary rotation onto its eigenvector
+/// (a fraction of the cost of the complex QR iteration on `J` itself).
+fn complex_schur(j: DMatrix<f64>, norm: f64) -> Option<(DMatrix<C64>, DMatrix<C64>)> {
+    let n = j.nrows();
+    let (q, t) = nalgebra::Schur::try_new(j, f64::EPSILON, 100 * n.max(10))?.unpack();
+    let mut q = q.map(|v| C64::new(v, 0.0));
+    let mut t = t.map(|v| C64::new(v, 0.0));
+    let mut k = 0;
+    while k + 1 < n {
+        if t[(k + 1, k)].norm() <= 1e-14 * norm {
+            t[(k + 1, k)] = C64::new(0.0, 0.0);
+            k += 1;
+            continue;
+        }
+        let (a, b, c, d) = (t[(k, k)], t[(k, k + 1)], t[(k + 1, k)], t[(k + 1, k + 1)]);
+        let (half, det) = ((a + d) * 0.5, a * d - b * c);
+        let lam = half + (half * half - det).sqrt();
+        // an eigenvector of the block, from whichever row gives the longer one
+        let (v1, v2) = {
+            let (x, y) = (b, lam - a);
+            let (u, w) = (lam - d, c);
+            if x.norm_sqr() + y.norm_sqr() >= u.norm_sqr() + w.norm_sqr() {
+                (x, y)
+            } else {
+                (u, w)
+            }
+        };
+        let nv = (v1.norm_sqr() + v2.norm_sqr()).sqrt();
+        if !(nv > 0.0) || !nv.is_finite() {
+            return None;
+        }
+        let (g11, g21) = (v1 / nv, v2 / nv);
+        // G = [[g11, -conj(g21)], [g21, conj(g11)]], unitary; T <- G^H T G, Q <- Q G
+        let (g12, g22) = (-g21.conj(), g11.conj());
+        for col in 0..n {
+            let (x, y) = (t[(k, col)], t[(k + 1, col)]);
+            t[(k, col)] = g11.conj() * x + g21.conj() * y;
+            t[(k + 1, col)] = g12.conj() * x + g22.conj() * y;
+        }
+        for row in 0..n {
+            let (x, y) = (t[(row, k)], t[(row, k + 1)]);
+            t[(row, k)] = x * g11 + y * g21;
+            t[(row, k + 1)] = x * g12 + y * g22;
+            let (x, y) = (q[(row, k)], q[(row, k + 1)]);
+            q[(row, k)] = x * g11 + y * g21;
+            q[(row, k + 1)] = x * g12 + y * g22;
+        }
+        if t[(k + 1, k)].norm() > 1e-10 * norm {
+            return None;
+        }
+        t[(k + 1, k)] = C64::new(0.0, 0.0);
+        k += 2;
+    }
+    Some((q, t))
+}
+
 /// The real modal basis of `j`, or None where it cannot be trusted.
 fn decompose(j: &DMatrix<f64>, dt_out: f64) -> Option<Decomp> {
     let n = j.nrows();
@@ -412,9 +469,7 @@ fn decompose(j: &DMatrix<f64>, dt_out: f64) -> Option<Decomp> {
     let d = balance(j);
     let jb = DMatrix::from_fn(n, n, |r, c| j[(r, c)] * d[c] / d[r]);
     let norm = jb.norm().max(f64::MIN_POSITIVE);
-    let jc = jb.map(|v| C64::new(v, 0.0));
-    let schur = nalgebra::Schur::try_new(jc, f64::EPSILON, 100 * n.max(10))?;
-    let (q, t) = schur.unpack();
+    let (q, t) = complex_schur(jb.clone(), norm)?;
     for r in 0..n {
         for c in 0..r {
             if t[(r, c)].norm() > 1e-12 * norm {
