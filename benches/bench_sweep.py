@@ -2,6 +2,7 @@
 
     python benches/bench_sweep.py                 # 200 runs of 1 s at 20 kHz
     python benches/bench_sweep.py --runs 40       # quicker
+    python benches/bench_sweep.py --method exponential
 
 Goals: speed-up 1 -> 2 workers >= 1.8x; Dask (in-process LocalCluster, 2 workers, created before
 the clock starts) within 10 % of local with 2 workers. Not a test: it prints numbers only.
@@ -18,12 +19,12 @@ import empt
 sw = sys.modules["empt.sweep"]
 
 
-def spec(runs: int, duration: float, fs: float) -> dict:
+def spec(runs: int, duration: float, fs: float, method: str = "dopri5") -> dict:
     return {
         "base": {"preset": "testbed", "condition": "I",
                  "faults": [{"stage": 2, "gear": "annulus", "stiffness_drop": 0.0}]},
         "runs": runs, "seed": 1, "chunk_size": 4,
-        "simulation": {"duration": duration, "fs": fs, "settle": 0.3 * duration},
+        "simulation": {"duration": duration, "fs": fs, "settle": 0.3 * duration, "method": method},
         "measurement": {"snr_db": 100.0},
         "detection": {"machine_harmonics": "testbed"},
         "parameters": [
@@ -57,10 +58,11 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=1.0)
     ap.add_argument("--fs", type=float, default=20_000.0)
     ap.add_argument("--no-dask", action="store_true")
+    ap.add_argument("--method", default="dopri5", help="the runs' integrator (simulation.method)")
     a = ap.parse_args()
-    plan = sw.SweepPlan(spec(a.runs, a.duration, a.fs))
+    plan = sw.SweepPlan(spec(a.runs, a.duration, a.fs, a.method))
     plan.kernel()  # validation outside the clock
-    print(f"{a.runs} runs of {a.duration:g} s at {a.fs:g} Hz (testbed I), {os.cpu_count()} cores")
+    print(f"{a.runs} runs of {a.duration:g} s at {a.fs:g} Hz (testbed I, {a.method}), {os.cpu_count()} cores")
     t1 = timed(plan, workers=1)
     print(f"local, 1 worker : {t1:7.2f} s  {a.runs / t1:6.2f} runs/s")
     t2 = timed(plan, workers=2)

@@ -27,7 +27,7 @@ import numpy as np
 
 from ._core import core as _core
 from .errors import FmuBuildError, InvalidOptionError, UnknownChannelError
-from .model import component_names, is_positive_number
+from .model import METHODS, component_names, is_positive_number
 from .results import SimulationResult
 from .run import ModelLike, as_model
 
@@ -383,11 +383,11 @@ def export_fmu(model: ModelLike, path: Union[str, os.PathLike], *,
         if not is_positive_number(v) or not lo <= v <= hi:
             raise InvalidOptionError(f"export_fmu(): {key} = {v!r}: allowed a number in ({lo}, {hi}]",
                                      field=key, value=repr(v), allowed=f"({lo}, {hi}]")
-    if not isinstance(method, str) or not (method in ("dopri5", "tsit5", "galpha", "midpoint")
+    if not isinstance(method, str) or not (method in METHODS or method == "midpoint"
                                            or method.startswith("galpha:")):
-        raise InvalidOptionError(f"export_fmu(): method = {method!r}: allowed 'dopri5', 'tsit5', "
-                                 f"'galpha', 'galpha:RHO', 'midpoint'", field="method",
-                                 value=repr(method), allowed="dopri5, tsit5, galpha, midpoint")
+        allowed = ", ".join(METHODS) + ", galpha:RHO, midpoint"
+        raise InvalidOptionError(f"export_fmu(): method = {method!r}: allowed {allowed}", field="method",
+                                 value=repr(method), allowed=allowed)
     m = as_model(model)
     spec_json = m.to_json()
     available = {i["name"]: i for i in model_inputs(m)}

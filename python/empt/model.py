@@ -408,7 +408,10 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
-_METHODS = ("galpha", "dopri5", "tsit5", "exponential")
+#: The integration methods a run can name (``simulation.method``, ``simulate(method=)``, the
+#: command line's ``--method``, a sweep's runs, an FMU's ``method`` parameter).
+METHODS = ("galpha", "dopri5", "tsit5", "exponential")
+_METHODS = METHODS
 
 
 def _check_simulation(sim: Mapping[str, Any]) -> dict:

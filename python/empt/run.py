@@ -88,7 +88,7 @@ def simulate(
         Integrator (core default if None): generalized-alpha implicit, Dormand-Prince 5(4),
         Tsitouras 5(4) or exponential time differencing (ETD2RK on each element-state
         combination's linearisation, the linear part propagated exactly; see
-        ``docs/integrators.md`` for where it wins). ``"tsit5"`` takes the same tolerances and
+        "The exponential method" in ``docs/benchmarks.md`` for where it wins). ``"tsit5"`` takes the same tolerances and
         events as ``"dopri5"`` and is the cheaper of the two at a given accuracy (about 12% fewer
         evaluations on the testbed).
     channels : list of str, optional

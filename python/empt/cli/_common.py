@@ -7,6 +7,7 @@ import sys
 from typing import List, Optional, Sequence
 
 from .. import _toml
+from ..model import METHODS
 from ..scenario import resolve_model
 
 __all__ = ["parse_assignment", "model_from_arg", "add_run_options", "add_scenario_arguments",
@@ -56,7 +57,7 @@ def add_run_options(p: argparse.ArgumentParser, *, defaults_note: str) -> None:
     p.add_argument("--duration", type=float, help=f"simulated time, s ({defaults_note})")
     p.add_argument("--fs", type=float, help=f"output sample rate, Hz ({defaults_note})")
     p.add_argument("--dt", type=float, help="integration step, s (default: the core's choice)")
-    p.add_argument("--method", choices=("galpha", "dopri5", "tsit5", "exponential"),
+    p.add_argument("--method", choices=METHODS,
                    help="integrator (default: the core's)")
     p.add_argument("--rtol", type=float, help="relative tolerance of the adaptive method")
     p.add_argument("--no-progress", dest="progress", action="store_false",

@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional
 
 from ..detect import gearbox_period_revs, resonance_residual
-from ..model import ToothFault
+from ..model import METHODS, ToothFault
 from ..plotting import plot_spectra_compare
 from ..presets import testbed
 from ..run import modes, simulate
@@ -40,7 +40,7 @@ def register(subparsers) -> None:
     p.add_argument("--settle", type=float, default=0.0,
                    help="time left out at the start of spectra and indicators, s (default 0: "
                         "simulated records start settled)")
-    p.add_argument("--method", choices=("galpha", "dopri5", "tsit5", "exponential"), help="integrator")
+    p.add_argument("--method", choices=METHODS, help="integrator")
     p.add_argument("--dt", type=float, help="integration step, s")
     p.add_argument("--save", action="store_true", help="also write healthy.npz and faulty.npz")
     p.add_argument("--no-progress", dest="progress", action="store_false",

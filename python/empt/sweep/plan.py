@@ -20,7 +20,7 @@ import numpy as np
 from .. import _empt, _toml
 from ..detect import TESTBED_MACHINE_HARMONICS
 from ..errors import SweepDistributionError, SweepPathError, SweepSettingError
-from ..model import Model
+from ..model import METHODS, Model
 from ..presets import PRESETS, testbed_document
 from ..scenario import load_scenario
 
@@ -308,8 +308,7 @@ def _check_settings(sim: dict, meas: dict, det: dict, varied: set) -> None:
     check("simulation", sim, "settle", nonneg, "a finite number >= 0 (s)")
     check("simulation", sim, "dt", pos, "a finite number > 0 (s)")
     check("simulation", sim, "rtol", pos, "a finite number > 0")
-    check("simulation", sim, "method", lambda v: v in ("galpha", "dopri5", "tsit5"),
-          "'galpha', 'dopri5' or 'tsit5'")
+    check("simulation", sim, "method", lambda v: v in METHODS, ", ".join(repr(m) for m in METHODS))
     check("measurement", meas, "current", lambda v: v in ("abc", "dq"), "'abc' or 'dq'")
     check("measurement", meas, "angle", lambda v: v in ("encoder", "theta"),
           "'encoder' or 'theta'")
