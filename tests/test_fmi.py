@@ -410,3 +410,33 @@ def test_the_fmu_runs_in_a_c_host_without_python(fmu_path, model, tmp_path):
     np.testing.assert_allclose(got[:, 0], np.arange(1, n + 1) * step, rtol=0, atol=1e-12)
     diff = np.max(np.abs(got[:, 1:] - sim[1:]), axis=0)
     assert np.all(diff <= 2 * err + 1e-12 * np.max(np.abs(ref), axis=0)), (diff, err)
+
+
+def test_a_speed_source_speed_input_rings_as_the_closed_form(tmp_path):
+    """The speed of the speed source that defines the nominal rotation as an FMU input: a step
+    of dw at t0 leaves the driven inertia's speed continuous, and after it the shaft rings as
+    the closed form of an inertia on a damped shaft, speed_b = w2 - dw exp(-zeta w tau)
+    (cos(wd tau) - zeta w / wd sin(wd tau))."""
+    j, k, c = 0.005, 1.0e4, 0.5
+    rig = empt.Model({"name": "driven inertia", "components": [
+        {"type": "speed_source", "name": "drive", "speed": {"kind": "constant", "rpm": 600.0}},
+        {"type": "inertia", "name": "b", "inertia": j},
+        {"type": "coupling", "name": "shaft", "between": ["drive", "b"], "stiffness": k, "damping": c}]})
+    assert "drive.speed_command" in [i["name"] for i in fmi.model_inputs(rig)]
+    path = fmi.export_fmu(rig, tmp_path / "driven.fmu", inputs=["drive.speed_command"], outputs=["b.speed"],
+                          rtol=1e-10, settle=0.0)
+    w1, dw = 20 * math.pi, 10.0
+    t0, t_end, step = 0.05, 0.25, 1e-3
+    # FMPy ends a communication step on the signal's breakpoint: the step is at t0
+    signal = np.array([(0.0, w1), (t0, w1), (t0, w1 + dw), (t_end, w1 + dw)],
+                      dtype=[("time", float), ("drive.speed_command", float)])
+    r = fmpy.simulate_fmu(str(path), stop_time=t_end, step_size=step, output_interval=step,
+                          input=signal, output=["b.speed"])
+    w = math.sqrt(k / j)
+    zeta = c / (2 * math.sqrt(k * j))
+    wd = w * math.sqrt(1 - zeta ** 2)
+    tau = r["time"] - t0
+    after = tau > 1e-9
+    want = w1 + dw - dw * np.exp(-zeta * w * tau) * (np.cos(wd * tau) - zeta * w / wd * np.sin(wd * tau))
+    assert np.max(np.abs(r["b.speed"][after] - want[after])) < 1e-5 * dw
+    assert np.max(np.abs(r["b.speed"][~after] - w1)) < 1e-9 * w1

@@ -62,7 +62,7 @@ _COLUMN_NAMES = {3: ("a", "b", "c"), 2: ("d", "q")}
 def model_inputs(model: ModelLike) -> List[Dict[str, Any]]:
     """Every input a model offers an FMU or a co-simulation: dicts with ``name``
     (``motor.speed_command``, ``generator.load_resistance``, ``motor.torque_command``,
-    ``load.torque``), ``unit``, ``description``, ``start`` (the model's value at t = 0),
+    ``load.torque``, a reference ``speed_source``'s ``drive.speed_command``), ``unit``, ``description``, ``start`` (the model's value at t = 0),
     ``min``, ``max``."""
     m = as_model(model)
     with component_names(m.spec):

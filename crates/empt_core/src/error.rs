@@ -55,7 +55,8 @@ pub fn num(v: f64) -> String {
 /// `1.5 GiB`, `512 MiB`, `3e+12 B`.
 #[must_use]
 pub fn human_bytes(b: f64) -> String {
-    const UNITS: [(&str, f64); 4] = [("TiB", 1099511627776.0), ("GiB", 1073741824.0), ("MiB", 1048576.0), ("KiB", 1024.0)];
+    const UNITS: [(&str, f64); 4] =
+        [("TiB", 1099511627776.0), ("GiB", 1073741824.0), ("MiB", 1048576.0), ("KiB", 1024.0)];
     if !b.is_finite() || b >= 1024.0 * UNITS[0].1 {
         return format!("{b:.3e} B");
     }
@@ -183,7 +184,11 @@ pub(crate) fn check_inertia(field: &str, value: f64, zero_ok: bool) -> Result<f6
         Ok(value)
     } else {
         let lo = if zero_ok { "[0" } else { "(0" };
-        Err(ModelError::InvalidParameter { field: field.to_string(), value, allowed: format!("finite in {lo}, {MAX_INERTIA:e}]") })
+        Err(ModelError::InvalidParameter {
+            field: field.to_string(),
+            value,
+            allowed: format!("finite in {lo}, {MAX_INERTIA:e}]"),
+        })
     }
 }
 

@@ -25,6 +25,13 @@ impl SpeedProfile {
         Self { t: vec![0.0], w: vec![w], phi: vec![0.0] }
     }
 
+    /// The constant speed `w` from `t0` on, the angle `phi0` at `t0` (a speed held from an
+    /// instant of a run on: the nominal angle stays continuous there). Read only at `t >= t0`.
+    #[must_use]
+    pub fn held(t0: f64, phi0: f64, w: f64) -> Self {
+        Self { t: vec![t0], w: vec![w], phi: vec![phi0] }
+    }
+
     /// Build from the description; `field` is the path used in errors.
     pub fn from_spec(p: &Profile, field: &str) -> Result<Self, ModelError> {
         let (t, w) = match p {

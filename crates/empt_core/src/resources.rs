@@ -31,7 +31,8 @@ pub fn memory_limit() -> f64 {
 /// The soft `RLIMIT_AS` (from `/proc/self/limits`) less the process's current size (`VmSize`).
 fn address_space_left() -> Option<f64> {
     let limits = std::fs::read_to_string("/proc/self/limits").ok()?;
-    let soft: f64 = limits.lines().find_map(|l| l.strip_prefix("Max address space"))?.split_whitespace().next()?.parse().ok()?;
+    let soft: f64 =
+        limits.lines().find_map(|l| l.strip_prefix("Max address space"))?.split_whitespace().next()?.parse().ok()?;
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
     let kib: f64 = status.lines().find_map(|l| l.strip_prefix("VmSize:"))?.split_whitespace().next()?.parse().ok()?;
     Some(soft - kib * 1024.0)

@@ -93,7 +93,8 @@ fn agrees_with_dopri5_on_a_run_up() {
     let mut v = common::testbed_json(600.0, 12.1, Some(common::annulus_crack()));
     for c in v["components"].as_array_mut().unwrap() {
         if c["name"] == "motor" {
-            c["drive"]["speed"] = json!({"kind": "ramp", "from_rpm": 300.0, "to_rpm": 600.0, "start": 0.02, "duration": 0.2});
+            c["drive"]["speed"] =
+                json!({"kind": "ramp", "from_rpm": 300.0, "to_rpm": 600.0, "start": 0.02, "duration": 0.2});
         }
     }
     let sys = common::build(&v);

@@ -65,7 +65,8 @@ fn axial_term_matches_the_tapered_bar() {
 
 #[test]
 fn contact_ratio_matches_the_closed_form() {
-    for (z1, z2, internal) in [(20u32, 40u32, false), (28, 28, false), (17, 60, false), (28, 84, true), (20, 90, true)] {
+    for (z1, z2, internal) in [(20u32, 40u32, false), (28, 28, false), (17, 60, false), (28, 84, true), (20, 90, true)]
+    {
         let m = 2e-3;
         let g = geometry(m, 20e-3);
         let p = Pair::new(&g, z1, z2, internal, "g").unwrap();
@@ -118,7 +119,8 @@ fn single_pair_stiffness_near_iso_6336() {
 /// the damaged pair carries the whole load) than in double contact, the thesis's finding.
 #[test]
 fn fig_3_11_face_width_loss_on_the_annulus() {
-    let g: GearGeometry = serde_json::from_value(json!({"module": 2e-3, "face_width": 30e-3, "young": 190e9, "poisson": 0.27})).unwrap();
+    let g: GearGeometry =
+        serde_json::from_value(json!({"module": 2e-3, "face_width": 30e-3, "young": 190e9, "poisson": 0.27})).unwrap();
     let p = Pair::new(&g, 28, 84, true, "g").unwrap();
     let d = ToothDamage::FaceWidthLoss { fraction: 1.0 / 3.0 };
     let healthy = gears::mesh_stiffness(&p, None, 2);
@@ -156,15 +158,21 @@ fn root_crack_lowers_the_stiffness_monotonically() {
     // crack angle 70 deg; cracks on the pinion. Not a comparison with their curve (see
     // docs/gears.md): the reduction grows with the depth and vanishes at depth 0.
     let g: GearGeometry =
-        serde_json::from_value(json!({"module": 3.2e-3, "face_width": 16e-3, "young": 2.068e11, "poisson": 0.3})).unwrap();
+        serde_json::from_value(json!({"module": 3.2e-3, "face_width": 16e-3, "young": 2.068e11, "poisson": 0.3}))
+            .unwrap();
     let p = Pair::new(&g, 19, 48, false, "g").unwrap();
     let healthy = gears::mesh_stiffness(&p, None, 2);
     let mut last = 0.0;
     for q in [0.0, 0.5e-3, 1.0e-3, 2.0e-3, 3.0e-3] {
         let d = ToothDamage::RootCrack { depth: q, angle_deg: 70.0 };
         let f = gears::mesh_stiffness(&p, Some((0, &d)), 2);
-        let mean_drop: f64 = healthy.stiffness.iter().zip(&f.stiffness).map(|(a, b)| (a - b) / a).sum::<f64>() / f.stiffness.len() as f64;
-        eprintln!("crack {:.1} mm: mean relative reduction over the cracked tooth's two cycles {:.2}%", q * 1e3, 100.0 * mean_drop);
+        let mean_drop: f64 = healthy.stiffness.iter().zip(&f.stiffness).map(|(a, b)| (a - b) / a).sum::<f64>()
+            / f.stiffness.len() as f64;
+        eprintln!(
+            "crack {:.1} mm: mean relative reduction over the cracked tooth's two cycles {:.2}%",
+            q * 1e3,
+            100.0 * mean_drop
+        );
         if q == 0.0 {
             assert!(mean_drop.abs() < 1e-9);
         } else {
@@ -231,7 +239,8 @@ fn geometry_stiffness_and_damage_in_the_testbed() {
         if c["name"] == "stage2" {
             c["ring_mesh"]["stiffness"] =
                 json!({"kind": "geometry", "module": 2e-3, "face_width": 30e-3, "young": 190e9, "poisson": 0.27});
-            c["faults"] = json!([{"gear": "annulus", "tooth": 0, "damage": {"kind": "face_width_loss", "fraction": 0.3333}}]);
+            c["faults"] =
+                json!([{"gear": "annulus", "tooth": 0, "damage": {"kind": "face_width_loss", "fraction": 0.3333}}]);
         }
     }
     let sys = System::build(&ModelSpec::from_json(&v.to_string()).unwrap()).unwrap();

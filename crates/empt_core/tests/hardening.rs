@@ -120,7 +120,8 @@ fn an_explicit_step_budget_is_honoured() {
 fn an_output_that_cannot_fit_is_a_typed_error_before_allocating() {
     // 1e5 s at 19 kHz of i_abc: 45.6 GB; it used to abort the process
     let sys = system(&testbed_json(600.0, 12.1, None)).unwrap();
-    let o = SimOptions { duration: 1e5, fs: 19000.0, channels: Some(vec!["generator.i_abc".into()]), ..Default::default() };
+    let o =
+        SimOptions { duration: 1e5, fs: 19000.0, channels: Some(vec!["generator.i_abc".into()]), ..Default::default() };
     match simulate(&sys, &o, &mut |_| true).unwrap_err() {
         EmptError::Integration(IntegrationError::TooLarge(m)) => {
             assert!(m.bytes > 4.5e10, "{}", m.bytes);

@@ -78,3 +78,53 @@ fn inputs_are_listed_and_checked() {
     s.set_input("generator.load_resistance", r).unwrap();
     assert!(s.advance_to(-1.0).is_err());
 }
+
+#[test]
+fn a_speed_source_speed_step_keeps_the_driven_inertia_continuous_and_rings_as_the_closed_form() {
+    // a speed source at 600 rpm drives an inertia through a damped shaft (no load: no twist);
+    // at t0 its speed steps by dw. The inertia's speed is continuous there, and after it
+    // e = theta_s - theta_b obeys e'' + (c/J) e' + (k/J) e = 0 with e(t0) = 0, e'(t0) = dw, so
+    // speed_b = w2 - dw exp(-zeta w tau) (cos(wd tau) - zeta w / wd sin(wd tau))
+    let (j, k, c): (f64, f64, f64) = (0.005, 1.0e4, 0.5);
+    let v = serde_json::json!({"components": [
+        {"type": "speed_source", "name": "drive", "speed": {"kind": "constant", "rpm": 600.0}},
+        {"type": "inertia", "name": "b", "inertia": j},
+        {"type": "coupling", "name": "shaft", "between": ["drive", "b"], "stiffness": k, "damping": c}]});
+    let sys = common::build(&v);
+    let input =
+        Input::all(&sys).into_iter().find(|i| i.name == "drive.speed_command").expect("the source's speed is an input");
+    assert_eq!(input.unit, "rad/s");
+    let w1 = 600.0 * std::f64::consts::PI / 30.0;
+    assert!((input.start - w1).abs() < 1e-12);
+    let o = SimOptions { duration: 1.0, fs: 1000.0, rtol: 1e-10, settle: 0.0, ..Default::default() };
+    let mut s = Session::new(sys, &o).unwrap();
+    let names = vec!["b.speed".to_string(), "drive.speed".to_string()];
+    let t0 = 0.1;
+    s.advance_to(t0).unwrap();
+    let before = s.values(&names).unwrap();
+    assert!((before[0] - w1).abs() < 1e-9, "{before:?}");
+    let dw = 10.0;
+    s.set_input("drive.speed_command", w1 + dw).unwrap();
+    let after = s.values(&names).unwrap();
+    assert!((after[0] - before[0]).abs() < 1e-12, "the inertia's speed jumped: {before:?} -> {after:?}");
+    assert!((after[1] - (w1 + dw)).abs() < 1e-12);
+    let w = (k / j).sqrt();
+    let zeta = c / (2.0 * (k * j).sqrt());
+    let wd = w * (1.0 - zeta * zeta).sqrt();
+    let mut worst: f64 = 0.0;
+    for i in 1..=200 {
+        let tau = i as f64 * 1e-3;
+        s.advance_to(t0 + tau).unwrap();
+        let got = s.values(&names).unwrap()[0];
+        let want = w1 + dw - dw * (-zeta * w * tau).exp() * ((wd * tau).cos() - zeta * w / wd * (wd * tau).sin());
+        worst = worst.max((got - want).abs());
+    }
+    assert!(worst < 1e-6 * dw, "largest error {worst} rad/s of a {dw} rad/s step");
+    // out of range: a typed error naming the input
+    match s.set_input("drive.speed_command", f64::NAN) {
+        Err(EmptError::Integration(IntegrationError::InvalidOption { field, .. })) => {
+            assert_eq!(field, "drive.speed_command")
+        }
+        other => panic!("{other:?}"),
+    }
+}

@@ -188,7 +188,8 @@ fn validation_names_path_and_distribution() {
 #[test]
 fn the_record_length_is_a_sweep_parameter() {
     // a run of a sweep over `simulation.duration` equals the run of a sweep at that duration
-    let varied = tiny_sweep(json!([{"path": "simulation.duration", "dist": {"kind": "grid", "values": [0.3, 0.45]}}]), 2);
+    let varied =
+        tiny_sweep(json!([{"path": "simulation.duration", "dist": {"kind": "grid", "values": [0.3, 0.45]}}]), 2);
     let rows = run_many(&varied, &[0, 1], 1).unwrap();
     for (r, d) in rows.iter().zip([0.3, 0.45]) {
         assert!(r.error.is_none(), "{:?}", r.error);

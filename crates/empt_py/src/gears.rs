@@ -43,7 +43,12 @@ fn gear_mesh_stiffness<'py>(
         }
         let n = cycles.unwrap_or(if damage.is_some() { pair.contact_ratio().ceil() as u32 } else { 1 });
         if n == 0 || n > 1000 {
-            return Err(ModelError::InvalidParameter { field: "cycles".into(), value: n as f64, allowed: "integer in [1, 1000]".into() }.into());
+            return Err(ModelError::InvalidParameter {
+                field: "cycles".into(),
+                value: n as f64,
+                allowed: "integer in [1, 1000]".into(),
+            }
+            .into());
         }
         let out = gears::mesh_stiffness(&pair, damage.as_ref().map(|d| (damage_gear, d)), n);
         // the terms of one healthy pair at the pitch point, for reports

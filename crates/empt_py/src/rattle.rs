@@ -2,9 +2,7 @@
 use crate::errors::to_py;
 use empt_core::drag::DragModel;
 use empt_core::error::{EmptError, ModelError};
-use empt_core::rattle::{
-    self, ImpactClass, ImpactOscillator, MeshImpact, RattleRig, RmsFormula, Verdict,
-};
+use empt_core::rattle::{self, ImpactClass, ImpactOscillator, MeshImpact, RattleRig, RmsFormula, Verdict};
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -17,7 +15,11 @@ fn formula(name: &str) -> Result<RmsFormula, EmptError> {
     match name {
         "thesis" => Ok(RmsFormula::Thesis),
         "exact" => Ok(RmsFormula::Exact),
-        _ => Err(ModelError::Parse { field: "formula".into(), message: format!("`{name}`: expected \"thesis\" or \"exact\"") }.into()),
+        _ => Err(ModelError::Parse {
+            field: "formula".into(),
+            message: format!("`{name}`: expected \"thesis\" or \"exact\""),
+        }
+        .into()),
     }
 }
 
@@ -39,7 +41,16 @@ fn rattle_analysis<'py>(py: Python<'py>, spec_json: &str, gears: Option<&str>) -
         let check = rig.check()?;
         let mesh = rig.mesh_impact();
         let v_d = rig.impact_speed_estimate()?;
-        Ok((rig.clone(), check, mesh, v_d, mesh.rms_indicator(1.0)?, mesh.first_impact_rms(v_d, RmsFormula::Thesis)?, mesh.first_impact_rms(v_d, RmsFormula::Exact)?, rig.transmissibility()?))
+        Ok((
+            rig.clone(),
+            check,
+            mesh,
+            v_d,
+            mesh.rms_indicator(1.0)?,
+            mesh.first_impact_rms(v_d, RmsFormula::Thesis)?,
+            mesh.first_impact_rms(v_d, RmsFormula::Exact)?,
+            rig.transmissibility()?,
+        ))
     };
     let (rig, check, mesh, v_d, indicator, rms_thesis, rms_exact, transmissibility) = go().map_err(to_py)?;
     let d = PyDict::new(py);
@@ -70,14 +81,30 @@ fn rattle_analysis<'py>(py: Python<'py>, spec_json: &str, gears: Option<&str>) -
 /// (4.19) indicator of the wheel angular acceleration, `k_d sqrt(2 b k_g F(zeta) / I_w)`.
 #[pyfunction]
 #[pyo3(signature = (mesh_stiffness, half_backlash, wheel_inertia, base_radius_wheel, zeta, *, k_d=1.0))]
-fn rattle_rms_indicator(mesh_stiffness: f64, half_backlash: f64, wheel_inertia: f64, base_radius_wheel: f64, zeta: f64, k_d: f64) -> PyResult<f64> {
-    MeshImpact { mesh_stiffness, half_backlash, wheel_inertia, base_radius_wheel, zeta }.rms_indicator(k_d).map_err(to_py)
+fn rattle_rms_indicator(
+    mesh_stiffness: f64,
+    half_backlash: f64,
+    wheel_inertia: f64,
+    base_radius_wheel: f64,
+    zeta: f64,
+    k_d: f64,
+) -> PyResult<f64> {
+    MeshImpact { mesh_stiffness, half_backlash, wheel_inertia, base_radius_wheel, zeta }
+        .rms_indicator(k_d)
+        .map_err(to_py)
 }
 
 /// (4.18) first-impact RMS of the wheel angular acceleration for an approach speed v_d (m/s).
 #[pyfunction]
 #[pyo3(signature = (impact_speed, mesh_stiffness, wheel_inertia, base_radius_wheel, zeta, *, formula="thesis"))]
-fn rattle_first_impact_rms(impact_speed: f64, mesh_stiffness: f64, wheel_inertia: f64, base_radius_wheel: f64, zeta: f64, formula: &str) -> PyResult<f64> {
+fn rattle_first_impact_rms(
+    impact_speed: f64,
+    mesh_stiffness: f64,
+    wheel_inertia: f64,
+    base_radius_wheel: f64,
+    zeta: f64,
+    formula: &str,
+) -> PyResult<f64> {
     let f = self::formula(formula).map_err(to_py)?;
     MeshImpact { mesh_stiffness, half_backlash: 0.0, wheel_inertia, base_radius_wheel, zeta }
         .first_impact_rms(impact_speed, f)
@@ -98,13 +125,22 @@ fn spur_base_radius(module: f64, teeth: u32, pressure_angle_deg: f64) -> PyResul
 
 /// (4.8) r_bw T_drag / (r_bp I_w).
 #[pyfunction]
-fn rattle_critical_deceleration(base_radius_pinion: f64, base_radius_wheel: f64, wheel_inertia: f64, drag_torque: f64) -> PyResult<f64> {
+fn rattle_critical_deceleration(
+    base_radius_pinion: f64,
+    base_radius_wheel: f64,
+    wheel_inertia: f64,
+    drag_torque: f64,
+) -> PyResult<f64> {
     rattle::critical_deceleration(base_radius_pinion, base_radius_wheel, wheel_inertia, drag_torque).map_err(to_py)
 }
 
 /// Drag torque of a model (JSON, `{"kind": ...}`) at each speed (rad/s), signed like the speed.
 #[pyfunction]
-fn drag_torque<'py>(py: Python<'py>, model_json: &str, speeds: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+fn drag_torque<'py>(
+    py: Python<'py>,
+    model_json: &str,
+    speeds: PyReadonlyArray1<'py, f64>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let model: DragModel = serde_json::from_str(model_json)
         .map_err(|e| to_py(ModelError::Parse { field: "model".into(), message: e.to_string() }.into()))?;
     model.validate("model").map_err(|e| to_py(e.into()))?;
@@ -143,9 +179,20 @@ fn rattle_impact_response<'py>(
         ),
         None => {
             if base_radius_wheel.is_nan() || base_radius_wheel <= 0.0 {
-                Err(ModelError::InvalidParameter { field: "base_radius_wheel".into(), value: base_radius_wheel, allowed: "finite and > 0".into() }.into())
+                Err(ModelError::InvalidParameter {
+                    field: "base_radius_wheel".into(),
+                    value: base_radius_wheel,
+                    allowed: "finite and > 0".into(),
+                }
+                .into())
             } else {
-                ImpactOscillator::new(inertia_wheel / base_radius_wheel.powi(2), stiffness, damping, impact_speed, free_acceleration)
+                ImpactOscillator::new(
+                    inertia_wheel / base_radius_wheel.powi(2),
+                    stiffness,
+                    damping,
+                    impact_speed,
+                    free_acceleration,
+                )
             }
         }
     }

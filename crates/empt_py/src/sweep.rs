@@ -20,9 +20,15 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
 /// A sweep-description error as its `empt.sweep` exception (a `ValueError`).
 fn sweep_err(e: SweepError) -> PyErr {
     let (class, kw): (&str, Vec<(&str, String)>) = match &e {
-        SweepError::Path { path, message } => ("SweepPathError", vec![("field", path.clone()), ("detail", message.clone())]),
-        SweepError::Distribution { parameter, message } => ("SweepDistributionError", vec![("field", parameter.clone()), ("detail", message.clone())]),
-        SweepError::Setting { field, message } => ("SweepSettingError", vec![("field", field.clone()), ("detail", message.clone())]),
+        SweepError::Path { path, message } => {
+            ("SweepPathError", vec![("field", path.clone()), ("detail", message.clone())])
+        }
+        SweepError::Distribution { parameter, message } => {
+            ("SweepDistributionError", vec![("field", parameter.clone()), ("detail", message.clone())])
+        }
+        SweepError::Setting { field, message } => {
+            ("SweepSettingError", vec![("field", field.clone()), ("detail", message.clone())])
+        }
         SweepError::Base(inner) => return to_py(inner.clone()),
     };
     Python::attach(|py| -> PyErr {
@@ -153,7 +159,11 @@ impl PySweepJob {
 
     /// Chunks completed since the last call: list of (chunk number, columns dict).
     fn take_finished<'py>(&self, py: Python<'py>) -> PyResult<Vec<(usize, Bound<'py, PyDict>)>> {
-        self.job.take_finished().into_iter().map(|(c, rows)| Ok((c, rows_dict(py, rows, self.n_params, self.n_ind)?))).collect()
+        self.job
+            .take_finished()
+            .into_iter()
+            .map(|(c, rows)| Ok((c, rows_dict(py, rows, self.n_params, self.n_ind)?)))
+            .collect()
     }
 
     /// (runs done, runs in all).

@@ -156,7 +156,8 @@ fn levels(st: &Stiffness, field: &str, gears: MeshGears) -> Result<MeshLevels, M
                 }
                 splines.push(Spline::natural(xs.iter().map(|x| x * TWO_PI).collect(), ys));
             }
-            let t = Piecewise { breaks: cuts[..cuts.len() - 1].iter().map(|c| c * TWO_PI).collect(), end: TWO_PI, splines };
+            let t =
+                Piecewise { breaks: cuts[..cuts.len() - 1].iter().map(|c| c * TWO_PI).collect(), end: TWO_PI, splines };
             Ok(smooth(t, 1.6, None))
         }
         Stiffness::Geometry(g) => {
@@ -166,7 +167,9 @@ fn levels(st: &Stiffness, field: &str, gears: MeshGears) -> Result<MeshLevels, M
                 return Err(ModelError::InvalidParameter {
                     field: format!("{field}.addendum"),
                     value: g.addendum,
-                    allowed: format!("a contact ratio below 2 in a model (this pair: {eps:.3}); mesh_stiffness takes any"),
+                    allowed: format!(
+                        "a contact ratio below 2 in a model (this pair: {eps:.3}); mesh_stiffness takes any"
+                    ),
                 });
             }
             let t = gears::mesh_law(&pair);
@@ -185,7 +188,11 @@ fn check_points(phase: &[f64], k: &[f64], field: &str) -> Result<(), ModelError>
         });
     }
     if phase[0] != 0.0 {
-        return Err(ModelError::InvalidParameter { field: format!("{field}.phase[0]"), value: phase[0], allowed: "0".into() });
+        return Err(ModelError::InvalidParameter {
+            field: format!("{field}.phase[0]"),
+            value: phase[0],
+            allowed: "0".into(),
+        });
     }
     for i in 0..phase.len() {
         let lo = if i == 0 { 0.0 } else { phase[i - 1] + 1e-12 };
@@ -216,7 +223,12 @@ pub(crate) struct FaultShape {
 
 /// A fault's stiffness drops (single contact, double contact), validated; a geometric
 /// `damage` on gear `gear_index` (0 first, 1 second) of the mesh `levels` gives its profile.
-pub(crate) fn fault_drops(fault: &ToothFault, ff: &str, levels: &MeshLevels, gear_index: usize) -> Result<FaultShape, ModelError> {
+pub(crate) fn fault_drops(
+    fault: &ToothFault,
+    ff: &str,
+    levels: &MeshLevels,
+    gear_index: usize,
+) -> Result<FaultShape, ModelError> {
     match (&fault.stiffness_drop, &fault.damage) {
         (Some(d), None) => {
             let (ds, dd) = d.pair();

@@ -48,7 +48,8 @@ impl Assemble for PlanetarySpec {
         let mp = check_inertia(&format!("{f}.planet_mass"), s.planet_mass, true)?;
         check_range(&format!("{f}.sun_ring_phase"), s.sun_ring_phase, -1e3, 1e3)?;
         let sun_mesh = MeshLevels::check(&s.sun_mesh, &format!("{f}.sun_mesh"), (s.teeth_sun, s.teeth_planet, false))?;
-        let ring_mesh = MeshLevels::check(&s.ring_mesh, &format!("{f}.ring_mesh"), (s.teeth_planet, s.teeth_ring, true))?;
+        let ring_mesh =
+            MeshLevels::check(&s.ring_mesh, &format!("{f}.ring_mesh"), (s.teeth_planet, s.teeth_ring, true))?;
         let psi: Vec<f64> = match &s.planet_angles {
             Some(a) => {
                 if a.len() != p as usize {

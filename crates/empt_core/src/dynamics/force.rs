@@ -185,7 +185,9 @@ impl Dynamics<'_> {
                     for f in faults {
                         if f.open(self.modes.seg[f.switch]) {
                             k -= match &f.profile {
-                                Some(p) => p.segment_means()[(self.modes.seg[f.switch] as usize).min(p.splines.len() - 1)],
+                                Some(p) => {
+                                    p.segment_means()[(self.modes.seg[f.switch] as usize).min(p.splines.len() - 1)]
+                                }
                                 None => f.drop_single,
                             };
                         }
@@ -212,7 +214,9 @@ impl Dynamics<'_> {
             let seg = self.modes.seg[f.switch];
             if f.open(seg) {
                 k -= match &f.profile {
-                    Some(p) => p.eval(seg as usize, super::events::reduce(self.switch_angle_at(f.switch, t, phi, w, y).0)),
+                    Some(p) => {
+                        p.eval(seg as usize, super::events::reduce(self.switch_angle_at(f.switch, t, phi, w, y).0))
+                    }
                     None => {
                         if base > el.mean_k {
                             f.drop_double

@@ -104,8 +104,12 @@ fn sainsot_coef(i: usize, h_f: f64, theta_f: f64) -> f64 {
 /// `S_f = 2 r_f theta_f` the root arc thickness, `h_f = r_f / r_int` (root over bore radius).
 #[must_use]
 pub fn foundation(young: f64, width: f64, alpha1: f64, u_f: f64, s_f: f64, h_f: f64, theta_f: f64) -> f64 {
-    let (l, m, p, q) =
-        (sainsot_coef(0, h_f, theta_f), sainsot_coef(1, h_f, theta_f), sainsot_coef(2, h_f, theta_f), sainsot_coef(3, h_f, theta_f));
+    let (l, m, p, q) = (
+        sainsot_coef(0, h_f, theta_f),
+        sainsot_coef(1, h_f, theta_f),
+        sainsot_coef(2, h_f, theta_f),
+        sainsot_coef(3, h_f, theta_f),
+    );
     let r = u_f / s_f;
     alpha1.cos().powi(2) / (young * width) * (l * r * r + m * r + p * (1.0 + q * alpha1.tan().powi(2)))
 }

@@ -39,7 +39,12 @@ pub fn check(d: &ToothDamage, gear: &Gear, width: f64, field: &str) -> Result<()
         ToothDamage::Spall { length, width: w, depth, radius } => {
             check_range(&format!("{field}.length"), length, 0.0, 10.0 * (gear.ra - gear.rf).abs())?;
             check_range(&format!("{field}.width"), w, 0.0, 0.95 * width)?;
-            check_range(&format!("{field}.depth"), depth, 0.0, 0.45 * gear.rf * gear.half_angle(gear.ra.min(gear.rf).max(gear.rb)).sin())?;
+            check_range(
+                &format!("{field}.depth"),
+                depth,
+                0.0,
+                0.45 * gear.rf * gear.half_angle(gear.ra.min(gear.rf).max(gear.rb)).sin(),
+            )?;
             if let Some(r) = radius {
                 let (lo, hi) = if gear.ra < gear.rf { (gear.ra, gear.rf) } else { (gear.rf, gear.ra) };
                 check_range(&format!("{field}.radius"), r, lo, hi)?;
@@ -51,7 +56,14 @@ pub fn check(d: &ToothDamage, gear: &Gear, width: f64, field: &str) -> Result<()
 
 /// What a damage does to one tooth loaded at radius `r_c`: the sections (at radii `radii`)
 /// are changed in place; returns the contact-line width and the width of the foundation term.
-pub fn apply(d: Option<&ToothDamage>, gear: &Gear, width: f64, r_c: f64, radii: &[f64], sections: &mut [Section]) -> (f64, f64) {
+pub fn apply(
+    d: Option<&ToothDamage>,
+    gear: &Gear,
+    width: f64,
+    r_c: f64,
+    radii: &[f64],
+    sections: &mut [Section],
+) -> (f64, f64) {
     match d {
         None => (width, width),
         Some(&ToothDamage::RootCrack { depth, angle_deg }) => {

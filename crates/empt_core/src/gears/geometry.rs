@@ -90,10 +90,19 @@ impl Pair {
         let ha = check_range(&format!("{field}.addendum"), g.addendum, 0.3, 2.0)?;
         let hf = check_range(&format!("{field}.dedendum"), g.dedendum, ha, 3.0)?;
         for (i, x) in g.shift.iter().enumerate() {
-            check_range(&format!("{field}.shift[{i}]"), *x, if internal { 0.0 } else { -1.0 }, if internal { 0.0 } else { 1.5 })?;
+            check_range(
+                &format!("{field}.shift[{i}]"),
+                *x,
+                if internal { 0.0 } else { -1.0 },
+                if internal { 0.0 } else { 1.5 },
+            )?;
         }
         let samples = check_range(&format!("{field}.samples"), g.samples as f64, 4.0, 4096.0)? as usize;
-        let bad = |f: &str, v: f64, allowed: String| ModelError::InvalidParameter { field: format!("{field}.{f}"), value: v, allowed };
+        let bad = |f: &str, v: f64, allowed: String| ModelError::InvalidParameter {
+            field: format!("{field}.{f}"),
+            value: v,
+            allowed,
+        };
         let min_teeth = if internal { 1.0 } else { 6.0 };
         for (i, z) in [z1, z2].into_iter().enumerate() {
             if (z as f64) < min_teeth || z > 10_000 {
@@ -114,9 +123,17 @@ impl Pair {
         let g1 = mk(z1, g.shift[0], false, body[0]);
         let g2 = mk(z2, g.shift[1], internal, body[1]);
         for (i, gr) in [&g1, &g2].into_iter().enumerate() {
-            let ok = if gr.internal { gr.body > gr.rf * 1.0001 && gr.body < 2.0 * gr.rf } else { gr.body > 0.0 && gr.body < gr.rf };
+            let ok = if gr.internal {
+                gr.body > gr.rf * 1.0001 && gr.body < 2.0 * gr.rf
+            } else {
+                gr.body > 0.0 && gr.body < gr.rf
+            };
             if !ok {
-                let allowed = if gr.internal { "outer rim radius above the root radius" } else { "bore radius in (0, root radius)" };
+                let allowed = if gr.internal {
+                    "outer rim radius above the root radius"
+                } else {
+                    "bore radius in (0, root radius)"
+                };
                 return Err(bad(&format!("body_radius[{i}]"), gr.body, allowed.into()));
             }
             if gr.internal && gr.ra <= gr.rb {
@@ -142,7 +159,11 @@ impl Pair {
         };
         let l_end = (g1.ra * g1.ra - g1.rb * g1.rb).sqrt();
         if l_start <= 0.0 {
-            return Err(bad("teeth", z1 as f64, "a pair without interference: contact starts below the base circle of gear 1".into()));
+            return Err(bad(
+                "teeth",
+                z1 as f64,
+                "a pair without interference: contact starts below the base circle of gear 1".into(),
+            ));
         }
         let base_pitch = PI * m * alpha.cos();
         let pair = Pair {

@@ -56,7 +56,13 @@ fn tooth(pair: &Pair, gi: usize, r_c: f64, damage: Option<&ToothDamage>) -> ([f6
     let radii: Vec<f64> = (0..=SECTIONS).map(|i| g.rf + (r_c - g.rf) * i as f64 / SECTIONS as f64).collect();
     let mut sections: Vec<Section> = radii
         .iter()
-        .map(|&r| Section { d: g.along(r), t: 2.0 * r * g.half_angle(r).sin(), b: width, lost_area: 0.0, lost_inertia: 0.0 })
+        .map(|&r| Section {
+            d: g.along(r),
+            t: 2.0 * r * g.half_angle(r).sin(),
+            b: width,
+            lost_area: 0.0,
+            lost_inertia: 0.0,
+        })
         .collect();
     let (contact_width, foundation_width) = fault::apply(damage, g, width, r_c, &radii, &mut sections);
     let psi = g.half_angle(r_c);
@@ -152,7 +158,12 @@ pub fn mesh_stiffness(pair: &Pair, damage: Damage, cycles: u32) -> MeshStiffness
     }
     if let Some((gi, d)) = damage {
         let radius = |s: f64| pair.contact_radii(s)[gi];
-        edges.extend(fault::edges(Some(d), &pair.gears[gi], radius, g).into_iter().map(|s| s / pb).filter(|&c| c < cycles as f64));
+        edges.extend(
+            fault::edges(Some(d), &pair.gears[gi], radius, g)
+                .into_iter()
+                .map(|s| s / pb)
+                .filter(|&c| c < cycles as f64),
+        );
     }
     edges.sort_by(f64::total_cmp);
     edges.dedup_by(|a, b| (*a - *b).abs() < 1e-12);
@@ -161,7 +172,14 @@ pub fn mesh_stiffness(pair: &Pair, damage: Damage, cycles: u32) -> MeshStiffness
         // pair entering at cycle n is at s = (c - n) pb
         (-(n_max) - 1..=cycles as i64 + 1).filter(|&n| (0.0..=g).contains(&((c_mid - n as f64) * pb))).collect()
     };
-    let mut out = MeshStiffness { angle: vec![], stiffness: vec![], healthy: vec![], contact_ratio: eps, mesh_period: period, zones: vec![] };
+    let mut out = MeshStiffness {
+        angle: vec![],
+        stiffness: vec![],
+        healthy: vec![],
+        contact_ratio: eps,
+        mesh_period: period,
+        zones: vec![],
+    };
     for w in edges.windows(2) {
         let (a, b) = (w[0], w[1]);
         let pairs = in_contact(0.5 * (a + b));
@@ -230,7 +248,10 @@ pub fn drop_law(pair: &Pair, gi: usize, damage: &ToothDamage) -> Piecewise {
         .windows(2)
         .map(|w| {
             let s: Vec<f64> = (0..n).map(|k| w[0] + (w[1] - w[0]) * k as f64 / (n - 1) as f64).collect();
-            let y = s.iter().map(|&s| pair_stiffness(pair, s, None) - pair_stiffness(pair, s, Some((gi, damage)))).collect();
+            let y = s
+                .iter()
+                .map(|&s| pair_stiffness(pair, s, None) - pair_stiffness(pair, s, Some((gi, damage))))
+                .collect();
             Spline::natural(s.iter().map(|s| s * scale).collect(), y)
         })
         .collect();

@@ -52,7 +52,9 @@ impl Spline {
         let (x0, x1) = (self.x[i], self.x[i + 1]);
         let h = x1 - x0;
         let (a, b) = ((x1 - x) / h, (x - x0) / h);
-        a * self.y[i] + b * self.y[i + 1] + ((a * a * a - a) * self.m[i] + (b * b * b - b) * self.m[i + 1]) * h * h / 6.0
+        a * self.y[i]
+            + b * self.y[i + 1]
+            + ((a * a * a - a) * self.m[i] + (b * b * b - b) * self.m[i + 1]) * h * h / 6.0
     }
 
     /// Mean over the knots' span (trapezoid of a fine resampling).

@@ -41,7 +41,6 @@ use std::rc::Rc;
 
 type C64 = Complex<f64>;
 
-
 /// Decompositions kept at once (a full cache is emptied).
 const CACHE_MAX: usize = 256;
 /// After this many decompositions, a run that meets a new combination more often than once in

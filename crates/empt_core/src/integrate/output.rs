@@ -317,7 +317,8 @@ impl<'s> Recorder<'s> {
                     let theta = sys.kappa[mach.dof] * phi + q;
                     // the currents of a PMSM from its fluxes (the whole machine evaluation, with
                     // its controller, only for the voltages, the torque and an engine)
-                    let pmsm = matches!(mach.drive, MachineDrive::VectorControl { .. } | MachineDrive::Resistive { .. });
+                    let pmsm =
+                        matches!(mach.drive, MachineDrive::VectorControl { .. } | MachineDrive::Resistive { .. });
                     if pmsm && matches!(ch, Ch::Id(_) | Ch::Iq(_) | Ch::Iabc(_)) {
                         let (i_d, i_q) = mach.params.currents(y[mach.state], y[mach.state + 1]);
                         match ch {

@@ -70,7 +70,10 @@ pub(super) fn earliest_root(
             Located::Linear(lin, p, pr) => {
                 let g = |tau: f64| {
                     let th = (tau - t) / h;
-                    (lin.value(profile, tau, stepper.eval_projected(p, th)), lin.rate(profile, tau, stepper.eval_projected(pr, th)))
+                    (
+                        lin.value(profile, tau, stepper.eval_projected(p, th)),
+                        lin.rate(profile, tau, stepper.eval_projected(pr, th)),
+                    )
                 };
                 newton(t, t_root, *est, g)
             }

@@ -4,7 +4,8 @@
 //! master) gets the same solution, to the integrator's tolerance, as one [`super::simulate`].
 //!
 //! Inputs ([`Input`]: a motor's speed command, a torque source's torque, a generator's load
-//! resistance) are piecewise constant: [`Session::set_input`] changes one from the present time
+//! resistance, the speed of the speed source that defines the nominal rotation) are piecewise
+//! constant: [`Session::set_input`] changes one from the present time
 //! on and the stepper restarts there, as at a profile breakpoint.
 
 use super::driver::{self, Budget};
@@ -27,6 +28,9 @@ enum Target {
     LoadResistance(usize),
     /// the mean torque (N.m) of an external torque source: `torques[i]`
     ExternalTorque(usize),
+    /// the speed (rad/s) of the speed source that defines the nominal rotation (the model's
+    /// reference DOF, kinematically driven)
+    SourceSpeed,
 }
 
 /// An input of a model: a drive command or a load, held constant between changes.
@@ -83,6 +87,20 @@ impl Input {
                 }),
             }
         }
+        if sys.dofs.get(sys.reference).is_some_and(|d| d.prescribed.is_some()) {
+            let n = &sys.dofs[sys.reference].name;
+            v.push(Input {
+                name: format!("{n}.speed_command"),
+                unit: "rad/s",
+                description: format!(
+                    "speed of the speed source {n} (the nominal rotation; its fluctuation rides on it)"
+                ),
+                start: sys.profile.speed(0.0),
+                min: -1e6 * std::f64::consts::PI / 30.0,
+                max: 1e6 * std::f64::consts::PI / 30.0,
+                target: Target::SourceSpeed,
+            });
+        }
         for (i, t) in sys.torques.iter().enumerate() {
             v.push(Input {
                 name: format!("{}.torque", t.name),
@@ -121,13 +139,7 @@ impl Input {
     /// [`IntegrationError::InvalidOption`] naming the input when `value` is outside
     /// [`Input::min`, `Input::max`] or not finite.
     pub fn apply(&self, sys: &mut System, value: f64) -> Result<(), IntegrationError> {
-        if !(value.is_finite() && value >= self.min && value <= self.max) {
-            return Err(IntegrationError::InvalidOption {
-                field: self.name.clone(),
-                value: value.to_string(),
-                allowed: format!("finite, in [{:e}, {:e}] {}", self.min, self.max, self.unit),
-            });
-        }
+        self.check(value)?;
         match self.target {
             Target::SpeedCommand(i) => match &mut sys.machines[i].drive {
                 MachineDrive::VectorControl { profile, .. } | MachineDrive::Engine { profile, .. } => {
@@ -146,6 +158,23 @@ impl Input {
                 }
             }
             Target::ExternalTorque(i) => sys.torques[i].mean = value,
+            // before a run (during one, `Session::set_input` also carries the state over)
+            Target::SourceSpeed => sys.profile = SpeedProfile::constant(value),
+        }
+        Ok(())
+    }
+
+    /// `value` against the input's range.
+    ///
+    /// # Errors
+    /// [`IntegrationError::InvalidOption`] naming the input.
+    pub fn check(&self, value: f64) -> Result<(), IntegrationError> {
+        if !(value.is_finite() && value >= self.min && value <= self.max) {
+            return Err(IntegrationError::InvalidOption {
+                field: self.name.clone(),
+                value: value.to_string(),
+                allowed: format!("finite, in [{:e}, {:e}] {}", self.min, self.max, self.unit),
+            });
         }
         Ok(())
     }
@@ -192,6 +221,7 @@ impl Input {
                 _ => f64::NAN,
             },
             Target::ExternalTorque(i) => sys.torques[i].mean,
+            Target::SourceSpeed => sys.profile.speed(t),
         }
     }
 }
@@ -286,7 +316,19 @@ impl Session {
         if input.value(&self.sys, self.t) == value {
             return Ok(());
         }
-        input.apply(&mut self.sys, value)?;
+        if input.target == Target::SourceSpeed {
+            // the nominal rotation changes speed here: its angle stays continuous, and so do
+            // the free DOFs' absolute speeds (`kappa w + u`), so their deviations take the jump
+            input.check(value)?;
+            let (phi, w_old, _) = self.sys.profile.state(self.t);
+            self.sys.profile = SpeedProfile::held(self.t, phi, value);
+            let nf = self.sys.n_free;
+            for i in 0..nf {
+                self.y[nf + i] += self.sys.kappa[i] * (w_old - value);
+            }
+        } else {
+            input.apply(&mut self.sys, value)?;
+        }
         // a changed speed profile has its own breakpoints (a constant one: none)
         self.breakpoints = driver::breakpoints(&self.sys, 0.0);
         self.breakpoints.retain(|&b| b > self.t);

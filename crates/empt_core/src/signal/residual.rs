@@ -255,7 +255,11 @@ impl ResidualConfig {
             return Err(invalid("pole_pairs", f64::from(self.pole_pairs), "in [1, 1000]"));
         }
         if self.machine_harmonics.len() > MAX_LINES {
-            return Err(invalid("machine_harmonics", self.machine_harmonics.len() as f64, format!("at most {MAX_LINES} entries")));
+            return Err(invalid(
+                "machine_harmonics",
+                self.machine_harmonics.len() as f64,
+                format!("at most {MAX_LINES} entries"),
+            ));
         }
         if let Some(p) = self.samples_per_rev {
             if !(4..=MAX_SAMPLES_PER_REV).contains(&p) {
@@ -525,8 +529,20 @@ impl ResonanceResidual {
             if let (Some(line), Some(o)) = (line, order) {
                 if o < min_order {
                     let (name, value, allowed) = match line {
-                        Line::Hz(f) => (format!("{field}_frequency_hz"), f, format!(">= {:.6} Hz (one line of the spectrum of {} revolutions at {f_nom:.4} rev/s)", min_order * f_nom, grid.n_revs)),
-                        Line::Order(o) => (format!("{field}_order"), o, format!(">= {min_order:.6} (one line of the spectrum of {} revolutions)", grid.n_revs)),
+                        Line::Hz(f) => (
+                            format!("{field}_frequency_hz"),
+                            f,
+                            format!(
+                                ">= {:.6} Hz (one line of the spectrum of {} revolutions at {f_nom:.4} rev/s)",
+                                min_order * f_nom,
+                                grid.n_revs
+                            ),
+                        ),
+                        Line::Order(o) => (
+                            format!("{field}_order"),
+                            o,
+                            format!(">= {min_order:.6} (one line of the spectrum of {} revolutions)", grid.n_revs),
+                        ),
                     };
                     return Err(invalid(&name, value, allowed).into());
                 }

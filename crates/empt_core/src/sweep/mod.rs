@@ -345,7 +345,9 @@ fn apply_simulation_path(sim: &mut SimSettings, path: &str, v: &Value) -> Result
         "fs" if x > 0.0 => sim.fs = x,
         "settle" if x >= 0.0 => sim.settle = x,
         "rtol" if x > 0.0 => sim.rtol = Some(x),
-        key @ ("duration" | "fs" | "rtol" | "settle") => return Err(bad(format!("{key} = {x}: allowed > 0 (settle >= 0)"))),
+        key @ ("duration" | "fs" | "rtol" | "settle") => {
+            return Err(bad(format!("{key} = {x}: allowed > 0 (settle >= 0)")))
+        }
         key => return Err(bad(format!("`simulation.{key}` cannot be varied: allowed duration, fs, settle, rtol"))),
     }
     if sim.settle >= sim.duration {

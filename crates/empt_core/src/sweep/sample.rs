@@ -206,7 +206,13 @@ fn representative_values(values: &[Value]) -> Vec<Value> {
             if hi.and_then(Value::as_f64).is_none_or(|h| x > h) {
                 hi = Some(v);
             }
-            let k = if v.is_u64() { 0 } else if v.is_i64() { 1 } else { 2 };
+            let k = if v.is_u64() {
+                0
+            } else if v.is_i64() {
+                1
+            } else {
+                2
+            };
             if !kinds[k] {
                 kinds[k] = true;
                 out.push(v.clone());
