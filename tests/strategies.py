@@ -128,7 +128,7 @@ def simulate_options(draw):
     if draw(st.booleans()):
         opts["dt"] = draw(st.one_of(st.floats(1e-6, 1e-3), nasty_values()))
     if draw(st.booleans()):
-        opts["method"] = draw(st.sampled_from(["galpha", "dopri5", "tsit5", "euler", "", 3, None]))
+        opts["method"] = draw(st.sampled_from(["galpha", "dopri5", "tsit5", "exponential", "euler", "", 3, None]))
     if draw(st.booleans()):
         opts["rtol"] = draw(st.one_of(st.floats(1e-9, 1e-2), nasty_values()))
     if draw(st.booleans()):

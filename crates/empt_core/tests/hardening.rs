@@ -295,7 +295,7 @@ proptest! {
     fn a_short_run_of_any_valid_model_ends(
         pick in any::<prop::sample::Index>(),
         scale in prop_oneof![Just(1e-12), Just(1e-6), Just(1e-3), Just(0.5), Just(2.0), Just(1e3), Just(1e6), Just(1e12)],
-        method in prop_oneof![Just(Method::Dopri5), Just(Method::Tsit5), Just(Method::GAlpha { rho_inf: 0.9 })],
+        method in prop_oneof![Just(Method::Dopri5), Just(Method::Tsit5), Just(Method::Exponential), Just(Method::GAlpha { rho_inf: 0.9 })],
     ) {
         let mut v = faulty();
         let paths: Vec<_> = scalar_paths(&v)
