@@ -956,3 +956,87 @@ impl Stepper for Expo {
             .map(|(i, _)| i)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::spec::ModelSpec;
+    use crate::system::System;
+
+    fn oscillator() -> System {
+        let v = serde_json::json!({"components": [
+            {"type": "speed_source", "name": "drive", "speed": {"kind": "constant", "rpm": 600.0}},
+            {"type": "inertia", "name": "b", "inertia": 0.005},
+            {"type": "coupling", "name": "shaft", "between": ["drive", "b"], "stiffness": 1e4, "damping": 0.5}]});
+        System::build(&ModelSpec::from_json(&v.to_string()).unwrap()).unwrap()
+    }
+
+    fn stepper(n: usize) -> Expo {
+        Expo::new(n, 1e-5, 1e-2, 1e-4, 1e-6, vec![1e-5; n], vec![0.0; n], false)
+    }
+
+    #[test]
+    fn a_repeated_combination_reuses_its_basis() {
+        let sys = oscillator();
+        let mut dy = Dynamics::new(&sys);
+        let y = vec![0.0; sys.n_states];
+        let mut e = stepper(y.len());
+        for _ in 0..10 {
+            e.reset(&mut dy, 0.0, &y);
+        }
+        assert_eq!(e.decompositions, 1);
+        assert!(e.modal());
+    }
+
+    #[test]
+    fn combinations_that_never_repeat_hand_the_run_to_dopri5_and_the_cache_stays_bounded() {
+        // every reset meets a combination not seen before (the element states are made up:
+        // this model's equations do not read them, so each basis is the same and valid)
+        let sys = oscillator();
+        let mut dy = Dynamics::new(&sys);
+        let y = vec![0.0; sys.n_states];
+        let mut e = stepper(y.len());
+        for k in 0..(MISS_FLOOR as usize + 50) {
+            dy.modes.seg = vec![(k % 60000) as u16];
+            e.reset(&mut dy, 0.0, &y);
+            assert!(e.cache.len() <= CACHE_MAX);
+        }
+        // given up after MISS_FLOOR decompositions: DOPRI5 from there on, no new basis
+        assert!(e.given_up && !e.modal());
+        assert_eq!(e.decompositions, MISS_FLOOR);
+        // and it still steps: DOPRI5 through the same trait
+        let h = e.proposed();
+        assert!(h > 0.0 && e.try_step(&mut dy, 0.0, &y, h, false).is_ok());
+    }
+
+    #[test]
+    fn the_cache_is_emptied_when_full() {
+        let sys = oscillator();
+        let mut dy = Dynamics::new(&sys);
+        let y = vec![0.0; sys.n_states];
+        let mut e = stepper(y.len());
+        // each new combination followed by enough repeats that the run is not given up
+        for k in 0..(CACHE_MAX + 10) {
+            dy.modes.seg = vec![k as u16];
+            for _ in 0..MISS_RATIO {
+                e.reset(&mut dy, 0.0, &y);
+            }
+            assert!(e.cache.len() <= CACHE_MAX, "{}", e.cache.len());
+        }
+        assert!(!e.given_up);
+        assert_eq!(e.decompositions as usize, CACHE_MAX + 10);
+    }
+
+    #[test]
+    fn phi_series_and_closed_forms_agree_at_the_switch_point() {
+        for lam in [C64::new(-3.0, 40.0), C64::new(-1e3, 0.0), C64::new(0.0, 2e4)] {
+            let s = Slot::new(0, lam.im != 0.0, lam);
+            let tau = SERIES_BELOW / s.lam_abs;
+            let a = phis_series(lam, tau, SERIES_BELOW * (1.0 - 1e-12));
+            let b = phis_from(s.inv, tau, (lam * tau).exp());
+            for (x, y) in [(a.0, b.0), (a.1, b.1), (a.2, b.2)] {
+                assert!((x - y).norm() <= 1e-13 * y.norm(), "{lam}: {x} vs {y}");
+            }
+        }
+    }
+}
