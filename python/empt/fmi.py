@@ -199,7 +199,7 @@ def model_description(name: str, identifier: str, token: str, inputs: Sequence[M
              f'description="pre-roll before t = 0 from the steady operating point, so that t = 0 '
              f'is on the settled response"/>')
     x.append(f'    <String name="method" valueReference="{VR_METHOD}" causality="parameter" '
-             f'variability="fixed" description="integrator: dopri5, tsit5, galpha, galpha:RHO, '
+             f'variability="fixed" description="integrator: dopri5, tsit5, exponential, galpha, galpha:RHO, '
              f'midpoint"><Start value={_xml(method)}/></String>')
     for k, i in enumerate(inputs):
         x.append(f'    <Float64 name={_xml(i["name"])} valueReference="{VR_INPUTS + k}" '
@@ -267,7 +267,7 @@ def model_description_2(name: str, identifier: str, token: str,
              f'variability="fixed" description="pre-roll before t = 0 from the steady operating '
              f'point"><Real start="{_num(settle)}" min="0" max="1e4" unit="s"/></ScalarVariable>')
     x.append(f'    <ScalarVariable name="method" valueReference="{VR_METHOD}" causality="parameter" '
-             f'variability="fixed" description="integrator: dopri5, tsit5, galpha, galpha:RHO, '
+             f'variability="fixed" description="integrator: dopri5, tsit5, exponential, galpha, galpha:RHO, '
              f'midpoint"><String start={_xml(method)}/></ScalarVariable>')
     index = 3
     for k, i in enumerate(inputs):
