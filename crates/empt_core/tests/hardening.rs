@@ -268,8 +268,14 @@ fn faulty() -> Value {
     testbed_json(600.0, 12.1, Some(annulus_crack()))
 }
 
+/// 48 cases per generator, or `PROPTEST_CASES` (the long mode): the explicit count of a
+/// `ProptestConfig` would otherwise override the variable.
+fn cases() -> u32 {
+    std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(48)
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 48, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: cases(), failure_persistence: None, ..ProptestConfig::default() })]
 
     /// Any scalar of the testbed replaced by any value: the parser and the assembly give a
     /// system or a typed error (a panic fails the test).
