@@ -40,6 +40,10 @@ use std::collections::HashMap;
 use std::rc::Rc;
 
 type C64 = Complex<f64>;
+/// An event function's modal row, keyed by its weights (state index, weight's bits).
+type RowCache = HashMap<Vec<(usize, u64)>, Rc<Vec<f64>>>;
+/// The step a probe memo belongs to, and its `(theta, modal coordinates)` entries.
+type Probes = (u64, Vec<(f64, Vec<f64>)>);
 
 /// Decompositions kept at once (a full cache is emptied).
 const CACHE_MAX: usize = 256;
@@ -90,7 +94,7 @@ struct Decomp {
     p_slot_re: Vec<f64>,
     p_slot_im: Vec<f64>,
     /// the rows `sum_j c_j P[j, :]` of the event functions met (keyed by their weights)
-    rows: RefCell<HashMap<Vec<(usize, u64)>, Rc<Vec<f64>>>>,
+    rows: RefCell<RowCache>,
 }
 
 /// The complex modal coordinates of the last output sample (split into real and imaginary
@@ -231,7 +235,7 @@ pub(super) struct Expo {
     /// modal coordinates of a sample
     scratch: RefCell<Vec<f64>>,
     /// the modal coordinates at the last few event-function probes of the step `.0`
-    probes: RefCell<(u64, Vec<(f64, Vec<f64>)>)>,
+    probes: RefCell<Probes>,
     err_old: f64,
     last_rejected: bool,
     rejected: u64,
