@@ -31,7 +31,7 @@
 
 use super::rk::Rk;
 use super::tableau::Dp5;
-use super::{lane_sum, Projection, Stats, Stepper};
+use super::{lane_sum, largest_error, Projection, Stats, Stepper};
 use crate::dynamics::{Dynamics, Modes};
 use crate::error::EmptError;
 use nalgebra::{Complex, DMatrix};
@@ -952,12 +952,8 @@ impl Stepper for Expo {
         if !self.modal() {
             return self.rk.limiting_state();
         }
-        self.tmp
-            .iter()
-            .enumerate()
-            .filter(|(_, v)| !v.is_nan())
-            .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
-            .map(|(i, _)| i)
+        // `tmp` holds the scaled errors of the last trial step
+        largest_error(&self.tmp)
     }
 }
 

@@ -108,6 +108,16 @@ fn lane_sum(x: &[f64], f: impl Fn(f64) -> f64) -> f64 {
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
+/// The index of the largest scaled error (NaN entries skipped): the state that limited a step.
+fn largest_error(scaled: &[f64]) -> Option<usize> {
+    scaled
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| !v.is_nan())
+        .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
+        .map(|(i, _)| i)
+}
+
 /// Whether every entry is finite, without a branch per entry: `x * 0` is 0 for a finite `x`
 /// and NaN otherwise.
 fn all_finite(x: &[f64]) -> bool {

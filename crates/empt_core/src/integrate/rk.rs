@@ -3,7 +3,7 @@
 //! in a variant compiled for them (fused multiply-adds, `F = true`), detected once at run time.
 
 use super::tableau::{dot, madd, Tableau};
-use super::{lane_sum, Projection, Stats, Stepper};
+use super::{lane_sum, largest_error, Projection, Stats, Stepper};
 use crate::dynamics::Dynamics;
 use crate::error::EmptError;
 
@@ -251,11 +251,6 @@ impl<T: Tableau> Stepper for Rk<T> {
     }
     fn limiting_state(&self) -> Option<usize> {
         // `tmp` holds the scaled errors of the last trial step
-        self.tmp
-            .iter()
-            .enumerate()
-            .filter(|(_, v)| !v.is_nan())
-            .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
-            .map(|(i, _)| i)
+        largest_error(&self.tmp)
     }
 }
