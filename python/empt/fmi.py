@@ -158,24 +158,16 @@ def _num(v: float) -> str:
     return repr(float(v))
 
 
-def model_description(name: str, identifier: str, token: str, inputs: Sequence[Mapping[str, Any]],
-                      outputs: Sequence[Tuple[str, int, str]], *, rtol: float, method: str,
-                      settle: float, start_time: float, stop_time: Optional[float],
-                      step_size: float, description: str = "") -> str:
-    """The FMI 3.0 ``modelDescription.xml`` of an exported model (value references as
-    :data:`VR_TIME` ... :data:`VR_OUTPUTS`)."""
-    version = _core("__version__")
+#: The ``method`` parameter's description in both model descriptions.
+_METHOD_HELP = "integrator: " + ", ".join(METHODS) + ", galpha:RHO, midpoint"
+
+
+def _units_logs_experiment(inputs, outputs, rtol: float, start_time: float,
+                           stop_time: Optional[float], step_size: float) -> List[str]:
+    """The part of a model description both FMI versions write alike: the unit definitions of
+    the variables' units, the log categories and the default experiment."""
     units = {"s"} | {i["unit"] for i in inputs} | {u for _, _, u in outputs if u in _BASE_UNITS}
-    now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
-    x = ['<?xml version="1.0" encoding="UTF-8"?>',
-         f'<fmiModelDescription fmiVersion="3.0" modelName={_xml(name)} '
-         f'instantiationToken={_xml(token)} description={_xml(description)} '
-         f'generationTool={_xml("empt " + version)} generationDateAndTime="{now}" '
-         f'variableNamingConvention="flat">',
-         f'  <CoSimulation modelIdentifier={_xml(identifier)} '
-         f'canHandleVariableCommunicationStepSize="true" canGetAndSetFMUState="false" '
-         f'canSerializeFMUState="false" hasEventMode="false" providesIntermediateUpdate="false"/>',
-         '  <UnitDefinitions>']
+    x = ['  <UnitDefinitions>']
     for u in sorted(units):
         exps = " ".join(f'{k}="{v}"' for k, v in _BASE_UNITS[u].items())
         x.append(f'    <Unit name={_xml(u)}><BaseUnit {exps}/></Unit>')
@@ -187,6 +179,26 @@ def model_description(name: str, identifier: str, token: str, inputs: Sequence[M
     stop = f' stopTime="{_num(stop_time)}"' if stop_time is not None else ""
     x.append(f'  <DefaultExperiment startTime="{_num(start_time)}"{stop} tolerance="{_num(rtol)}" '
              f'stepSize="{_num(step_size)}"/>')
+    return x
+
+
+def model_description(name: str, identifier: str, token: str, inputs: Sequence[Mapping[str, Any]],
+                      outputs: Sequence[Tuple[str, int, str]], *, rtol: float, method: str,
+                      settle: float, start_time: float, stop_time: Optional[float],
+                      step_size: float, description: str = "") -> str:
+    """The FMI 3.0 ``modelDescription.xml`` of an exported model (value references as
+    :data:`VR_TIME` ... :data:`VR_OUTPUTS`)."""
+    version = _core("__version__")
+    now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    x = ['<?xml version="1.0" encoding="UTF-8"?>',
+         f'<fmiModelDescription fmiVersion="3.0" modelName={_xml(name)} '
+         f'instantiationToken={_xml(token)} description={_xml(description)} '
+         f'generationTool={_xml("empt " + version)} generationDateAndTime="{now}" '
+         f'variableNamingConvention="flat">',
+         f'  <CoSimulation modelIdentifier={_xml(identifier)} '
+         f'canHandleVariableCommunicationStepSize="true" canGetAndSetFMUState="false" '
+         f'canSerializeFMUState="false" hasEventMode="false" providesIntermediateUpdate="false"/>']
+    x += _units_logs_experiment(inputs, outputs, rtol, start_time, stop_time, step_size)
     x.append('  <ModelVariables>')
     x.append(f'    <Float64 name="time" valueReference="{VR_TIME}" causality="independent" '
              f'variability="continuous" unit="s" description="simulated time"/>')
@@ -199,8 +211,7 @@ def model_description(name: str, identifier: str, token: str, inputs: Sequence[M
              f'description="pre-roll before t = 0 from the steady operating point, so that t = 0 '
              f'is on the settled response"/>')
     x.append(f'    <String name="method" valueReference="{VR_METHOD}" causality="parameter" '
-             f'variability="fixed" description="integrator: dopri5, tsit5, exponential, galpha, galpha:RHO, '
-             f'midpoint"><Start value={_xml(method)}/></String>')
+             f'variability="fixed" description="{_METHOD_HELP}"><Start value={_xml(method)}/></String>')
     for k, i in enumerate(inputs):
         x.append(f'    <Float64 name={_xml(i["name"])} valueReference="{VR_INPUTS + k}" '
                  f'causality="input" variability="continuous" start="{_num(i["start"])}" '
@@ -237,7 +248,6 @@ def model_description_2(name: str, identifier: str, token: str,
     :func:`model_description` (without ``time``, which FMI 2.0 does not declare), as
     ``ScalarVariable``s."""
     version = _core("__version__")
-    units = {"s"} | {i["unit"] for i in inputs} | {u for _, _, u in outputs if u in _BASE_UNITS}
     now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     x = ['<?xml version="1.0" encoding="UTF-8"?>',
          f'<fmiModelDescription fmiVersion="2.0" modelName={_xml(name)} guid={_xml(token)} '
@@ -246,19 +256,8 @@ def model_description_2(name: str, identifier: str, token: str,
          f'numberOfEventIndicators="0">',
          f'  <CoSimulation modelIdentifier={_xml(identifier)} '
          f'canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="false" '
-         f'canSerializeFMUstate="false"/>',
-         '  <UnitDefinitions>']
-    for u in sorted(units):
-        exps = " ".join(f'{k}="{v}"' for k, v in _BASE_UNITS[u].items())
-        x.append(f'    <Unit name={_xml(u)}><BaseUnit {exps}/></Unit>')
-    x += ['  </UnitDefinitions>',
-          '  <LogCategories>',
-          '    <Category name="logStatusError" description="errors, with the field and its allowed range"/>',
-          '    <Category name="logStatusFatal" description="internal errors"/>',
-          '  </LogCategories>']
-    stop = f' stopTime="{_num(stop_time)}"' if stop_time is not None else ""
-    x.append(f'  <DefaultExperiment startTime="{_num(start_time)}"{stop} tolerance="{_num(rtol)}" '
-             f'stepSize="{_num(step_size)}"/>')
+         f'canSerializeFMUstate="false"/>']
+    x += _units_logs_experiment(inputs, outputs, rtol, start_time, stop_time, step_size)
     x.append('  <ModelVariables>')
     x.append(f'    <ScalarVariable name="rtol" valueReference="{VR_RTOL}" causality="parameter" '
              f'variability="fixed" description="integrator tolerance (a tolerance given by the '
@@ -267,8 +266,7 @@ def model_description_2(name: str, identifier: str, token: str,
              f'variability="fixed" description="pre-roll before t = 0 from the steady operating '
              f'point"><Real start="{_num(settle)}" min="0" max="1e4" unit="s"/></ScalarVariable>')
     x.append(f'    <ScalarVariable name="method" valueReference="{VR_METHOD}" causality="parameter" '
-             f'variability="fixed" description="integrator: dopri5, tsit5, exponential, galpha, galpha:RHO, '
-             f'midpoint"><String start={_xml(method)}/></ScalarVariable>')
+             f'variability="fixed" description="{_METHOD_HELP}"><String start={_xml(method)}/></ScalarVariable>')
     index = 3
     for k, i in enumerate(inputs):
         x.append(f'    <ScalarVariable name={_xml(i["name"])} valueReference="{VR_INPUTS + k}" '
