@@ -219,7 +219,6 @@ pub(super) struct Expo {
     // the last trial step
     h_used: f64,
     step_id: u64,
-    y0: Vec<f64>,
     w0: Vec<f64>,
     g0: Vec<f64>,
     dg: Vec<f64>,
@@ -236,7 +235,6 @@ pub(super) struct Expo {
     scratch: RefCell<Vec<f64>>,
     /// the modal coordinates at the last few event-function probes of the step `.0`
     probes: RefCell<Probes>,
-    err_old: f64,
     last_rejected: bool,
     rejected: u64,
     decompositions: u64,
@@ -317,15 +315,14 @@ fn phis_from(inv: C64, tau: f64, e: C64) -> (C64, C64, C64) {
     (e, p1, p2)
 }
 
-/// Both: the series below [`SERIES_BELOW`], else the closed forms on `e^{lam tau}` (computed
-/// here unless given).
+/// Both: the series below [`SERIES_BELOW`], else the closed forms on `e^{lam tau}`.
 #[inline]
-fn phis(s: &Slot, tau: f64, e: Option<C64>) -> (C64, C64, C64) {
+fn phis(s: &Slot, tau: f64) -> (C64, C64, C64) {
     let z_abs = s.lam_abs * tau;
     if z_abs < SERIES_BELOW {
         phis_series(s.lam, tau, z_abs)
     } else {
-        phis_from(s.inv, tau, e.unwrap_or_else(|| (s.lam * tau).exp()))
+        phis_from(s.inv, tau, (s.lam * tau).exp())
     }
 }
 
@@ -574,7 +571,7 @@ fn decompose(j: &DMatrix<f64>, dt_out: f64) -> Option<Decomp> {
     let p_rows: Vec<f64> = (0..n).flat_map(|r| (0..n).map(move |c| (r, c))).map(|(r, c)| d[r] * p[(r, c)]).collect();
     let pinv_rows: Vec<f64> =
         (0..n).flat_map(|r| (0..n).map(move |c| (r, c))).map(|(r, c)| pinv[(r, c)] / d[c]).collect();
-    let grid = slots.iter().map(|s| phis(s, dt_out, None)).collect();
+    let grid = slots.iter().map(|s| phis(s, dt_out)).collect();
     let max_freq = slots.iter().map(|s| s.lam.im.abs()).fold(0.0, f64::max);
     let ns = slots.len();
     let (mut p_slot_re, mut p_slot_im) = (vec![0.0; n * ns], vec![0.0; n * ns]);
@@ -618,7 +615,6 @@ impl Expo {
             has_backlash,
             h_used: h0,
             step_id: 0,
-            y0: vec![0.0; n],
             w0: vec![0.0; n],
             g0: vec![0.0; n],
             dg: vec![0.0; n],
@@ -633,7 +629,6 @@ impl Expo {
             samples: RefCell::new(SampleCache::default()),
             scratch: RefCell::new(vec![0.0; n]),
             probes: RefCell::new((0, vec![])),
-            err_old: 1e-4,
             last_rejected: false,
             rejected: 0,
             decompositions: 0,
@@ -676,7 +671,7 @@ impl Expo {
     fn modal_at(&self, d: &Decomp, tau: f64, w: &mut [f64]) {
         let inv_h = 1.0 / self.h_used;
         for s in &d.slots {
-            let (e, p1, p2) = phis(s, tau, None);
+            let (e, p1, p2) = phis(s, tau);
             let z = e * d.get(s, &self.w0) + p1 * d.get(s, &self.g0) + p2 * inv_h * d.get(s, &self.dg);
             Decomp::set(s, z, w);
         }
@@ -701,7 +696,7 @@ impl Expo {
             for (k, s) in d.slots.iter().enumerate() {
                 let (g0, z0) = (d.get(s, &self.g0), d.get(s, &self.w0));
                 let slope = d.get(s, &self.dg) * inv_h;
-                let (e, p1, p2) = phis(s, tau, None);
+                let (e, p1, p2) = phis(s, tau);
                 let z = e * z0 + p1 * g0 + p2 * slope;
                 let (ge, ga, gb) = d.grid[k];
                 let (c1, c2) = (ga * g0 + gb * slope, ga * slope);
@@ -748,13 +743,12 @@ impl Expo {
             dy.rhs(t, y, &mut self.f0);
             self.f0_valid = true;
         }
-        self.y0.copy_from_slice(y);
         matvec(&d.pinv, y, &mut self.w0);
         d.remainder(&self.f0, &self.w0, &mut self.g0);
         // predictor (exponential Euler) and its end coefficients
         let mut ends = Vec::with_capacity(d.slots.len());
         for s in &d.slots {
-            let (e, p1, p2) = phis(s, h, None);
+            let (e, p1, p2) = phis(s, h);
             let za = e * d.get(s, &self.w0) + p1 * d.get(s, &self.g0);
             Decomp::set(s, za, &mut self.wa);
             ends.push(p2);
@@ -805,7 +799,6 @@ impl Expo {
                 let fac = if self.last_rejected { fac.min(1.0) } else { fac };
                 self.h = (h * fac).min(self.hcap());
             }
-            self.err_old = e.max(1e-4);
             self.last_rejected = false;
             true
         } else {
