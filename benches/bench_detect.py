@@ -42,13 +42,20 @@ def main():
                                  machine_harmonics=det.TESTBED_MACHINE_HARMONICS)
     res = pipe(cur, theta)  # warm-up: plans the FFTs
     scipy.fft.rfft(x)
-    t_pipe = best(lambda: pipe(cur, theta), a.repeat)
-    t_fft = best(lambda: scipy.fft.rfft(x), a.repeat)
+    # interleaved, so that both see the same machine (a shared VM's speed drifts over seconds)
+    tp, tf = [], []
+    for _ in range(a.repeat):
+        tp.append(best(lambda: pipe(cur, theta), 1))
+        tf.append(best(lambda: scipy.fft.rfft(x), 3))
+    t_pipe, t_fft = min(tp), min(tf)
+    paired = sorted(p / f for p, f in zip(tp, tf))
     print(f"n = {n}, resampled to {res.params['n_resampled']} "
           f"({res.params['n_revs']} rev x {res.params['samples_per_rev']}/rev)")
     print(f"pipeline (abc -> FI, planned)  {t_pipe * 1e3:8.2f} ms")
     print(f"scipy.fft.rfft                 {t_fft * 1e3:8.2f} ms")
-    print(f"ratio                          {t_pipe / t_fft:8.2f}  (goal <= 3)")
+    print(f"ratio                          {t_pipe / t_fft:8.2f}  (goal <= 3; of the best times)")
+    print(f"paired ratios                  {paired[0]:.2f} / {paired[len(paired) // 2]:.2f} / {paired[-1]:.2f}"
+          "  (min / median / max of the interleaved runs)")
     t_once = best(lambda: det.resonance_residual(cur, theta, fs, mesh_frequency_hz=210.0), 3)
     print(f"resonance_residual (plans each call) {t_once * 1e3:8.2f} ms")
 

@@ -178,6 +178,29 @@ def test_pipeline_object_reuse_gives_identical_results():
     np.testing.assert_array_equal(r1.residual, r2.residual)
 
 
+def test_the_memory_layout_of_the_current_does_not_change_the_result():
+    """C-ordered (n, 3) rows are read in one block, other layouts by columns: the same bits;
+    the spectrum's axes (computed on first use) are k / n_revs and their Hz at the nominal
+    speed."""
+    cur, theta, fs, _, _ = make_record(n_revs=12)
+    pipe = det.ResonanceResidual(fs, mesh_frequency_hz=210.0, fault_frequency_hz=10.0)
+    raw = pipe._pipe_for(theta)  # the binding: the wrapper makes every array C-ordered
+    rows, cols = raw.run(np.ascontiguousarray(cur), theta), raw.run(np.asfortranarray(cur), theta)
+    assert rows["fi"] == cols["fi"] and rows["fi_tsa"] == cols["fi_tsa"]
+    np.testing.assert_array_equal(rows["residual"], cols["residual"])
+    dq = det.abc_to_dq(cur, 2 * theta)
+    np.testing.assert_array_equal(raw.run(dq, theta)["residual"], raw.run(np.asfortranarray(dq), theta)["residual"])
+    rows = pipe(cur, theta)
+    p = rows.params
+    np.testing.assert_array_equal(rows.orders, np.arange(rows.orders.size) / p["n_revs"])
+    f, a = rows.spectrum
+    assert a.size == rows.orders.size == p["n_resampled"] // 2 + 1
+    np.testing.assert_allclose(f, rows.orders * p["nominal_speed_hz"], rtol=0, atol=0)
+    fb, ab = rows.filtered_spectrum
+    lo, hi = p["band_bins"]
+    assert np.all(ab[:lo] == 0) and np.all(ab[hi + 1:] == 0) and np.all(ab[lo:hi + 1] <= a[lo:hi + 1])
+
+
 def test_typed_errors():
     cur, theta, fs, _, _ = make_record(n_revs=5)
     with pytest.raises(errors.SignalParameterError) as e:

@@ -147,9 +147,9 @@ class ResidualResult:
         self.fi_existing = None if raw["fi_existing"] is None else float(raw["fi_existing"])
         self.peak_to_peak = float(raw["peak_to_peak"])
         self.fault_amplitude = raw["fault_amplitude"]
-        self.orders = raw["orders"]
-        self.spectrum = Spectrum(raw["freq_hz"], raw["amplitude"])
-        self.filtered_spectrum = Spectrum(raw["freq_hz"], raw["filtered_amplitude"])
+        self._amplitude = raw["amplitude"]
+        self._filtered_amplitude = raw["filtered_amplitude"]
+        self._orders = None
         self.residual = raw["residual"]
         self.theta0 = float(raw["theta0"])
         self._angle_in = angle_in
@@ -173,6 +173,23 @@ class ResidualResult:
         self.period_means = raw.get("period_means", np.zeros(0))
         #: notes on the record (a start-up trend, lines that share a bin); empty when clean
         self.warnings: list = []
+
+    @property
+    def orders(self) -> np.ndarray:
+        """Shaft order of each spectrum bin, ``k / n_revs`` (computed on first use)."""
+        if self._orders is None:
+            self._orders = np.arange(self._amplitude.size) / self.params["n_revs"]
+        return self._orders
+
+    @property
+    def spectrum(self) -> Spectrum:
+        """``(freq_hz, amplitude)`` before zeroing: :attr:`orders` at the nominal speed."""
+        return Spectrum(self.orders * self.params["nominal_speed_hz"], self._amplitude)
+
+    @property
+    def filtered_spectrum(self) -> Spectrum:
+        """``(freq_hz, amplitude)`` after zeroing and band-pass."""
+        return Spectrum(self.orders * self.params["nominal_speed_hz"], self._filtered_amplitude)
 
     @property
     def angle(self) -> np.ndarray:
@@ -470,7 +487,13 @@ def encoder_resolution(angle, *, max_counts: int = 1_000_000) -> Optional[int]:
     count for an encoder coarser than a count per sample).
     """
     a = np.asarray(angle, dtype=np.float64)
-    if a.ndim != 1 or a.size < 8 or not np.all(np.isfinite(a)):
+    if a.ndim != 1 or a.size < 8:
+        return None
+    # a smooth angle is rejected on a short prefix: its distinct steps only grow with the length
+    probe = np.diff(a[:4097])
+    if not np.all(np.isfinite(probe)) or np.unique(np.round(probe[probe > 0], 10)).size > 64:
+        return None
+    if not np.all(np.isfinite(a)):
         return None
     steps = np.diff(a)
     if not np.all(np.isfinite(steps)) or np.max(np.abs(steps)) > 1e6:

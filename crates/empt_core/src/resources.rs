@@ -86,3 +86,46 @@ mod tests {
         assert!(check_memory("x", f64::NAN, "").is_err());
     }
 }
+
+/// A zeroed `Vec<f64>` of length `n` whose first touch is cheap: on Linux, a buffer of 4 MiB or
+/// more asks for transparent huge pages (`madvise(MADV_HUGEPAGE)`, as numpy does for its
+/// arrays), so writing it costs one page fault per 2 MiB instead of one per 4 KiB. On a
+/// virtual machine the faults of a fresh 8 MiB array cost as much as an FFT of it.
+#[must_use]
+pub fn zeroed(n: usize) -> Vec<f64> {
+    let v = vec![0.0; n];
+    advise_huge_pages(&v);
+    v
+}
+
+/// [`zeroed`] holding a copy of `x`.
+#[must_use]
+pub fn copied(x: &[f64]) -> Vec<f64> {
+    let mut v = zeroed(x.len());
+    v.copy_from_slice(x);
+    v
+}
+
+/// Ask for transparent huge pages over the whole 2 MiB pages inside `v` (a hint: contents
+/// unchanged, errors ignored).
+pub(crate) fn advise_huge_pages(v: &[f64]) {
+    #[cfg(target_os = "linux")]
+    {
+        const HUGE: usize = 2 << 20;
+        let bytes = std::mem::size_of_val(v);
+        if bytes < 2 * HUGE {
+            return;
+        }
+        let start = v.as_ptr() as usize;
+        let (a, b) = (start.next_multiple_of(HUGE), (start + bytes) / HUGE * HUGE);
+        if b > a {
+            // SAFETY: [a, b) lies inside the allocation of `v`; MADV_HUGEPAGE changes how its
+            // pages are backed, never their contents
+            unsafe {
+                libc::madvise(a as *mut libc::c_void, b - a, libc::MADV_HUGEPAGE);
+            }
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = v;
+}

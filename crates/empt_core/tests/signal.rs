@@ -289,6 +289,46 @@ fn pipeline_from_phase_currents_equals_dq_input() {
 }
 
 #[test]
+fn row_major_currents_are_read_as_their_columns() {
+    // the (n, 3) / (n, 2) rows are the same record: the same samples give the same bits
+    let (theta, q, fs) = synthetic(8);
+    let n = q.len();
+    let d: Vec<f64> = (0..n).map(|i| -3.9 + 1e-3 * (i as f64 * 1e-2).sin()).collect();
+    let theta_e: Vec<f64> = theta.iter().map(|t| 2.0 * t).collect();
+    let (a, b, c) = dq_to_abc(&d, &q, &theta_e).unwrap();
+    let abc_rows: Vec<f64> = (0..n).flat_map(|i| [a[i], b[i], c[i]]).collect();
+    let dq_rows: Vec<f64> = (0..n).flat_map(|i| [d[i], q[i]]).collect();
+    for component in [Component::Q, Component::D, Component::Magnitude] {
+        let mut cfg = ResidualConfig::new(fs, Line::Order(21.0));
+        cfg.component = component;
+        let mut p = ResonanceResidual::new(cfg).unwrap();
+        let cols = p.run(Current::Abc { a: &a, b: &b, c: &c }, &theta).unwrap();
+        let rows = p.run(Current::AbcRows(&abc_rows), &theta).unwrap();
+        assert_eq!(cols.residual, rows.residual, "{component:?}");
+        assert_eq!(cols.fi.to_bits(), rows.fi.to_bits());
+        let cols = p.run(Current::Dq { d: &d, q: &q }, &theta).unwrap();
+        let rows = p.run(Current::DqRows(&dq_rows), &theta).unwrap();
+        assert_eq!(cols.residual, rows.residual, "{component:?}");
+    }
+    // errors count rows and name the column of a bad value
+    let mut p = ResonanceResidual::new(ResidualConfig::new(fs, Line::Order(21.0))).unwrap();
+    match p.run(Current::AbcRows(&abc_rows[..3 * (n - 2)]), &theta).unwrap_err() {
+        EmptError::Signal(SignalError::WrongLength { expected, found, .. }) => {
+            assert_eq!((expected, found), (n, n - 2))
+        }
+        e => panic!("{e}"),
+    }
+    let mut bad = abc_rows.clone();
+    bad[3 * 17 + 2] = f64::NAN;
+    match p.run(Current::AbcRows(&bad), &theta).unwrap_err() {
+        EmptError::Signal(SignalError::NonFinite { field, index }) => {
+            assert_eq!((field.as_str(), index), ("current[:, 2]", 17))
+        }
+        e => panic!("{e}"),
+    }
+}
+
+#[test]
 fn centred_band_and_speed_drift() {
     // 2 % sinusoidal speed drift: the line at order 45 stays on its bin after resampling.
     let fs = 40_000.0;

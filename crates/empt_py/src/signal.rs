@@ -21,7 +21,9 @@ fn invalid(field: &str, value: f64, allowed: &str) -> PyErr {
 
 /// A contiguous 1-D f64 array as an owned Vec (typed error for bad strides).
 pub(crate) fn vec1(field: &str, a: &PyReadonlyArray1<'_, f64>) -> PyResult<Vec<f64>> {
-    a.as_slice().map(<[f64]>::to_vec).map_err(|_| invalid(field, f64::NAN, "a C-contiguous 1-D float64 array"))
+    a.as_slice()
+        .map(empt_core::resources::copied)
+        .map_err(|_| invalid(field, f64::NAN, "a C-contiguous 1-D float64 array"))
 }
 
 /// The columns of an (n, k) array, k in `allowed_cols`.
@@ -68,8 +70,6 @@ fn one_of(hz: Option<f64>, order: Option<f64>, name: &str, required: bool) -> Py
 /// The scalars, `params` and `coincidences` by serde; the arrays as numpy arrays.
 fn result_dict<'py>(py: Python<'py>, r: ResidualResult) -> PyResult<Bound<'py, PyDict>> {
     let d = pythonize(py, &r)?.cast_into::<PyDict>()?;
-    d.set_item("orders", r.orders.into_pyarray(py))?;
-    d.set_item("freq_hz", r.freq_hz.into_pyarray(py))?;
     d.set_item("amplitude", r.amplitude.into_pyarray(py))?;
     d.set_item("filtered_amplitude", r.filtered_amplitude.into_pyarray(py))?;
     d.set_item("residual", r.residual.into_pyarray(py))?;
@@ -157,13 +157,25 @@ impl PyResonanceResidual {
         current: PyReadonlyArray2<'py, f64>,
         angle: PyReadonlyArray1<'py, f64>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let cols = columns("current", &current, &[3, 2])?;
+        // a C-contiguous (n, 3) or (n, 2) array is copied as one block and read by rows (the
+        // pipeline's own copy: Python may run while it works); other layouts by columns
+        let k = current.as_array().ncols();
+        // (`as_slice` also accepts a Fortran-ordered array, whose block holds the columns)
+        let rows = match current.as_slice() {
+            Ok(r) if current.as_array().is_standard_layout() && (k == 3 || k == 2) => {
+                Some(empt_core::resources::copied(r))
+            }
+            _ => None,
+        };
+        let cols = if rows.is_some() { Vec::new() } else { columns("current", &current, &[3, 2])? };
         let angle = vec1("angle", &angle)?;
         let (inner, cfg) = (&self.inner, &self.cfg);
         let res = py.detach(move || {
-            let cur = match cols.as_slice() {
-                [a, b, c] => Current::Abc { a, b, c },
-                [d, q] => Current::Dq { d, q },
+            let cur = match (&rows, cols.as_slice()) {
+                (Some(r), _) if k == 3 => Current::AbcRows(r),
+                (Some(r), _) => Current::DqRows(r),
+                (None, [a, b, c]) => Current::Abc { a, b, c },
+                (None, [d, q]) => Current::Dq { d, q },
                 // `columns` admits only 2 or 3 columns; an empty record is a typed error anyway.
                 _ => Current::Dq { d: &[], q: &[] },
             };

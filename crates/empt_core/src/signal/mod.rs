@@ -18,6 +18,7 @@ pub mod order;
 pub mod park;
 pub mod residual;
 pub mod spectrum;
+mod split_fft;
 pub mod stats;
 
 pub use matched::{MatchedFilter, MatchedResult};
@@ -34,10 +35,27 @@ pub(crate) fn invalid(field: &str, value: f64, allowed: impl Into<String>) -> Si
 
 /// Every value finite, else `NonFinite` with the first bad index.
 pub(crate) fn check_finite(field: &str, x: &[f64]) -> Result<(), SignalError> {
-    match x.iter().position(|v| !v.is_finite()) {
+    // a branch-free test per block (vectorised), the index searched only in a failing block
+    const BLOCK: usize = 512;
+    let bad_block = x.chunks(BLOCK).position(|b| !b.iter().fold(true, |ok, v| ok & v.is_finite()));
+    match bad_block.and_then(|k| x[k * BLOCK..].iter().position(|v| !v.is_finite()).map(|i| k * BLOCK + i)) {
         Some(index) => Err(SignalError::NonFinite { field: field.to_string(), index }),
         None => Ok(()),
     }
+}
+
+/// A row-major `(n, cols)` array: `n` rows (`WrongLength` counts rows, field `field`) of finite
+/// values (`NonFinite` names the column, `field[:, j]`, and the row).
+pub(crate) fn check_rows(field: &str, x: &[f64], cols: usize, n: usize) -> Result<(), SignalError> {
+    if x.len() != cols * n {
+        return Err(SignalError::WrongLength { field: field.to_string(), expected: n, found: x.len() / cols });
+    }
+    check_finite(field, x).map_err(|e| match e {
+        SignalError::NonFinite { index, .. } => {
+            SignalError::NonFinite { field: format!("{field}[:, {}]", index % cols), index: index / cols }
+        }
+        other => other,
+    })
 }
 
 pub(crate) fn check_len(field: &str, x: &[f64], expected: usize) -> Result<(), SignalError> {

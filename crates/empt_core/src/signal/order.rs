@@ -34,6 +34,24 @@ pub fn check_nondecreasing(field: &str, angle: &[f64]) -> Result<(), SignalError
     }
 }
 
+/// `(finite and never decreasing, strictly increasing)` of `a`, in one branch-free pass over
+/// blocks (vectorised).
+fn monotone_flags(a: &[f64]) -> (bool, bool) {
+    let Some(&first) = a.first() else { return (true, true) };
+    let (mut valid, mut strict) = (first.is_finite(), true);
+    const BLOCK: usize = 1024;
+    for (p, q) in a[..a.len() - 1].chunks(BLOCK).zip(a[1..].chunks(BLOCK)) {
+        let (v, s) =
+            p.iter().zip(q).fold((true, true), |(v, s), (x0, x1)| (v & (x1 >= x0) & x1.is_finite(), s & (x1 > x0)));
+        valid &= v;
+        strict &= s;
+        if !valid {
+            break;
+        }
+    }
+    (valid, strict && valid)
+}
+
 /// Piecewise-linear interpolation through increasing knots `(tk, yk)` at sample instants
 /// `i` (in samples), extrapolated linearly at both ends with the first and last slopes.
 fn interp_knots(tk: &[f64], yk: &[f64], n: usize) -> Vec<f64> {
@@ -61,9 +79,17 @@ fn interp_knots(tk: &[f64], yk: &[f64], n: usize) -> Vec<f64> {
 /// # Errors
 /// `NonFinite`, `NonMonotonic`, `InvalidParameter` if the angle changes fewer than twice.
 pub fn angle_from_encoder_counts(angle: &[f64]) -> Result<Vec<f64>, SignalError> {
-    check_nondecreasing("angle", angle)?;
-    if angle.windows(2).all(|w| w[1] > w[0]) {
-        return Ok(angle.to_vec());
+    smooth_count_angle(angle).map(std::borrow::Cow::into_owned)
+}
+
+/// [`angle_from_encoder_counts`], borrowing a strictly increasing input instead of copying it.
+pub(crate) fn smooth_count_angle(angle: &[f64]) -> Result<std::borrow::Cow<'_, [f64]>, SignalError> {
+    let (valid, strict) = monotone_flags(angle);
+    if !valid {
+        check_nondecreasing("angle", angle)?; // names the first bad sample
+    }
+    if strict {
+        return Ok(std::borrow::Cow::Borrowed(angle));
     }
     let mut tk = Vec::new();
     let mut yk = Vec::new();
@@ -76,7 +102,7 @@ pub fn angle_from_encoder_counts(angle: &[f64]) -> Result<Vec<f64>, SignalError>
     if tk.len() < 2 {
         return Err(invalid("angle", tk.len() as f64, "an angle that changes at least twice"));
     }
-    Ok(interp_knots(&tk, &yk, angle.len()))
+    Ok(std::borrow::Cow::Owned(interp_knots(&tk, &yk, angle.len())))
 }
 
 /// A smooth angle from an encoder's count angle sampled at any rate: `angle[i]` is the count
@@ -484,16 +510,25 @@ pub(crate) fn lagrange4(t: f64) -> [f64; 4] {
     lagrange_weights::<4>(t)
 }
 
-/// First stencil index and weights of the `N`-point interpolation at fractional index `s` of a
-/// record of `n >= N` samples (stencil clamped inside the record).
-#[inline]
-pub(crate) fn stencil<const N: usize>(n: usize, s: f64) -> (usize, [f64; N]) {
+/// First stencil index and the offset `t` of the `N`-point interpolation at fractional index `s`
+/// of a record of `n >= N` samples (stencil clamped inside the record; `t` in `[0, 1)` away
+/// from the ends).
+#[inline(always)]
+fn stencil_offset<const N: usize>(n: usize, s: f64) -> (usize, f64) {
     let h = (N / 2 - 1) as isize;
     // floor without the libm call (the baseline x86-64 target has no rounding instruction)
     let i = s as isize;
     let fl = if (i as f64) > s { i - 1 } else { i };
     let base = (fl - h).clamp(0, n as isize - N as isize) as usize;
-    (base, lagrange_weights::<N>(s - (base as isize + h) as f64))
+    (base, s - (base as isize + h) as f64)
+}
+
+/// First stencil index and weights of the `N`-point interpolation at fractional index `s` of a
+/// record of `n >= N` samples (stencil clamped inside the record).
+#[inline]
+pub(crate) fn stencil<const N: usize>(n: usize, s: f64) -> (usize, [f64; N]) {
+    let (base, t) = stencil_offset::<N>(n, s);
+    (base, lagrange_weights::<N>(t))
 }
 
 /// `N`-point Lagrange interpolation of `x` at fractional index `s`.
@@ -501,6 +536,57 @@ pub(crate) fn stencil<const N: usize>(n: usize, s: f64) -> (usize, [f64; N]) {
 pub(crate) fn interp_at<const N: usize>(x: &[f64], s: f64) -> f64 {
     let (base, w) = stencil::<N>(x.len(), s);
     x[base..base + N].iter().zip(&w).map(|(a, b)| a * b).sum()
+}
+
+/// [`lagrange_weights`] at `L` offsets at once, lane by lane the same operations in the same
+/// order (so the same weights to the bit), in a form the compiler vectorises across lanes.
+#[inline(always)]
+fn lagrange_weights_lanes<const N: usize, const L: usize>(t: [f64; L]) -> [[f64; L]; N] {
+    let c: [f64; N] = const { lagrange_denominators::<N>() };
+    let off = (N / 2 - 1) as f64;
+    let mut w = [[0.0; L]; N];
+    let mut pre = [1.0; L];
+    for j in 0..N {
+        w[j] = pre;
+        let xj = j as f64 - off;
+        for l in 0..L {
+            pre[l] *= t[l] - xj;
+        }
+    }
+    let mut suf = [1.0; L];
+    for j in (0..N).rev() {
+        let xj = j as f64 - off;
+        for l in 0..L {
+            w[j][l] *= suf[l] * c[j];
+            suf[l] *= t[l] - xj;
+        }
+    }
+    w
+}
+
+/// Grid points interpolated together (lanes of [`lagrange_weights_lanes`]).
+const LANES: usize = 4;
+
+/// [`interp_at`] at the `LANES` fractional indices `s`, each the same sum in the same order.
+#[inline(always)]
+fn interp_lanes<const N: usize>(x: &[f64], s: [f64; LANES]) -> [f64; LANES] {
+    let mut base = [0usize; LANES];
+    let mut t = [0.0; LANES];
+    for l in 0..LANES {
+        (base[l], t[l]) = stencil_offset::<N>(x.len(), s[l]);
+    }
+    let w = lagrange_weights_lanes::<N, LANES>(t);
+    let xs: [&[f64; N]; LANES] = std::array::from_fn(|l| x[base[l]..base[l] + N].try_into().expect("stencil inside x"));
+    let mut acc = [0.0; LANES];
+    for l in 0..LANES {
+        acc[l] = xs[l][0] * w[0][l];
+    }
+    for i in 1..N {
+        for l in 0..LANES {
+            acc[l] += xs[l][i] * w[i][l];
+        }
+    }
+    acc
 }
 
 /// Cubic interpolation of the periodic sequence `x` at fractional index `s`.
@@ -521,11 +607,36 @@ pub(crate) fn cubic_periodic(x: &[f64], s: f64) -> f64 {
 /// `x` (time samples of the record whose angle is `angle`) at the angles `theta0 + k dtheta`,
 /// one per entry of `out` (the time of each angle by inverse interpolation of `angle`).
 fn interpolate_onto(x: &[f64], angle: &[f64], theta0: f64, dtheta: f64, out: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::dynamics::simd::Fma::detect().is_some() {
+        // SAFETY: the CPU has AVX2 and FMA (checked just above)
+        return unsafe { interpolate_onto_avx2(x, angle, theta0, dtheta, out) };
+    }
+    interpolate_onto_plain(x, angle, theta0, dtheta, out);
+}
+
+/// [`interpolate_onto_plain`] compiled for AVX2 (the same operations: the same values).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn interpolate_onto_avx2(x: &[f64], angle: &[f64], theta0: f64, dtheta: f64, out: &mut [f64]) {
+    interpolate_onto_plain(x, angle, theta0, dtheta, out);
+}
+
+#[inline(always)]
+fn interpolate_onto_plain(x: &[f64], angle: &[f64], theta0: f64, dtheta: f64, out: &mut [f64]) {
     for_grid_chunks(out, |k0, chunk| {
         let mut j = start_index(angle, theta0 + k0 as f64 * dtheta);
-        for (k, o) in chunk.iter_mut().enumerate() {
-            let s = time_of_angle(angle, theta0 + (k0 + k) as f64 * dtheta, &mut j);
-            *o = interp_at::<INTERP_POINTS>(x, s);
+        let mut blocks = chunk.chunks_exact_mut(LANES);
+        let mut k = k0;
+        for block in &mut blocks {
+            let s: [f64; LANES] =
+                std::array::from_fn(|l| time_of_angle(angle, theta0 + (k + l) as f64 * dtheta, &mut j));
+            block.copy_from_slice(&interp_lanes::<INTERP_POINTS>(x, s));
+            k += LANES;
+        }
+        for o in blocks.into_remainder() {
+            *o = interp_at::<INTERP_POINTS>(x, time_of_angle(angle, theta0 + k as f64 * dtheta, &mut j));
+            k += 1;
         }
     });
 }
@@ -607,7 +718,7 @@ impl OrderResampler {
             }
         };
         let theta_end = theta0 + n_revs as f64 * TWO_PI;
-        let mut j = 0;
+        let mut j = start_index(angle, theta_end);
         let i_end = time_of_angle(angle, theta_end, &mut j);
         let t_end = i_end / fs;
         let mean_speed_hz = n_revs as f64 / t_end;
@@ -660,7 +771,7 @@ impl OrderResampler {
         let anti_alias_order = ((p as f64) * f_min < fs * (1.0 - 1e-9)).then_some(0.45 * p as f64);
         let anti_alias_hz = anti_alias_order.map(|o| o * f_min);
         let dtheta = TWO_PI / p as f64;
-        let mut j = 0;
+        let mut j = start_index(angle, theta0 + (n_revs * p - 1) as f64 * dtheta);
         let i_last = time_of_angle(angle, theta0 + (n_revs * p - 1) as f64 * dtheta, &mut j);
         Ok(OrderGrid {
             theta0,

@@ -40,10 +40,51 @@ impl SinCosTrack {
             *self = SinCosTrack { anchor: phi, s, c };
             return (s, c);
         }
+        // Horner in d^2 with the reciprocals as constants (a division per term would cost
+        // more than the `sin_cos` it replaces)
         let d2 = d * d;
-        let sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))));
-        let cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0))));
+        let sd = d
+            * (1.0
+                - d2 * (1.0 / 6.0) * (1.0 - d2 * (1.0 / 20.0) * (1.0 - d2 * (1.0 / 42.0) * (1.0 - d2 * (1.0 / 72.0)))));
+        let cd = 1.0
+            - d2 * 0.5
+                * (1.0
+                    - d2 * (1.0 / 12.0)
+                        * (1.0 - d2 * (1.0 / 30.0) * (1.0 - d2 * (1.0 / 56.0) * (1.0 - d2 * (1.0 / 90.0)))));
         (self.s * cd + self.c * sd, self.c * cd - self.s * sd)
+    }
+
+    /// [`Self::at`] at `L` successive angles: lane by lane the same operations (the same
+    /// values to the bit) when all are within reach of the anchor, else one at a time.
+    #[inline(always)]
+    pub(crate) fn at_lanes<const L: usize>(&mut self, phi: [f64; L]) -> ([f64; L], [f64; L]) {
+        let mut d = [0.0; L];
+        let mut near = true;
+        for l in 0..L {
+            d[l] = phi[l] - self.anchor;
+            near &= d[l].abs() <= Self::REACH;
+        }
+        let (mut s, mut c) = ([0.0; L], [0.0; L]);
+        if !near {
+            for l in 0..L {
+                (s[l], c[l]) = self.at(phi[l]);
+            }
+            return (s, c);
+        }
+        for l in 0..L {
+            let (d, d2) = (d[l], d[l] * d[l]);
+            let sd = d
+                * (1.0
+                    - d2 * (1.0 / 6.0)
+                        * (1.0 - d2 * (1.0 / 20.0) * (1.0 - d2 * (1.0 / 42.0) * (1.0 - d2 * (1.0 / 72.0)))));
+            let cd = 1.0
+                - d2 * 0.5
+                    * (1.0
+                        - d2 * (1.0 / 12.0)
+                            * (1.0 - d2 * (1.0 / 30.0) * (1.0 - d2 * (1.0 / 56.0) * (1.0 - d2 * (1.0 / 90.0)))));
+            (s[l], c[l]) = (self.s * cd + self.c * sd, self.c * cd - self.s * sd);
+        }
+        (s, c)
     }
 }
 
@@ -146,41 +187,110 @@ pub fn dq_to_abc(d: &[f64], q: &[f64], theta_e: &[f64]) -> Result<(Vec<f64>, Vec
 /// # Errors
 /// `WrongLength`, `NonFinite`.
 pub(crate) fn park_component(
-    a: &[f64],
-    b: &[f64],
-    c: &[f64],
+    phases: Phases<'_>,
     theta_m: &[f64],
     pole_pairs: f64,
     component: crate::signal::Component,
     out: &mut [f64],
 ) -> Result<(), SignalError> {
-    use crate::signal::Component;
     let n = theta_m.len();
-    for (name, x) in [("current[:, 0]", a), ("current[:, 1]", b), ("current[:, 2]", c)] {
-        check_len(name, x, n)?;
-        check_finite(name, x)?;
+    match phases {
+        Phases::Columns(a, b, c) => {
+            for (name, x) in [("current[:, 0]", a), ("current[:, 1]", b), ("current[:, 2]", c)] {
+                check_len(name, x, n)?;
+                check_finite(name, x)?;
+            }
+        }
+        Phases::Rows(r) => crate::signal::check_rows("current", r, 3, n)?,
     }
     check_len("out", out, n)?;
+    #[cfg(target_arch = "x86_64")]
+    if crate::dynamics::simd::Fma::detect().is_some() {
+        // SAFETY: the CPU has AVX2 and FMA (checked just above)
+        unsafe { park_component_avx2(phases, theta_m, pole_pairs, component, out) };
+        return Ok(());
+    }
+    park_component_plain(phases, theta_m, pole_pairs, component, out);
+    Ok(())
+}
+
+/// Three phase currents: columns, or the rows of a row-major `(n, 3)` array.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Phases<'a> {
+    Columns(&'a [f64], &'a [f64], &'a [f64]),
+    Rows(&'a [f64]),
+}
+
+/// [`park_component_plain`] compiled for AVX2 (the same operations: the same values).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn park_component_avx2(
+    phases: Phases<'_>,
+    theta_m: &[f64],
+    pole_pairs: f64,
+    component: crate::signal::Component,
+    out: &mut [f64],
+) {
+    park_component_plain(phases, theta_m, pole_pairs, component, out);
+}
+
+/// Lanes of the Park transform (samples transformed together).
+const LANES: usize = 4;
+
+#[inline(always)]
+fn park_component_plain(
+    phases: Phases<'_>,
+    theta_m: &[f64],
+    pole_pairs: f64,
+    component: crate::signal::Component,
+    out: &mut [f64],
+) {
+    match phases {
+        Phases::Columns(a, b, c) => park_lanes(|i| (a[i], b[i], c[i]), theta_m, pole_pairs, component, out),
+        Phases::Rows(r) => park_lanes(|i| (r[3 * i], r[3 * i + 1], r[3 * i + 2]), theta_m, pole_pairs, component, out),
+    }
+}
+
+/// The component of the phases `abc(i)` at the angles `theta_m`, in parallel chunks of lanes.
+#[inline(always)]
+fn park_lanes<F: Fn(usize) -> (f64, f64, f64) + Sync>(
+    abc: F,
+    theta_m: &[f64],
+    pole_pairs: f64,
+    component: crate::signal::Component,
+    out: &mut [f64],
+) {
+    use crate::signal::Component;
     let (s3, c3) = SHIFT.sin_cos();
-    // in parallel chunks (rayon); sin and cos tracked along the slowly advancing angle
+    // i_d = 2/3 sum i_x cos th_x, i_q = -2/3 sum i_x sin th_x with th_b,c = th -+ 2pi/3:
+    // sum over b, c of cos th_x = ca c3 (b + c) + sa s3 (b - c), etc.
+    let one = |(a, b, c): (f64, f64, f64), (sa, ca): (f64, f64)| {
+        let (bp, bm) = (b + c, b - c);
+        let d = || (2.0 / 3.0) * (a * ca + bp * ca * c3 + bm * sa * s3);
+        let q = || -(2.0 / 3.0) * (a * sa + bp * sa * c3 - bm * ca * s3);
+        match component {
+            Component::Q => q(),
+            Component::D => d(),
+            Component::Magnitude => d().hypot(q()),
+        }
+    };
+    // sin and cos tracked along the slowly advancing angle
     crate::signal::order::for_grid_chunks(out, |i0, chunk| {
         let mut track = SinCosTrack::new();
-        for (k, o) in chunk.iter_mut().enumerate() {
-            let i = i0 + k;
-            let (sa, ca) = track.at(pole_pairs * theta_m[i]);
-            // i_d = 2/3 sum i_x cos th_x, i_q = -2/3 sum i_x sin th_x with th_b,c = th -+ 2pi/3:
-            // sum over b, c of cos th_x = ca c3 (b + c) + sa s3 (b - c), etc.
-            let (bp, bm) = (b[i] + c[i], b[i] - c[i]);
-            let d = || (2.0 / 3.0) * (a[i] * ca + bp * ca * c3 + bm * sa * s3);
-            let q = || -(2.0 / 3.0) * (a[i] * sa + bp * sa * c3 - bm * ca * s3);
-            *o = match component {
-                Component::Q => q(),
-                Component::D => d(),
-                Component::Magnitude => d().hypot(q()),
-            };
+        let n = chunk.len();
+        let th = &theta_m[i0..i0 + n];
+        let whole = n - n % LANES;
+        for i in (0..whole).step_by(LANES) {
+            let phi: [f64; LANES] = std::array::from_fn(|l| pole_pairs * th[i + l]);
+            let (sa, ca) = track.at_lanes(phi);
+            for l in 0..LANES {
+                chunk[i + l] = one(abc(i0 + i + l), (sa[l], ca[l]));
+            }
+        }
+        for i in whole..n {
+            chunk[i] = one(abc(i0 + i), track.at(pole_pairs * th[i]));
         }
     });
-    Ok(())
 }
 
 #[cfg(test)]

@@ -55,11 +55,12 @@
 
 use crate::error::{EmptError, SignalError};
 use crate::signal::order::synchronous_average;
-use crate::signal::order::{angle_from_encoder_counts, angle_to_time, smooth_encoder, OrderResampler};
-use crate::signal::park::park_component;
+use crate::signal::order::{angle_to_time, smooth_count_angle, smooth_encoder, OrderResampler};
+use crate::signal::park::{park_component, Phases};
 use crate::signal::spectrum::amplitudes_into;
+use crate::signal::split_fft::SplitRealFft;
 use crate::signal::stats::f_sf;
-use crate::signal::{check_finite, check_len, check_positive, invalid};
+use crate::signal::{check_finite, check_len, check_positive, check_rows, invalid};
 use realfft::num_complex::Complex64;
 use realfft::RealFftPlanner;
 
@@ -88,11 +89,14 @@ impl Component {
     }
 }
 
-/// The current as measured: three phases, or already in dq.
+/// The current as measured: three phases, or already in dq; as columns, or as the rows of an
+/// `(n, 3)` / `(n, 2)` row-major array (`[a0, b0, c0, a1, ...]`, read in place).
 #[derive(Debug, Clone, Copy)]
 pub enum Current<'a> {
     Abc { a: &'a [f64], b: &'a [f64], c: &'a [f64] },
     Dq { d: &'a [f64], q: &'a [f64] },
+    AbcRows(&'a [f64]),
+    DqRows(&'a [f64]),
 }
 
 /// A frequency at the nominal speed, or a shaft order.
@@ -364,13 +368,7 @@ pub struct Coincidence {
 /// are handed over as they are.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct ResidualResult {
-    /// Shaft order of each bin, `k / R`.
-    #[serde(skip)]
-    pub orders: Vec<f64>,
-    /// Frequency of each bin at the nominal speed, Hz.
-    #[serde(skip)]
-    pub freq_hz: Vec<f64>,
-    /// 0-pk amplitude spectrum of the selected component (before zeroing).
+    /// 0-pk amplitude spectrum (bins at the shaft orders [`Self::orders`]) of the selected component (before zeroing).
     #[serde(skip)]
     pub amplitude: Vec<f64>,
     /// 0-pk amplitude after zeroing and band-pass.
@@ -431,6 +429,23 @@ pub struct ResidualResult {
     pub params: ResidualParams,
 }
 
+impl ResidualResult {
+    /// Shaft order of each bin of [`Self::amplitude`], `k / R` (`R = params.n_revs`).
+    #[must_use]
+    pub fn orders(&self) -> Vec<f64> {
+        let r = self.params.n_revs as f64;
+        (0..self.amplitude.len()).map(|k| k as f64 / r).collect()
+    }
+
+    /// Frequency of each bin at the nominal speed, Hz: [`Self::orders`] times
+    /// `params.nominal_speed_hz`.
+    #[must_use]
+    pub fn freq_hz(&self) -> Vec<f64> {
+        let f = self.params.nominal_speed_hz;
+        self.orders().into_iter().map(|o| o * f).collect()
+    }
+}
+
 /// The pipeline: settings, FFT plans and work buffers.
 ///
 /// ```
@@ -456,7 +471,8 @@ pub struct ResonanceResidual {
     y: Vec<f64>,
     spec: Vec<Complex64>,
     filt: Vec<Complex64>,
-    scratch: Vec<Complex64>,
+    /// the grid-length transforms (planned for the last grid length)
+    fft: Option<SplitRealFft>,
 }
 
 impl ResonanceResidual {
@@ -474,7 +490,7 @@ impl ResonanceResidual {
             y: Vec::new(),
             spec: Vec::new(),
             filt: Vec::new(),
-            scratch: Vec::new(),
+            fft: None,
         })
     }
 
@@ -497,9 +513,9 @@ impl ResonanceResidual {
                 let (mut t, h) = smooth_encoder(angle, c)?;
                 t.truncate(t.len() - h);
                 t.drain(..h);
-                (t, h)
+                (std::borrow::Cow::Owned(t), h)
             }
-            None => (angle_from_encoder_counts(angle)?, 0),
+            None => (smooth_count_angle(angle)?, 0),
         };
         let n = theta.len();
         let current = if trim == 0 {
@@ -516,6 +532,8 @@ impl ResonanceResidual {
                     d: trimmed("current[:, 0]", d, full, trim)?,
                     q: trimmed("current[:, 1]", q, full, trim)?,
                 },
+                Current::AbcRows(r) => Current::AbcRows(trimmed_rows("current", r, 3, full, trim)?),
+                Current::DqRows(r) => Current::DqRows(trimmed_rows("current", r, 2, full, trim)?),
             }
         };
         let (n_revs_req, den) = window_revs(&cfg, &theta)?;
@@ -606,7 +624,19 @@ impl ResonanceResidual {
         x.resize(n, 0.0);
         match current {
             Current::Abc { a, b, c } => {
-                park_component(a, b, c, &theta, f64::from(cfg.pole_pairs), cfg.component, &mut x)?;
+                park_component(Phases::Columns(a, b, c), &theta, f64::from(cfg.pole_pairs), cfg.component, &mut x)?;
+            }
+            Current::AbcRows(r) => {
+                park_component(Phases::Rows(r), &theta, f64::from(cfg.pole_pairs), cfg.component, &mut x)?;
+            }
+            Current::DqRows(r) => {
+                check_rows("current", r, 2, n)?;
+                let dq = r.chunks_exact(2);
+                match cfg.component {
+                    Component::Q => x.iter_mut().zip(dq).for_each(|(o, v)| *o = v[1]),
+                    Component::D => x.iter_mut().zip(dq).for_each(|(o, v)| *o = v[0]),
+                    Component::Magnitude => x.iter_mut().zip(dq).for_each(|(o, v)| *o = v[0].hypot(v[1])),
+                }
             }
             Current::Dq { d, q } => {
                 check_len("current[:, 0]", d, n)?;
@@ -633,19 +663,16 @@ impl ResonanceResidual {
         let n_periods = m / period_len;
 
         // Step 3: FFT.
-        let r2c = self.planner.plan_fft_forward(m);
-        let c2r = self.planner.plan_fft_inverse(m);
+        if self.fft.as_ref().is_none_or(|f| f.len() != m) {
+            self.fft = Some(SplitRealFft::new(&mut self.planner, m));
+        }
+        let fft = self.fft.as_mut().expect("planned just above");
         let nb = m / 2 + 1;
         self.spec.resize(nb, Complex64::new(0.0, 0.0));
-        let need = r2c.get_scratch_len().max(c2r.get_scratch_len());
-        self.scratch.resize(need, Complex64::new(0.0, 0.0));
-        r2c.process_with_scratch(&mut self.y, &mut self.spec, &mut self.scratch)
-            .map_err(|e| invalid("fft", m as f64, format!("realfft: {e}")))?;
-        let mut amplitude = vec![0.0; nb];
-        amplitudes_into(&self.spec, m, &mut amplitude);
+        fft.forward(&self.y, &mut self.spec).map_err(|e| invalid("fft", m as f64, format!("realfft: {e}")))?;
+        let mut amplitude = crate::resources::zeroed(nb);
+        amplitudes_into(&self.spec, m, &mut amplitude, 0..=nb - 1);
         let r_revs = grid.n_revs as f64;
-        let orders: Vec<f64> = (0..nb).map(|k| k as f64 / r_revs).collect();
-        let freq_hz: Vec<f64> = orders.iter().map(|o| o * f_nom).collect();
         let bins = Bins { per_order: r_revs, nb };
         let w = cfg.zero_width;
         let pp = f64::from(cfg.pole_pairs);
@@ -675,25 +702,27 @@ impl ResonanceResidual {
 
         // Step 4: zero mesh harmonics and machine harmonics; step 5: band-pass on bins.
         let band_bins = bins.band(lo / f_nom, hi / f_nom);
+        let (blo, bhi) = band_bins;
+        // only the band's bins are copied (band-pass), then the known lines' windows zeroed
         self.filt.clear();
-        self.filt.extend_from_slice(&self.spec);
+        self.filt.resize(nb, Complex64::new(0.0, 0.0));
+        self.filt[blo..=bhi].copy_from_slice(&self.spec[blo..=bhi]);
         for &k in mesh_bins.iter().chain(machine.iter().map(|(_, k)| k)) {
             zero_window(&mut self.filt, k, w);
         }
-        band_pass(&mut self.filt, band_bins);
         if m % 2 == 0 {
             self.filt[nb - 1].im = 0.0;
         }
         self.filt[0].im = 0.0;
+        // zero outside the band (a zeroed allocation: its pages outside the band stay untouched)
         let mut filtered_amplitude = vec![0.0; nb];
-        amplitudes_into(&self.filt, m, &mut filtered_amplitude);
+        amplitudes_into(&self.filt, m, &mut filtered_amplitude, blo..=bhi);
 
-        // Step 6: inverse FFT.
-        let mut residual = vec![0.0; m];
-        c2r.process_with_scratch(&mut self.filt, &mut residual, &mut self.scratch)
-            .map_err(|e| invalid("ifft", m as f64, format!("realfft: {e}")))?;
+        // Step 6: inverse FFT (its 1/m applied to the band's bins before it).
         let inv = 1.0 / m as f64;
-        residual.iter_mut().for_each(|v| *v *= inv);
+        self.filt[blo..=bhi].iter_mut().for_each(|v| *v *= inv);
+        let mut residual = crate::resources::zeroed(m);
+        fft.inverse(&mut self.filt, &mut residual).map_err(|e| invalid("ifft", m as f64, format!("realfft: {e}")))?;
         let peak_to_peak = peak_to_peak_of(&residual);
         let fi = ratio(peak_to_peak);
 
@@ -762,7 +791,7 @@ impl ResonanceResidual {
             r2c.process_with_scratch(&mut y, &mut spec, &mut scratch)
                 .map_err(|e| invalid("fft", l as f64, format!("realfft: {e}")))?;
             let mut amp = vec![0.0; nbt];
-            amplitudes_into(&spec, l, &mut amp);
+            amplitudes_into(&spec, l, &mut amp, 0..=nbt - 1);
             let tb = Bins { per_order: tsa_period_revs, nb: nbt };
             let wt = w / n_periods;
             let mut den = 0.0;
@@ -834,8 +863,6 @@ impl ResonanceResidual {
             comb_band_bins,
         };
         Ok(ResidualResult {
-            orders,
-            freq_hz,
             amplitude,
             filtered_amplitude,
             theta0: grid.theta0,
@@ -871,18 +898,40 @@ impl ResonanceResidual {
 fn period_means(x: &[f64], angle: &[f64], period: f64) -> Vec<f64> {
     let Some(&a0) = angle.first() else { return vec![] };
     let n_whole = ((angle[angle.len() - 1] - a0) / period).floor().max(0.0) as usize;
-    let mut sum = vec![0.0; n_whole];
-    let mut count = vec![0usize; n_whole];
+    let mut means = vec![f64::NAN; n_whole];
     let per_rad = 1.0 / period;
+    // the angle never decreases: each period's samples are one run (summed in a register)
+    let (mut g, mut sum, mut count) = (0usize, 0.0, 0usize);
     for (v, a) in x.iter().zip(angle) {
         // the angle does not fall below its first sample: truncation is the floor
-        let g = ((a - a0) * per_rad) as usize;
-        if g < n_whole {
-            sum[g] += v;
-            count[g] += 1;
+        let gi = ((a - a0) * per_rad) as usize;
+        if gi != g {
+            if g < n_whole && count > 0 {
+                means[g] = sum / count as f64;
+            }
+            (g, sum, count) = (gi, 0.0, 0);
         }
+        sum += v;
+        count += 1;
     }
-    sum.iter().zip(&count).map(|(s, &c)| if c > 0 { s / c as f64 } else { f64::NAN }).collect()
+    if g < n_whole && count > 0 {
+        means[g] = sum / count as f64;
+    }
+    means
+}
+
+/// The rows of a row-major `(full, cols)` array `x` without its first and last `trim` rows.
+fn trimmed_rows<'a>(
+    field: &str,
+    x: &'a [f64],
+    cols: usize,
+    full: usize,
+    trim: usize,
+) -> Result<&'a [f64], SignalError> {
+    if x.len() != cols * full {
+        return Err(SignalError::WrongLength { field: field.into(), expected: full, found: x.len() / cols });
+    }
+    Ok(&x[cols * trim..cols * (full - trim)])
 }
 
 /// `x` (of length `full`) without its first and last `trim` samples.

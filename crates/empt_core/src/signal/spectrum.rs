@@ -10,21 +10,22 @@ use realfft::num_complex::Complex64;
 use realfft::{RealFftPlanner, RealToComplex};
 use std::sync::Arc;
 
-/// 0-peak amplitudes of a half spectrum `spec` of a real record of length `n`.
-pub fn amplitudes_into(spec: &[Complex64], n: usize, out: &mut [f64]) {
+/// 0-peak amplitudes of the bins `bins` of a half spectrum `spec` of a real record of length
+/// `n`, into the same bins of `out` (the others are left as they are).
+pub fn amplitudes_into(spec: &[Complex64], n: usize, out: &mut [f64], bins: std::ops::RangeInclusive<usize>) {
     let scale = 2.0 / n as f64;
+    let (lo, hi) = (*bins.start(), *bins.end());
     // sqrt(re^2 + im^2), not `norm` (hypot, 6% of the whole pipeline): a spectrum of finite
-    // samples of magnitude below 1e150 cannot overflow the squares
-    for (o, x) in out.iter_mut().zip(spec) {
-        *o = x.re.mul_add(x.re, x.im * x.im).sqrt() * scale;
+    // samples of magnitude below 1e150 cannot overflow the squares. No `mul_add`: without FMA
+    // in the target it is a libm call per bin.
+    for (o, x) in out[lo..=hi].iter_mut().zip(&spec[lo..=hi]) {
+        *o = (x.re * x.re + x.im * x.im).sqrt() * scale;
     }
-    if let Some(first) = out.first_mut() {
-        *first *= 0.5;
+    if lo == 0 {
+        out[0] *= 0.5;
     }
-    if n % 2 == 0 && spec.len() == n / 2 + 1 {
-        if let Some(last) = out.last_mut() {
-            *last *= 0.5;
-        }
+    if n % 2 == 0 && spec.len() == n / 2 + 1 && hi == spec.len() - 1 {
+        out[hi] *= 0.5;
     }
 }
 
@@ -101,7 +102,7 @@ impl AmplitudeSpectrum {
         }
         let n = self.n;
         self.complex(x)?;
-        amplitudes_into(&self.spectrum, n, out);
+        amplitudes_into(&self.spectrum, n, out, 0..=self.spectrum.len() - 1);
         Ok(())
     }
 
