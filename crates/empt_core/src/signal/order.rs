@@ -565,7 +565,7 @@ fn lagrange_weights_lanes<const N: usize, const L: usize>(t: [f64; L]) -> [[f64;
 }
 
 /// Grid points interpolated together (lanes of [`lagrange_weights_lanes`]).
-const LANES: usize = 4;
+const LANES: usize = 8;
 
 /// [`interp_at`] at the `LANES` fractional indices `s`, each the same sum in the same order.
 #[inline(always)]
@@ -576,7 +576,11 @@ fn interp_lanes<const N: usize>(x: &[f64], s: [f64; LANES]) -> [f64; LANES] {
         (base[l], t[l]) = stencil_offset::<N>(x.len(), s[l]);
     }
     let w = lagrange_weights_lanes::<N, LANES>(t);
-    let xs: [&[f64; N]; LANES] = std::array::from_fn(|l| x[base[l]..base[l] + N].try_into().expect("stencil inside x"));
+    // (loops, not `array::from_fn`: that is a call that leaves the AVX2 build)
+    let mut xs: [&[f64; N]; LANES] = [&[0.0; N]; LANES];
+    for l in 0..LANES {
+        xs[l] = x[base[l]..base[l] + N].try_into().expect("stencil inside x");
+    }
     let mut acc = [0.0; LANES];
     for l in 0..LANES {
         acc[l] = xs[l][0] * w[0][l];
@@ -607,38 +611,44 @@ pub(crate) fn cubic_periodic(x: &[f64], s: f64) -> f64 {
 /// `x` (time samples of the record whose angle is `angle`) at the angles `theta0 + k dtheta`,
 /// one per entry of `out` (the time of each angle by inverse interpolation of `angle`).
 fn interpolate_onto(x: &[f64], angle: &[f64], theta0: f64, dtheta: f64, out: &mut [f64]) {
-    #[cfg(target_arch = "x86_64")]
-    if crate::dynamics::simd::Fma::detect().is_some() {
-        // SAFETY: the CPU has AVX2 and FMA (checked just above)
-        return unsafe { interpolate_onto_avx2(x, angle, theta0, dtheta, out) };
-    }
-    interpolate_onto_plain(x, angle, theta0, dtheta, out);
+    let avx2 = crate::dynamics::simd::Fma::detect().is_some();
+    // the dispatch is inside the closure: a closure does not inherit its caller's target features
+    for_grid_chunks(out, |k0, chunk| {
+        #[cfg(target_arch = "x86_64")]
+        if avx2 {
+            // SAFETY: the CPU has AVX2 and FMA (detected above)
+            return unsafe { interpolate_chunk_avx2(x, angle, theta0, dtheta, k0, chunk) };
+        }
+        let _ = avx2;
+        interpolate_chunk(x, angle, theta0, dtheta, k0, chunk);
+    });
 }
 
-/// [`interpolate_onto_plain`] compiled for AVX2 (the same operations: the same values).
+/// [`interpolate_chunk`] compiled for AVX2 (the same operations: the same values).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn interpolate_onto_avx2(x: &[f64], angle: &[f64], theta0: f64, dtheta: f64, out: &mut [f64]) {
-    interpolate_onto_plain(x, angle, theta0, dtheta, out);
+unsafe fn interpolate_chunk_avx2(x: &[f64], angle: &[f64], theta0: f64, dtheta: f64, k0: usize, chunk: &mut [f64]) {
+    interpolate_chunk(x, angle, theta0, dtheta, k0, chunk);
 }
 
+/// The grid points `k0..k0 + chunk.len()` of [`interpolate_onto`].
 #[inline(always)]
-fn interpolate_onto_plain(x: &[f64], angle: &[f64], theta0: f64, dtheta: f64, out: &mut [f64]) {
-    for_grid_chunks(out, |k0, chunk| {
-        let mut j = start_index(angle, theta0 + k0 as f64 * dtheta);
-        let mut blocks = chunk.chunks_exact_mut(LANES);
-        let mut k = k0;
-        for block in &mut blocks {
-            let s: [f64; LANES] =
-                std::array::from_fn(|l| time_of_angle(angle, theta0 + (k + l) as f64 * dtheta, &mut j));
-            block.copy_from_slice(&interp_lanes::<INTERP_POINTS>(x, s));
-            k += LANES;
+fn interpolate_chunk(x: &[f64], angle: &[f64], theta0: f64, dtheta: f64, k0: usize, chunk: &mut [f64]) {
+    let mut j = start_index(angle, theta0 + k0 as f64 * dtheta);
+    let mut blocks = chunk.chunks_exact_mut(LANES);
+    let mut k = k0;
+    for block in &mut blocks {
+        let mut s = [0.0; LANES];
+        for (l, sl) in s.iter_mut().enumerate() {
+            *sl = time_of_angle(angle, theta0 + (k + l) as f64 * dtheta, &mut j);
         }
-        for o in blocks.into_remainder() {
-            *o = interp_at::<INTERP_POINTS>(x, time_of_angle(angle, theta0 + k as f64 * dtheta, &mut j));
-            k += 1;
-        }
-    });
+        block.copy_from_slice(&interp_lanes::<INTERP_POINTS>(x, s));
+        k += LANES;
+    }
+    for o in blocks.into_remainder() {
+        *o = interp_at::<INTERP_POINTS>(x, time_of_angle(angle, theta0 + k as f64 * dtheta, &mut j));
+        k += 1;
+    }
 }
 
 /// Grid points per parallel chunk.

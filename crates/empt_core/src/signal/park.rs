@@ -204,13 +204,18 @@ pub(crate) fn park_component(
         Phases::Rows(r) => crate::signal::check_rows("current", r, 3, n)?,
     }
     check_len("out", out, n)?;
-    #[cfg(target_arch = "x86_64")]
-    if crate::dynamics::simd::Fma::detect().is_some() {
-        // SAFETY: the CPU has AVX2 and FMA (checked just above)
-        unsafe { park_component_avx2(phases, theta_m, pole_pairs, component, out) };
-        return Ok(());
-    }
-    park_component_plain(phases, theta_m, pole_pairs, component, out);
+    let avx2 = crate::dynamics::simd::Fma::detect().is_some();
+    // in parallel chunks (rayon), each dispatched inside its closure (a closure does not
+    // inherit its caller's target features)
+    crate::signal::order::for_grid_chunks(out, |i0, chunk| {
+        #[cfg(target_arch = "x86_64")]
+        if avx2 {
+            // SAFETY: the CPU has AVX2 and FMA (detected above)
+            return unsafe { park_chunk_avx2(phases, theta_m, pole_pairs, component, i0, chunk) };
+        }
+        let _ = avx2;
+        park_chunk(phases, theta_m, pole_pairs, component, i0, chunk);
+    });
     Ok(())
 }
 
@@ -221,44 +226,51 @@ pub(crate) enum Phases<'a> {
     Rows(&'a [f64]),
 }
 
-/// [`park_component_plain`] compiled for AVX2 (the same operations: the same values).
+/// [`park_chunk`] compiled for AVX2 (the same operations: the same values).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn park_component_avx2(
+unsafe fn park_chunk_avx2(
     phases: Phases<'_>,
     theta_m: &[f64],
     pole_pairs: f64,
     component: crate::signal::Component,
-    out: &mut [f64],
+    i0: usize,
+    chunk: &mut [f64],
 ) {
-    park_component_plain(phases, theta_m, pole_pairs, component, out);
+    park_chunk(phases, theta_m, pole_pairs, component, i0, chunk);
 }
 
 /// Lanes of the Park transform (samples transformed together).
 const LANES: usize = 4;
 
+/// The samples `i0..i0 + chunk.len()` of [`park_component`].
 #[inline(always)]
-fn park_component_plain(
+fn park_chunk(
     phases: Phases<'_>,
     theta_m: &[f64],
     pole_pairs: f64,
     component: crate::signal::Component,
-    out: &mut [f64],
+    i0: usize,
+    chunk: &mut [f64],
 ) {
     match phases {
-        Phases::Columns(a, b, c) => park_lanes(|i| (a[i], b[i], c[i]), theta_m, pole_pairs, component, out),
-        Phases::Rows(r) => park_lanes(|i| (r[3 * i], r[3 * i + 1], r[3 * i + 2]), theta_m, pole_pairs, component, out),
+        Phases::Columns(a, b, c) => park_lanes(|i| (a[i], b[i], c[i]), theta_m, pole_pairs, component, i0, chunk),
+        Phases::Rows(r) => {
+            park_lanes(|i| (r[3 * i], r[3 * i + 1], r[3 * i + 2]), theta_m, pole_pairs, component, i0, chunk);
+        }
     }
 }
 
-/// The component of the phases `abc(i)` at the angles `theta_m`, in parallel chunks of lanes.
+/// The component of the phases `abc(i)` at the angles `theta_m` for the samples of `chunk`,
+/// `LANES` at a time.
 #[inline(always)]
-fn park_lanes<F: Fn(usize) -> (f64, f64, f64) + Sync>(
+fn park_lanes<F: Fn(usize) -> (f64, f64, f64)>(
     abc: F,
     theta_m: &[f64],
     pole_pairs: f64,
     component: crate::signal::Component,
-    out: &mut [f64],
+    i0: usize,
+    chunk: &mut [f64],
 ) {
     use crate::signal::Component;
     let (s3, c3) = SHIFT.sin_cos();
@@ -275,22 +287,23 @@ fn park_lanes<F: Fn(usize) -> (f64, f64, f64) + Sync>(
         }
     };
     // sin and cos tracked along the slowly advancing angle
-    crate::signal::order::for_grid_chunks(out, |i0, chunk| {
-        let mut track = SinCosTrack::new();
-        let n = chunk.len();
-        let th = &theta_m[i0..i0 + n];
-        let whole = n - n % LANES;
-        for i in (0..whole).step_by(LANES) {
-            let phi: [f64; LANES] = std::array::from_fn(|l| pole_pairs * th[i + l]);
-            let (sa, ca) = track.at_lanes(phi);
-            for l in 0..LANES {
-                chunk[i + l] = one(abc(i0 + i + l), (sa[l], ca[l]));
-            }
+    let mut track = SinCosTrack::new();
+    let n = chunk.len();
+    let th = &theta_m[i0..i0 + n];
+    let whole = n - n % LANES;
+    for i in (0..whole).step_by(LANES) {
+        let mut phi = [0.0; LANES];
+        for l in 0..LANES {
+            phi[l] = pole_pairs * th[i + l];
         }
-        for i in whole..n {
-            chunk[i] = one(abc(i0 + i), track.at(pole_pairs * th[i]));
+        let (sa, ca) = track.at_lanes(phi);
+        for l in 0..LANES {
+            chunk[i + l] = one(abc(i0 + i + l), (sa[l], ca[l]));
         }
-    });
+    }
+    for i in whole..n {
+        chunk[i] = one(abc(i0 + i), track.at(pole_pairs * th[i]));
+    }
 }
 
 #[cfg(test)]
