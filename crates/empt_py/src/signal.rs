@@ -90,6 +90,19 @@ fn result_dict<'py>(py: Python<'py>, r: ResidualResult) -> PyResult<Bound<'py, P
 pub struct PyResonanceResidual {
     cfg: ResidualConfig,
     inner: std::sync::Mutex<sig::ResonanceResidual>,
+    /// the last run's copies of the current and the angle, reused: writing memory that is
+    /// already mapped costs a fraction of a fresh allocation's page faults
+    inputs: std::sync::Mutex<(Vec<f64>, Vec<f64>)>,
+}
+
+/// `src` into `buf`, reusing its memory when it is large enough.
+fn copy_into(buf: &mut Vec<f64>, src: &[f64]) {
+    if buf.capacity() < src.len() {
+        *buf = empt_core::resources::copied(src);
+    } else {
+        buf.clear();
+        buf.extend_from_slice(src);
+    }
 }
 
 #[pymethods]
@@ -147,7 +160,7 @@ impl PyResonanceResidual {
         // the Python result maps the residual back to time lazily (residual_to_time)
         cfg.map_to_time = false;
         let planner = sig::ResonanceResidual::new(cfg.clone()).map_err(to_py)?;
-        Ok(Self { cfg, inner: std::sync::Mutex::new(planner) })
+        Ok(Self { cfg, inner: std::sync::Mutex::new(planner), inputs: Default::default() })
     }
 
     /// Run on `current` ((n, 3) phase currents or (n, 2) dq) and the mechanical `angle` (rad).
@@ -160,22 +173,34 @@ impl PyResonanceResidual {
         // a C-contiguous (n, 3) or (n, 2) array is copied as one block and read by rows (the
         // pipeline's own copy: Python may run while it works); other layouts by columns
         let k = current.as_array().ncols();
-        // (`as_slice` also accepts a Fortran-ordered array, whose block holds the columns)
-        let rows = match current.as_slice() {
-            Ok(r) if current.as_array().is_standard_layout() && (k == 3 || k == 2) => {
-                Some(empt_core::resources::copied(r))
-            }
-            _ => None,
+        // the copies go to the buffers of the last run (or, if another thread holds them, new ones)
+        let mut held = self.inputs.try_lock().ok();
+        let mut fresh = (Vec::new(), Vec::new());
+        let (rows_buf, angle_buf) = match held.as_deref_mut() {
+            Some((r, a)) => (r, a),
+            None => (&mut fresh.0, &mut fresh.1),
         };
-        let cols = if rows.is_some() { Vec::new() } else { columns("current", &current, &[3, 2])? };
-        let angle = vec1("angle", &angle)?;
+        // (`as_slice` also accepts a Fortran-ordered array, whose block holds the columns)
+        let by_rows = match current.as_slice() {
+            Ok(r) if current.as_array().is_standard_layout() && (k == 3 || k == 2) => {
+                copy_into(rows_buf, r);
+                true
+            }
+            _ => false,
+        };
+        let cols = if by_rows { Vec::new() } else { columns("current", &current, &[3, 2])? };
+        copy_into(
+            angle_buf,
+            angle.as_slice().map_err(|_| invalid("angle", f64::NAN, "a C-contiguous 1-D float64 array"))?,
+        );
+        let (rows, angle) = (&*rows_buf, &*angle_buf);
         let (inner, cfg) = (&self.inner, &self.cfg);
         let res = py.detach(move || {
-            let cur = match (&rows, cols.as_slice()) {
-                (Some(r), _) if k == 3 => Current::AbcRows(r),
-                (Some(r), _) => Current::DqRows(r),
-                (None, [a, b, c]) => Current::Abc { a, b, c },
-                (None, [d, q]) => Current::Dq { d, q },
+            let cur = match (by_rows, cols.as_slice()) {
+                (true, _) if k == 3 => Current::AbcRows(rows),
+                (true, _) => Current::DqRows(rows),
+                (false, [a, b, c]) => Current::Abc { a, b, c },
+                (false, [d, q]) => Current::Dq { d, q },
                 // `columns` admits only 2 or 3 columns; an empty record is a typed error anyway.
                 _ => Current::Dq { d: &[], q: &[] },
             };
