@@ -487,21 +487,12 @@ const fn lagrange_denominators<const N: usize>() -> [f64; N] {
 #[inline]
 #[must_use]
 pub fn lagrange_weights<const N: usize>(t: f64) -> [f64; N] {
-    let c: [f64; N] = const { lagrange_denominators::<N>() };
-    let off = (N / 2 - 1) as f64;
-    let mut w = [0.0; N];
-    // w_j = c_j prod_{k<j}(t - x_k) prod_{k>j}(t - x_k)
-    let mut pre = 1.0;
-    for j in 0..N {
-        w[j] = pre;
-        pre *= t - (j as f64 - off);
+    let w = lagrange_weights_lanes::<N, 1>([t]);
+    let mut out = [0.0; N];
+    for (o, wj) in out.iter_mut().zip(&w) {
+        *o = wj[0];
     }
-    let mut suf = 1.0;
-    for j in (0..N).rev() {
-        w[j] *= suf * c[j];
-        suf *= t - (j as f64 - off);
-    }
-    w
+    out
 }
 
 /// 4-point Lagrange weights (cubic), kept for the periodic read-back of a residual.
@@ -539,7 +530,8 @@ pub(crate) fn interp_at<const N: usize>(x: &[f64], s: f64) -> f64 {
 }
 
 /// [`lagrange_weights`] at `L` offsets at once, lane by lane the same operations in the same
-/// order (so the same weights to the bit), in a form the compiler vectorises across lanes.
+/// order (so the same weights to the bit), in a form the compiler vectorises across lanes:
+/// `w_j = c_j prod_{k<j}(t - x_k) prod_{k>j}(t - x_k)` from prefix and suffix products.
 #[inline(always)]
 fn lagrange_weights_lanes<const N: usize, const L: usize>(t: [f64; L]) -> [[f64; L]; N] {
     let c: [f64; N] = const { lagrange_denominators::<N>() };

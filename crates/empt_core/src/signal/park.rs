@@ -40,8 +40,14 @@ impl SinCosTrack {
             *self = SinCosTrack { anchor: phi, s, c };
             return (s, c);
         }
-        // Horner in d^2 with the reciprocals as constants (a division per term would cost
-        // more than the `sin_cos` it replaces)
+        self.rotated(d)
+    }
+
+    /// `(sin, cos)` of the anchor plus `d` (`|d| <= REACH`): the angle-sum identities with the
+    /// Taylor series of `sin d` and `cos d`, Horner in `d^2` with the reciprocals as constants
+    /// (a division per term would cost more than the `sin_cos` it replaces).
+    #[inline(always)]
+    fn rotated(&self, d: f64) -> (f64, f64) {
         let d2 = d * d;
         let sd = d
             * (1.0
@@ -72,17 +78,7 @@ impl SinCosTrack {
             return (s, c);
         }
         for l in 0..L {
-            let (d, d2) = (d[l], d[l] * d[l]);
-            let sd = d
-                * (1.0
-                    - d2 * (1.0 / 6.0)
-                        * (1.0 - d2 * (1.0 / 20.0) * (1.0 - d2 * (1.0 / 42.0) * (1.0 - d2 * (1.0 / 72.0)))));
-            let cd = 1.0
-                - d2 * 0.5
-                    * (1.0
-                        - d2 * (1.0 / 12.0)
-                            * (1.0 - d2 * (1.0 / 30.0) * (1.0 - d2 * (1.0 / 56.0) * (1.0 - d2 * (1.0 / 90.0)))));
-            (s[l], c[l]) = (self.s * cd + self.c * sd, self.c * cd - self.s * sd);
+            (s[l], c[l]) = self.rotated(d[l]);
         }
         (s, c)
     }

@@ -471,8 +471,9 @@ pub struct ResonanceResidual {
     y: Vec<f64>,
     spec: Vec<Complex64>,
     filt: Vec<Complex64>,
-    /// the grid-length transforms (planned for the last grid length)
-    fft: Option<SplitRealFft>,
+    /// the grid-length transforms of the last two grid lengths (a sweep alternating two record
+    /// lengths re-plans neither), most recent last
+    ffts: Vec<SplitRealFft>,
 }
 
 impl ResonanceResidual {
@@ -490,7 +491,7 @@ impl ResonanceResidual {
             y: Vec::new(),
             spec: Vec::new(),
             filt: Vec::new(),
-            fft: None,
+            ffts: Vec::new(),
         })
     }
 
@@ -663,10 +664,19 @@ impl ResonanceResidual {
         let n_periods = m / period_len;
 
         // Step 3: FFT.
-        if self.fft.as_ref().is_none_or(|f| f.len() != m) {
-            self.fft = Some(SplitRealFft::new(&mut self.planner, m));
+        match self.ffts.iter().position(|f| f.len() == m) {
+            Some(i) => {
+                let f = self.ffts.remove(i);
+                self.ffts.push(f);
+            }
+            None => {
+                if self.ffts.len() == 2 {
+                    self.ffts.remove(0); // the least recently used
+                }
+                self.ffts.push(SplitRealFft::new(&mut self.planner, m));
+            }
         }
-        let fft = self.fft.as_mut().expect("planned just above");
+        let fft = self.ffts.last_mut().expect("planned just above");
         let nb = m / 2 + 1;
         self.spec.resize(nb, Complex64::new(0.0, 0.0));
         fft.forward(&self.y, &mut self.spec).map_err(|e| invalid("fft", m as f64, format!("realfft: {e}")))?;
