@@ -124,8 +124,9 @@ class ResonanceResidual:
                  comb_band_hz: Optional[tuple[float, float]] = ...,
                  encoder_counts_per_rev: Optional[int] = ..., **kwargs: Any) -> None: ...
     def run(self, *args: Any, **kwargs: Any) -> Dict[str, Any]:
-        """Result dict: fi, fi_existing, peak_to_peak, fault_amplitude, orders, freq_hz,
-        amplitude, filtered_amplitude, theta0, residual, mesh_amplitudes, sidebands,
+        """Result dict: fi, fi_existing, peak_to_peak, fault_amplitude, amplitude (bin k at
+        shaft order k / params["n_revs"]: ResidualResult.orders and .spectrum compute the axes
+        on first use), filtered_amplitude, theta0, residual, mesh_amplitudes, sidebands,
         band_sidebands, mesh_harmonics_used (list of 1-based harmonics in the (5.18) sum),
         coincidences (list of {bin, order, lines: ["mesh:2", "machine:21", "fault",
         "sideband:1:+3"]}), fi_tsa, peak_to_peak_tsa, residual_tsa, comb_statistic, comb_lines,
