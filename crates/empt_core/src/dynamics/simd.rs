@@ -9,10 +9,10 @@
 //! (`f64::mul_add`), so where both run their results are equal to the bit (tested below).
 
 #[cfg(target_arch = "x86_64")]
-pub(crate) use x86::{dense_product, Fma};
+pub(crate) use x86::{dense_product, dot_rows4, Fma};
 
 #[cfg(not(target_arch = "x86_64"))]
-pub(crate) use portable::{dense_product, Fma};
+pub(crate) use portable::{dense_product, dot_rows4, Fma};
 
 /// The largest row count of [`dense_product`].
 pub(crate) const MAX_ROWS: usize = 32;
@@ -20,7 +20,9 @@ pub(crate) const MAX_ROWS: usize = 32;
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     use super::MAX_ROWS;
-    use std::arch::x86_64::{_mm256_fmadd_pd, _mm256_loadu_pd, _mm256_set1_pd, _mm256_setzero_pd, _mm256_storeu_pd};
+    use std::arch::x86_64::{
+        __m256d, _mm256_fmadd_pd, _mm256_loadu_pd, _mm256_set1_pd, _mm256_setzero_pd, _mm256_storeu_pd,
+    };
 
     /// The CPU has AVX2 and FMA.
     #[derive(Debug, Clone, Copy)]
@@ -78,6 +80,44 @@ mod x86 {
         }
         out.copy_from_slice(&buf[..out.len()]);
     }
+    /// The dot products of four rows with `x` (each row at least `x.len()` long): per row four
+    /// lanes of fused multiply-adds over the 4-blocks in order, from zero, the lanes summed as
+    /// `(l0 + l1) + (l2 + l3)`, then the tail's products added one at a time. The four rows are
+    /// four independent chains (a single dot product waits on its own sum).
+    pub(crate) fn dot_rows4(_: Fma, rows: [&[f64]; 4], x: &[f64]) -> [f64; 4] {
+        let n = x.len();
+        assert!(rows.iter().all(|r| r.len() >= n));
+        // SAFETY: the token exists only on a CPU with AVX2 and FMA; the lengths are asserted
+        unsafe { dot_rows4_avx2(rows, x) }
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn dot_rows4_avx2(rows: [&[f64]; 4], x: &[f64]) -> [f64; 4] {
+        let n = x.len();
+        let full = n - n % 4;
+        let mut acc = [_mm256_setzero_pd(); 4];
+        let mut k = 0;
+        while k < full {
+            // SAFETY: k + 4 <= n <= every row's length (asserted by the caller)
+            let xv = unsafe { _mm256_loadu_pd(x.as_ptr().add(k)) };
+            for (a, r) in acc.iter_mut().zip(&rows) {
+                *a = _mm256_fmadd_pd(unsafe { _mm256_loadu_pd(r.as_ptr().add(k)) }, xv, *a);
+            }
+            k += 4;
+        }
+        let mut out = [0.0; 4];
+        for ((o, a), r) in out.iter_mut().zip(&acc).zip(&rows) {
+            let mut l = [0.0f64; 4];
+            // SAFETY: four lanes into four f64
+            unsafe { _mm256_storeu_pd(l.as_mut_ptr(), *a as __m256d) };
+            let mut s = (l[0] + l[1]) + (l[2] + l[3]);
+            for j in full..n {
+                s = r[j].mul_add(x[j], s);
+            }
+            *o = s;
+        }
+        out
+    }
 }
 
 /// The fallback: the same API and the same sums, one scalar fused multiply-add at a time.
@@ -109,6 +149,27 @@ mod portable {
         }
         out.copy_from_slice(&acc[..out.len()]);
     }
+    /// As the x86_64 `dot_rows4`, one scalar fused multiply-add at a time.
+    pub(crate) fn dot_rows4(_: Fma, rows: [&[f64]; 4], x: &[f64]) -> [f64; 4] {
+        let n = x.len();
+        assert!(rows.iter().all(|r| r.len() >= n));
+        let full = n - n % 4;
+        let mut out = [0.0; 4];
+        for (o, r) in out.iter_mut().zip(&rows) {
+            let mut l = [0.0f64; 4];
+            for (xc, rc) in x[..full].chunks_exact(4).zip(r[..full].chunks_exact(4)) {
+                for j in 0..4 {
+                    l[j] = rc[j].mul_add(xc[j], l[j]);
+                }
+            }
+            let mut s = (l[0] + l[1]) + (l[2] + l[3]);
+            for j in full..n {
+                s = r[j].mul_add(x[j], s);
+            }
+            *o = s;
+        }
+        out
+    }
 }
 
 #[cfg(all(test, target_arch = "x86_64"))]
@@ -125,6 +186,30 @@ mod tests {
             super::x86::dense_product(fma, rows, &m, &x, &mut a);
             super::portable::dense_product(token, rows, &m, &x, &mut b);
             assert!(a.iter().zip(&b).all(|(p, q)| p.to_bits() == q.to_bits()), "rows {rows}");
+        }
+    }
+
+    #[test]
+    fn portable_row_dots_equal_the_avx2_kernel_to_the_bit_and_the_exact_sums() {
+        let Some(fma) = super::x86::Fma::detect() else { return };
+        let token = super::portable::Fma(());
+        for n in [1, 3, 4, 7, 36, 45] {
+            // small integers: every sum is exact, whatever the order
+            let rows: Vec<Vec<f64>> =
+                (0..4).map(|r| (0..n + r).map(|i| ((i * 7 + r * 3) % 11) as f64 - 5.0).collect()).collect();
+            let x: Vec<f64> = (0..n).map(|j| ((j * 5) % 13) as f64 - 6.0).collect();
+            let refs = [&rows[0][..], &rows[1][..], &rows[2][..], &rows[3][..]];
+            let a = super::x86::dot_rows4(fma, refs, &x);
+            let b = super::portable::dot_rows4(token, refs, &x);
+            for r in 0..4 {
+                let exact: f64 = rows[r].iter().zip(&x).map(|(p, q)| p * q).sum();
+                assert_eq!(a[r], exact, "n {n} row {r}");
+                assert_eq!(a[r].to_bits(), b[r].to_bits(), "n {n} row {r}");
+            }
+            // and on inexact values, the two kernels still agree to the bit
+            let y: Vec<f64> = (0..n).map(|j| 1.0 / (j as f64 + 0.3)).collect();
+            let (a, b) = (super::x86::dot_rows4(fma, refs, &y), super::portable::dot_rows4(token, refs, &y));
+            assert!(a.iter().zip(&b).all(|(p, q)| p.to_bits() == q.to_bits()), "n {n}");
         }
     }
 }

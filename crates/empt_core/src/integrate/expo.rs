@@ -32,11 +32,11 @@
 use super::rk::Rk;
 use super::tableau::Dp5;
 use super::{lane_sum, largest_error, Projection, Stats, Stepper};
-use crate::dynamics::{Dynamics, Modes};
+use crate::dynamics::{simd, Dynamics, Modes};
 use crate::error::EmptError;
 use nalgebra::{Complex, DMatrix};
 use std::cell::RefCell;
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 use std::rc::Rc;
 
 type C64 = Complex<f64>;
@@ -89,114 +89,92 @@ struct Decomp {
     grid: Vec<(C64, C64, C64)>,
     /// the largest `|Im lambda|` (rad/s)
     max_freq: f64,
-    /// `P` by slot, row-major `n x slots`: a state's increment is
-    /// `sum_k re[i, k] Re dz_k + im[i, k] Im dz_k` for the complex modal increments `dz`
-    p_slot_re: Vec<f64>,
-    p_slot_im: Vec<f64>,
+    /// `P` by slot, row-major `n x 2 slots`, each row the real then the imaginary weights: a
+    /// state's increment is `sum_k re[i, k] Re dz_k + im[i, k] Im dz_k` for the complex modal
+    /// increments `dz`
+    p_slot: Vec<f64>,
     /// the rows `sum_j c_j P[j, :]` of the event functions met (keyed by their weights)
     rows: RefCell<RowCache>,
 }
 
-/// The complex modal coordinates of the last output sample (split into real and imaginary
-/// parts, one entry per slot), followed along the output grid, with the step's constants.
+/// The increments `dz = z - z0` of the complex modal coordinates from the step's start to the
+/// last output sample (real parts in `dz[..ns]`, imaginary parts in `dz[ns..]`, one entry per
+/// slot), followed along the output grid, with the step's constants.
 #[derive(Debug, Default)]
 struct SampleCache {
     step: u64,
     tau: f64,
-    zr: Vec<f64>,
-    zi: Vec<f64>,
-    /// the step's start
-    z0r: Vec<f64>,
-    z0i: Vec<f64>,
-    /// `z(s + dt) = e z(s) + c1 + c2 s`
+    dz: Vec<f64>,
+    /// `dz(s + dt) = e dz(s) + c1 + c2 s`
     er: Vec<f64>,
     ei: Vec<f64>,
     c1r: Vec<f64>,
     c1i: Vec<f64>,
     c2r: Vec<f64>,
     c2i: Vec<f64>,
-    /// `z - z0` of the last sample
-    dzr: Vec<f64>,
-    dzi: Vec<f64>,
+}
+
+/// `dz(s + dt) = e dz(s) + c1 + c2 s` for every slot (`dz` real parts then imaginary parts).
+/// The arrays are arguments (not fields of one struct) so that the compiler knows they do not
+/// overlap and vectorises the loop.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn advance_kernel(dz: &mut [f64], er: &[f64], ei: &[f64], c1r: &[f64], c1i: &[f64], c2r: &[f64], c2i: &[f64], sp: f64) {
+    let ns = er.len();
+    let (zr, zi) = dz.split_at_mut(ns);
+    let (zi, ei, c1r, c1i, c2r, c2i) = (&mut zi[..ns], &ei[..ns], &c1r[..ns], &c1i[..ns], &c2r[..ns], &c2i[..ns]);
+    let zr = &mut zr[..ns];
+    for k in 0..ns {
+        let (a, b) = (zr[k], zi[k]);
+        zr[k] = er[k] * a - ei[k] * b + c1r[k] + c2r[k] * sp;
+        zi[k] = er[k] * b + ei[k] * a + c1i[k] + c2i[k] * sp;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn advance_avx2(dz: &mut [f64], er: &[f64], ei: &[f64], c1r: &[f64], c1i: &[f64], c2r: &[f64], c2i: &[f64], sp: f64) {
+    advance_kernel(dz, er, ei, c1r, c1i, c2r, c2i, sp);
 }
 
 impl SampleCache {
     /// One output spacing on from the sample at `sp` (on CPUs with AVX2 and FMA in a variant
     /// compiled for them).
     fn advance(&mut self, sp: f64) {
+        let SampleCache { dz, er, ei, c1r, c1i, c2r, c2i, .. } = self;
         #[cfg(target_arch = "x86_64")]
-        if crate::dynamics::simd::Fma::detect().is_some() {
+        if simd::Fma::detect().is_some() {
             // SAFETY: the CPU has AVX2 and FMA (checked just above)
-            return unsafe { self.advance_avx2(sp) };
+            return unsafe { advance_avx2(dz, er, ei, c1r, c1i, c2r, c2i, sp) };
         }
-        self.advance_plain(sp);
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn advance_avx2(&mut self, sp: f64) {
-        self.advance_plain(sp);
-    }
-
-    #[inline(always)]
-    fn advance_plain(&mut self, sp: f64) {
-        let ns = self.zr.len();
-        let SampleCache { zr, zi, er, ei, c1r, c1i, c2r, c2i, .. } = self;
-        let (zr, zi) = (&mut zr[..ns], &mut zi[..ns]);
-        let (er, ei, c1r, c1i, c2r, c2i) = (&er[..ns], &ei[..ns], &c1r[..ns], &c1i[..ns], &c2r[..ns], &c2i[..ns]);
-        for k in 0..ns {
-            let (a, b) = (zr[k], zi[k]);
-            zr[k] = er[k] * a - ei[k] * b + c1r[k] + c2r[k] * sp;
-            zi[k] = er[k] * b + ei[k] * a + c1i[k] + c2i[k] * sp;
-        }
+        advance_kernel(dz, er, ei, c1r, c1i, c2r, c2i, sp);
     }
 
     /// The states `idx` of the sample into `out`: `y` (the step's start) plus the increments'
-    /// dot products with the rows of `P`.
-    fn project(&mut self, d: &Decomp, y: &[f64], idx: &[usize], out: &mut [f64]) {
-        #[cfg(target_arch = "x86_64")]
-        if crate::dynamics::simd::Fma::detect().is_some() {
-            // SAFETY: the CPU has AVX2 and FMA (checked just above)
-            return unsafe { self.project_avx2(d, y, idx, out) };
-        }
-        self.project_plain(d, y, idx, out);
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn project_avx2(&mut self, d: &Decomp, y: &[f64], idx: &[usize], out: &mut [f64]) {
-        self.project_plain(d, y, idx, out);
-    }
-
-    #[inline(always)]
-    fn project_plain(&mut self, d: &Decomp, y: &[f64], idx: &[usize], out: &mut [f64]) {
-        let ns = self.zr.len();
-        let SampleCache { zr, zi, z0r, z0i, dzr, dzi, .. } = self;
-        dzr.resize(ns, 0.0);
-        dzi.resize(ns, 0.0);
-        for k in 0..ns {
-            dzr[k] = zr[k] - z0r[k];
-            dzi[k] = zi[k] - z0i[k];
+    /// dot products with the rows of `P` (four rows at a time on CPUs with AVX2 and FMA).
+    fn project(&self, d: &Decomp, y: &[f64], idx: &[usize], out: &mut [f64]) {
+        let n2 = self.dz.len();
+        let dz = &self.dz[..];
+        let row = |i: usize| &d.p_slot[i * n2..(i + 1) * n2];
+        if let (Some(fma), Some(&last)) = (simd::Fma::detect(), idx.last()) {
+            let at = |k: usize| idx.get(k).copied().unwrap_or(last);
+            for k in (0..idx.len()).step_by(4) {
+                let v = simd::dot_rows4(fma, [row(at(k)), row(at(k + 1)), row(at(k + 2)), row(at(k + 3))], dz);
+                for (&i, vi) in idx[k..(k + 4).min(idx.len())].iter().zip(v) {
+                    out[i] = y[i] + vi;
+                }
+            }
+            return;
         }
         for &i in idx {
-            let (pr, pi) = (&d.p_slot_re[i * ns..(i + 1) * ns], &d.p_slot_im[i * ns..(i + 1) * ns]);
-            out[i] = y[i] + dot(pr, dzr) + dot(pi, dzi);
+            out[i] = y[i] + dot(row(i), dz);
         }
     }
 
     fn resize(&mut self, ns: usize) {
-        for v in [
-            &mut self.zr,
-            &mut self.zi,
-            &mut self.z0r,
-            &mut self.z0i,
-            &mut self.er,
-            &mut self.ei,
-            &mut self.c1r,
-            &mut self.c1i,
-            &mut self.c2r,
-            &mut self.c2i,
-        ] {
+        self.dz.resize(2 * ns, 0.0);
+        for v in [&mut self.er, &mut self.ei, &mut self.c1r, &mut self.c1i, &mut self.c2r, &mut self.c2i] {
             v.resize(ns, 0.0);
         }
     }
@@ -233,6 +211,8 @@ pub(super) struct Expo {
     samples: RefCell<SampleCache>,
     /// modal coordinates of a sample
     scratch: RefCell<Vec<f64>>,
+    /// the key of an event function's row, built for a lookup
+    key: RefCell<Vec<(usize, u64)>>,
     /// the modal coordinates at the last few event-function probes of the step `.0`
     probes: RefCell<Probes>,
     last_rejected: bool,
@@ -241,29 +221,25 @@ pub(super) struct Expo {
     changes: u64,
 }
 
-/// `out = M x` for a row-major `n x n` matrix (on CPUs with AVX2 and FMA in a variant compiled
-/// for them, detected at run time).
+/// `out = M x` for a row-major matrix of `x.len()` columns and `out.len()` rows: on CPUs with
+/// AVX2 and FMA four rows at a time in fused lanes ([`simd::dot_rows4`]), else one [`dot`] per
+/// row.
 fn matvec(m: &[f64], x: &[f64], out: &mut [f64]) {
-    #[cfg(target_arch = "x86_64")]
-    if crate::dynamics::simd::Fma::detect().is_some() {
-        // SAFETY: the CPU has AVX2 and FMA (checked just above)
-        return unsafe { matvec_avx2(m, x, out) };
-    }
-    matvec_plain(m, x, out);
-}
-
-#[inline(always)]
-fn matvec_plain(m: &[f64], x: &[f64], out: &mut [f64]) {
     let n = x.len();
-    for (i, o) in out.iter_mut().enumerate().take(n) {
+    let rows = out.len();
+    if let Some(fma) = simd::Fma::detect() {
+        let row = |i: usize| &m[i.min(rows - 1) * n..][..n];
+        for i in (0..rows).step_by(4) {
+            let v = simd::dot_rows4(fma, [row(i), row(i + 1), row(i + 2), row(i + 3)], x);
+            for (o, vi) in out[i..(i + 4).min(rows)].iter_mut().zip(v) {
+                *o = vi;
+            }
+        }
+        return;
+    }
+    for (i, o) in out.iter_mut().enumerate() {
         *o = dot(&m[i * n..(i + 1) * n], x);
     }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn matvec_avx2(m: &[f64], x: &[f64], out: &mut [f64]) {
-    matvec_plain(m, x, out);
 }
 
 /// A dot product in four interleaved sums (it vectorises).
@@ -280,29 +256,38 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
+/// `1 / (j + 2)!`: the Taylor coefficients of `phi2`.
+const PHI2_COEF: [f64; 14] = {
+    let mut c = [0.0; 14];
+    let (mut j, mut f) = (0, 2.0);
+    while j < 14 {
+        c[j] = 1.0 / f;
+        f *= (j + 3) as f64;
+        j += 1;
+    }
+    c
+};
+
 /// `(e^{lam tau}, tau phi1(lam tau), tau^2 phi2(lam tau))` by their series: for `|lam tau|`
-/// below [`SERIES_BELOW`], where the closed forms cancel. Terms to `z^k` with `k` such that
-/// `z^(k+1) / (k+1)!` is below 1e-16.
+/// below [`SERIES_BELOW`], where the closed forms cancel. `phi2 = sum z^j / (j + 2)!` by Horner
+/// to the term `z^K` whose successor is below 1e-16 of it, then `phi1 = 1 + z phi2` and
+/// `e = 1 + z phi1` (no cancellation for `|z| < 1`).
 #[inline]
 fn phis_series(lam: C64, tau: f64, z_abs: f64) -> (C64, C64, C64) {
     let z = lam * tau;
-    let terms = if z_abs < 0.01 {
-        6
+    let k = if z_abs < 0.01 {
+        5
     } else if z_abs < 0.1 {
-        9
+        8
     } else {
-        14
+        13
     };
-    // t_j = z^j / j!; phi1 = sum t_j / (j + 1), phi2 = sum t_j / ((j + 1)(j + 2))
-    let one = C64::new(1.0, 0.0);
-    let (mut t, mut e, mut p1, mut p2) = (one, one, C64::new(0.0, 0.0), C64::new(0.0, 0.0));
-    for j in 0..terms {
-        let jf = j as f64;
-        p1 += t * (1.0 / (jf + 1.0));
-        p2 += t * (1.0 / ((jf + 1.0) * (jf + 2.0)));
-        t = t * z * (1.0 / (jf + 1.0));
-        e += t;
+    let mut p2 = C64::new(PHI2_COEF[k], 0.0);
+    for &c in PHI2_COEF[..k].iter().rev() {
+        p2 = p2 * z + c;
     }
+    let p1 = z * p2 + 1.0;
+    let e = z * p1 + 1.0;
     (e, p1 * tau, p2 * (tau * tau))
 }
 
@@ -319,10 +304,36 @@ fn phis_from(inv: C64, tau: f64, e: C64) -> (C64, C64, C64) {
 #[inline]
 fn phis(s: &Slot, tau: f64) -> (C64, C64, C64) {
     let z_abs = s.lam_abs * tau;
+    if !s.pair {
+        // a real eigenvalue: real arithmetic (no sine and cosine of zero)
+        let (e, p1, p2) = phis_real(s.lam.re, s.inv.re, tau, z_abs);
+        return (C64::new(e, 0.0), C64::new(p1, 0.0), C64::new(p2, 0.0));
+    }
     if z_abs < SERIES_BELOW {
         phis_series(s.lam, tau, z_abs)
     } else {
         phis_from(s.inv, tau, (s.lam * tau).exp())
+    }
+}
+
+/// [`phis`] of a real eigenvalue `lam` (`inv = 1 / lam`): the same series and closed forms in
+/// real arithmetic.
+#[inline]
+fn phis_real(lam: f64, inv: f64, tau: f64, z_abs: f64) -> (f64, f64, f64) {
+    let z = lam * tau;
+    if z_abs < SERIES_BELOW {
+        let k = if z_abs < 0.01 { 5 } else { 8 };
+        let mut p2 = PHI2_COEF[k];
+        for &c in PHI2_COEF[..k].iter().rev() {
+            p2 = p2 * z + c;
+        }
+        let p1 = z * p2 + 1.0;
+        let e = z * p1 + 1.0;
+        (e, p1 * tau, p2 * (tau * tau))
+    } else {
+        let e = z.exp();
+        let p1 = (e - 1.0) * inv;
+        (e, p1, (p1 - tau) * inv)
     }
 }
 
@@ -574,17 +585,17 @@ fn decompose(j: &DMatrix<f64>, dt_out: f64) -> Option<Decomp> {
     let grid = slots.iter().map(|s| phis(s, dt_out)).collect();
     let max_freq = slots.iter().map(|s| s.lam.im.abs()).fold(0.0, f64::max);
     let ns = slots.len();
-    let (mut p_slot_re, mut p_slot_im) = (vec![0.0; n * ns], vec![0.0; n * ns]);
+    let mut p_slot = vec![0.0; n * 2 * ns];
     for i in 0..n {
         for (k, s) in slots.iter().enumerate() {
-            p_slot_re[i * ns + k] = p_rows[i * n + s.col];
+            p_slot[i * 2 * ns + k] = p_rows[i * n + s.col];
             if s.pair {
                 // w[col + 1] = -Im z
-                p_slot_im[i * ns + k] = -p_rows[i * n + s.col + 1];
+                p_slot[i * 2 * ns + ns + k] = -p_rows[i * n + s.col + 1];
             }
         }
     }
-    Some(Decomp { p: p_rows, pinv: pinv_rows, slots, grid, max_freq, p_slot_re, p_slot_im, rows: RefCell::default() })
+    Some(Decomp { p: p_rows, pinv: pinv_rows, slots, grid, max_freq, p_slot, rows: RefCell::default() })
 }
 
 impl Expo {
@@ -602,7 +613,7 @@ impl Expo {
         let rk = Rk::<Dp5>::new(n, h0, hmax, rtol, abs.clone(), rel.clone());
         Expo {
             n,
-            cache: HashMap::new(),
+            cache: HashMap::default(),
             cur: None,
             rk,
             given_up: false,
@@ -628,6 +639,7 @@ impl Expo {
             tmp: vec![0.0; n],
             samples: RefCell::new(SampleCache::default()),
             scratch: RefCell::new(vec![0.0; n]),
+            key: RefCell::new(vec![]),
             probes: RefCell::new((0, vec![])),
             last_rejected: false,
             rejected: 0,
@@ -685,22 +697,23 @@ impl Expo {
         let ns = d.slots.len();
         let mut c = self.samples.borrow_mut();
         let on_grid =
-            c.step == self.step_id && c.zr.len() == ns && (tau - c.tau - self.dt_out).abs() <= 1e-9 * self.dt_out;
+            c.step == self.step_id && c.er.len() == ns && (tau - c.tau - self.dt_out).abs() <= 1e-9 * self.dt_out;
         if on_grid {
             let sp = c.tau;
             c.advance(sp);
         } else {
-            // a new step: its first sample in closed form, and its constants
+            // a new step: its first sample in closed form, and its constants (for the
+            // increment: dz(s + dt) = e dz(s) + (e - 1) z0 + c1 + c2 s)
             c.resize(ns);
             let inv_h = 1.0 / self.h_used;
             for (k, s) in d.slots.iter().enumerate() {
                 let (g0, z0) = (d.get(s, &self.g0), d.get(s, &self.w0));
                 let slope = d.get(s, &self.dg) * inv_h;
                 let (e, p1, p2) = phis(s, tau);
-                let z = e * z0 + p1 * g0 + p2 * slope;
+                let dz = (e - 1.0) * z0 + p1 * g0 + p2 * slope;
                 let (ge, ga, gb) = d.grid[k];
-                let (c1, c2) = (ga * g0 + gb * slope, ga * slope);
-                (c.zr[k], c.zi[k], c.z0r[k], c.z0i[k]) = (z.re, z.im, z0.re, z0.im);
+                let (c1, c2) = ((ge - 1.0) * z0 + ga * g0 + gb * slope, ga * slope);
+                (c.dz[k], c.dz[ns + k]) = (dz.re, dz.im);
                 (c.er[k], c.ei[k], c.c1r[k], c.c1i[k], c.c2r[k], c.c2i[k]) = (ge.re, ge.im, c1.re, c1.im, c2.re, c2.im);
             }
             c.step = self.step_id;
@@ -862,22 +875,26 @@ impl Stepper for Expo {
             return self.rk.project(y, wts);
         };
         let n = self.n;
-        // the row sum_j c_j P[j, :], once per basis and combination
-        let key: Vec<(usize, u64)> = wts.iter().map(|&(j, c)| (j, c.to_bits())).collect();
-        let row = d
-            .rows
-            .borrow_mut()
-            .entry(key)
-            .or_insert_with(|| {
+        // the row sum_j c_j P[j, :], once per basis and combination (looked up without
+        // allocating: the key is built in a kept buffer)
+        let mut key = self.key.borrow_mut();
+        key.clear();
+        key.extend(wts.iter().map(|&(j, c)| (j, c.to_bits())));
+        let mut rows = d.rows.borrow_mut();
+        let row = match rows.get(key.as_slice()) {
+            Some(r) => r.clone(),
+            None => {
                 let mut row = vec![0.0; n];
                 for &(j, c) in wts {
                     for k in 0..n {
                         row[k] += c * d.p[j * n + k];
                     }
                 }
-                Rc::new(row)
-            })
-            .clone();
+                let row = Rc::new(row);
+                rows.insert(key.clone(), row.clone());
+                row
+            }
+        };
         let c0: f64 = wts.iter().map(|&(j, c)| c * y[j]).sum();
         let c = c0 - dot(&row, &self.w0);
         Projection::Modal(row, c)
@@ -1029,6 +1046,25 @@ mod tests {
             let b = phis_from(s.inv, tau, (lam * tau).exp());
             for (x, y) in [(a.0, b.0), (a.1, b.1), (a.2, b.2)] {
                 assert!((x - y).norm() <= 1e-13 * y.norm(), "{lam}: {x} vs {y}");
+            }
+        }
+    }
+
+    #[test]
+    fn real_phis_agree_with_the_complex_ones_on_both_sides_of_the_switch() {
+        for lam in [-3.0, -1e3, 2.5, -4e4] {
+            let s = Slot::new(0, false, C64::new(lam, 0.0));
+            for zt in [1e-5, 0.005, 0.05, 0.0999, 0.1, 0.5, 3.0] {
+                let tau = zt / lam.abs();
+                let c = if zt < SERIES_BELOW {
+                    phis_series(s.lam, tau, zt)
+                } else {
+                    phis_from(s.inv, tau, (s.lam * tau).exp())
+                };
+                let r = phis(&s, tau);
+                for (x, y) in [(r.0, c.0), (r.1, c.1), (r.2, c.2)] {
+                    assert!(x.im == 0.0 && (x.re - y.re).abs() <= 4.0 * f64::EPSILON * y.re.abs(), "{lam} {zt}: {x} vs {y}");
+                }
             }
         }
     }
