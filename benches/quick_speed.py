@@ -6,8 +6,9 @@ Reference: dopri5 at rtol 1e-10. Error: mesh-force RMS error over the force's pe
 the relative error of the generator i_q spectrum in 400-500 Hz, and the relative change of the
 resonance-residual FI (5.18) of `generator.i_abc` with `generator.encoder`. Every method runs
 once per round, the rounds interleaved; the minimum over the rounds is reported. The last
-table splits the exponential method's cost into the steps (fs = 1 kHz, one channel) and the
-output samples (the difference at 50 kHz).
+table splits the cost of a long run (the difference of 6 s and 1 s runs) into the steps (fs =
+1 kHz, one channel) and the output samples (the difference at 50 kHz), for the exponential
+method and for dopri5.
 """
 import argparse
 import time
@@ -63,22 +64,21 @@ def main(argv=None):
         eb = np.linalg.norm(band(r[CH[1]]) - b0) / np.linalg.norm(b0)
         dfi = abs(fi(m, r) - fi0) / abs(fi0)
         print(f"| {meth} {kw} | {w / D:.4f} | {D / w:.1f} | {e:.1e} | {eb:.1e} | {dfi:.1e} | {r.stats['steps']} |")
-    # the exponential method's cost: steps against output samples
-    split = {}
-    for label, fs, ch in [("steps only (1 kHz, generator.speed)", 1000.0, ["generator.speed"]),
-                          ("with 50 kHz i_abc + encoder", FS, ["generator.i_abc", "generator.encoder"])]:
-        w = {}
-        for d in (1.0, 6.0):
-            w[d] = min(_timed(lambda: empt.simulate(m, d, fs, method="exponential", rtol=1e-3, channels=ch,
-                                                    settle=0.0)) for _ in range(args.repeat))
-        split[label] = (w[6.0] - w[1.0]) / 5.0
+    # the cost of a long run, split into the steps and the output samples, for the exponential
+    # method and (for the samples' own cost on the same channels) dopri5
     print()
-    print("| exponential, rtol 1e-3 | ms per simulated s |")
-    print("|---|---|")
-    for label, v in split.items():
-        print(f"| {label} | {v * 1e3:.2f} |")
-    vals = list(split.values())
-    print(f"| the 50,000 output samples | {(vals[1] - vals[0]) * 1e3:.2f} |")
+    print("| rtol 1e-3, ms per simulated s | steps only (1 kHz, generator.speed) "
+          "| with 50 kHz i_abc + encoder | the 50,000 output samples |")
+    print("|---|---|---|---|")
+    for meth in ("exponential", "dopri5"):
+        split = []
+        for fs, ch in [(1000.0, ["generator.speed"]), (FS, ["generator.i_abc", "generator.encoder"])]:
+            w = {}
+            for d in (1.0, 6.0):
+                w[d] = min(_timed(lambda: empt.simulate(m, d, fs, method=meth, rtol=1e-3, channels=ch,
+                                                        settle=0.0)) for _ in range(args.repeat))
+            split.append((w[6.0] - w[1.0]) / 5.0)
+        print(f"| {meth} | {split[0] * 1e3:.2f} | {split[1] * 1e3:.2f} | {(split[1] - split[0]) * 1e3:.2f} |")
 
 
 def _timed(f):
