@@ -9,10 +9,10 @@
 //! (`f64::mul_add`), so where both run their results are equal to the bit (tested below).
 
 #[cfg(target_arch = "x86_64")]
-pub(crate) use x86::{dense_product, dot_rows4, Fma};
+pub(crate) use x86::{dense_product, dot_rows4, strided_product, Fma};
 
 #[cfg(not(target_arch = "x86_64"))]
-pub(crate) use portable::{dense_product, dot_rows4, Fma};
+pub(crate) use portable::{dense_product, dot_rows4, strided_product, Fma};
 
 /// The largest row count of [`dense_product`].
 pub(crate) const MAX_ROWS: usize = 32;
@@ -43,16 +43,40 @@ mod x86 {
     pub(crate) fn dense_product(_: Fma, rows: usize, m: &[f64], x: &[f64], out: &mut [f64]) {
         assert!(rows % 4 == 0 && rows <= MAX_ROWS && m.len() == rows * x.len() && out.len() <= rows);
         // SAFETY: the token exists only on a CPU with AVX2 and FMA; the lengths are asserted
+        unsafe { block(m.as_ptr(), rows, rows, x, out) }
+    }
+
+    /// `out = M x` for `M` column-major with leading dimension `ld` (a multiple of 4: column `j`
+    /// is `m[ld j .. ld (j + 1)]`) and `x.len()` columns; `out` takes the first `out.len() <= ld`
+    /// rows. Blocks of up to [`MAX_ROWS`] rows, each row a chain of fused multiply-adds over the
+    /// columns in order, from zero.
+    pub(crate) fn strided_product(_: Fma, ld: usize, m: &[f64], x: &[f64], out: &mut [f64]) {
+        assert!(ld % 4 == 0 && m.len() == ld * x.len() && out.len() <= ld);
+        let n_out = out.len();
+        for (b, chunk) in out.chunks_mut(MAX_ROWS).enumerate() {
+            let r0 = b * MAX_ROWS;
+            let rows = (ld - r0).min(MAX_ROWS).min((n_out - r0).div_ceil(4) * 4);
+            // SAFETY: the token exists only on a CPU with AVX2 and FMA; rows r0 .. r0 + rows of
+            // every column lie inside `m` (r0 + rows <= ld, asserted lengths)
+            unsafe { block(m.as_ptr().add(r0), ld, rows, x, chunk) }
+        }
+    }
+
+    /// The product of the `rows` rows (a multiple of 4, at most [`MAX_ROWS`]) from `p` of a
+    /// column-major matrix with column stride `stride`.
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn block(p: *const f64, stride: usize, rows: usize, x: &[f64], out: &mut [f64]) {
+        // SAFETY: as the callers assert
         unsafe {
             match rows {
-                4 => product::<1>(m, x, out),
-                8 => product::<2>(m, x, out),
-                12 => product::<3>(m, x, out),
-                16 => product::<4>(m, x, out),
-                20 => product::<5>(m, x, out),
-                24 => product::<6>(m, x, out),
-                28 => product::<7>(m, x, out),
-                _ => product::<8>(m, x, out),
+                4 => product::<1>(p, stride, x, out),
+                8 => product::<2>(p, stride, x, out),
+                12 => product::<3>(p, stride, x, out),
+                16 => product::<4>(p, stride, x, out),
+                20 => product::<5>(p, stride, x, out),
+                24 => product::<6>(p, stride, x, out),
+                28 => product::<7>(p, stride, x, out),
+                _ => product::<8>(p, stride, x, out),
             }
         }
     }
@@ -60,18 +84,18 @@ mod x86 {
     /// The product with `V` 4-wide vectors per column (`rows = 4 V`, fixed at compile time), so
     /// the accumulators stay in registers: per column one broadcast and `V` fused multiply-adds.
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn product<const V: usize>(m: &[f64], x: &[f64], out: &mut [f64]) {
-        debug_assert!(4 * V <= MAX_ROWS && m.len() == 4 * V * x.len() && out.len() <= 4 * V);
+    unsafe fn product<const V: usize>(m: *const f64, stride: usize, x: &[f64], out: &mut [f64]) {
+        debug_assert!(4 * V <= MAX_ROWS && out.len() <= 4 * V && 4 * V <= stride);
         let mut acc = [_mm256_setzero_pd(); V];
-        let mut p = m.as_ptr();
+        let mut p = m;
         for &xj in x {
             let xv = _mm256_set1_pd(xj);
             for (v, a) in acc.iter_mut().enumerate() {
-                // SAFETY: column j of `m` is m[4 V j .. 4 V (j + 1)], and m.len() = 4 V x.len()
-                // (asserted in `dense_product`)
+                // SAFETY: rows 4 v .. 4 v + 4 of column j start at m + stride j, inside the
+                // matrix (the callers assert its length)
                 *a = _mm256_fmadd_pd(unsafe { _mm256_loadu_pd(p.add(4 * v)) }, xv, *a);
             }
-            p = unsafe { p.add(4 * V) };
+            p = unsafe { p.add(stride) };
         }
         let mut buf = [0.0f64; MAX_ROWS];
         for (v, a) in acc.iter().enumerate() {
@@ -149,6 +173,18 @@ mod portable {
         }
         out.copy_from_slice(&acc[..out.len()]);
     }
+    /// As the x86_64 `strided_product`: `out = M x` for `M` column-major with leading dimension
+    /// `ld`, each row a chain of fused multiply-adds over the columns in order, from zero.
+    pub(crate) fn strided_product(_: Fma, ld: usize, m: &[f64], x: &[f64], out: &mut [f64]) {
+        assert!(ld % 4 == 0 && m.len() == ld * x.len() && out.len() <= ld);
+        out.fill(0.0);
+        for (col, &xj) in m.chunks_exact(ld).zip(x) {
+            for (o, &mij) in out.iter_mut().zip(col) {
+                *o = mij.mul_add(xj, *o);
+            }
+        }
+    }
+
     /// As the x86_64 `dot_rows4`, one scalar fused multiply-add at a time.
     pub(crate) fn dot_rows4(_: Fma, rows: [&[f64]; 4], x: &[f64]) -> [f64; 4] {
         let n = x.len();
@@ -186,6 +222,30 @@ mod tests {
             super::x86::dense_product(fma, rows, &m, &x, &mut a);
             super::portable::dense_product(token, rows, &m, &x, &mut b);
             assert!(a.iter().zip(&b).all(|(p, q)| p.to_bits() == q.to_bits()), "rows {rows}");
+        }
+    }
+
+    #[test]
+    fn portable_strided_product_equals_the_avx2_kernel_to_the_bit_and_the_exact_sums() {
+        let Some(fma) = super::x86::Fma::detect() else { return };
+        let token = super::portable::Fma(());
+        for (ld, rows) in [(4, 3), (36, 33), (36, 36), (68, 65), (32, 32), (40, 37)] {
+            let cols = rows;
+            // small integers: every sum is exact, whatever the order
+            let m: Vec<f64> = (0..ld * cols).map(|i| ((i * 7) % 11) as f64 - 5.0).collect();
+            let x: Vec<f64> = (0..cols).map(|j| ((j * 5) % 13) as f64 - 6.0).collect();
+            let (mut a, mut b) = (vec![0.0; rows], vec![0.0; rows]);
+            super::x86::strided_product(fma, ld, &m, &x, &mut a);
+            super::portable::strided_product(token, ld, &m, &x, &mut b);
+            for r in 0..rows {
+                let exact: f64 = (0..cols).map(|j| m[j * ld + r] * x[j]).sum();
+                assert_eq!(a[r], exact, "ld {ld} row {r}");
+                assert_eq!(a[r].to_bits(), b[r].to_bits(), "ld {ld} row {r}");
+            }
+            let y: Vec<f64> = (0..cols).map(|j| 1.0 / (j as f64 + 0.3)).collect();
+            super::x86::strided_product(fma, ld, &m, &y, &mut a);
+            super::portable::strided_product(token, ld, &m, &y, &mut b);
+            assert!(a.iter().zip(&b).all(|(p, q)| p.to_bits() == q.to_bits()), "ld {ld}");
         }
     }
 

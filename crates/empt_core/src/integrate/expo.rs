@@ -80,9 +80,9 @@ impl Slot {
 /// The real modal basis of one combination's Jacobian.
 #[derive(Debug)]
 struct Decomp {
-    /// `P` and `P^-1`, row-major
-    p: Vec<f64>,
-    pinv: Vec<f64>,
+    /// `P` and `P^-1`
+    p: Dense,
+    pinv: Dense,
     slots: Vec<Slot>,
     /// `(e^{lam dt}, dt phi1(lam dt), dt^2 phi2(lam dt))` per slot for the output spacing `dt`:
     /// a sample from the one before in three complex multiplies
@@ -221,24 +221,45 @@ pub(super) struct Expo {
     changes: u64,
 }
 
-/// `out = M x` for a row-major matrix of `x.len()` columns and `out.len()` rows: on CPUs with
-/// AVX2 and FMA four rows at a time in fused lanes ([`simd::dot_rows4`]), else one [`dot`] per
-/// row.
-fn matvec(m: &[f64], x: &[f64], out: &mut [f64]) {
-    let n = x.len();
-    let rows = out.len();
-    if let Some(fma) = simd::Fma::detect() {
-        let row = |i: usize| &m[i.min(rows - 1) * n..][..n];
-        for i in (0..rows).step_by(4) {
-            let v = simd::dot_rows4(fma, [row(i), row(i + 1), row(i + 2), row(i + 3)], x);
-            for (o, vi) in out[i..(i + 4).min(rows)].iter_mut().zip(v) {
-                *o = vi;
+/// A square matrix kept row-major (for its rows) and, for its products on CPUs with AVX2 and
+/// FMA, column-major with the rows padded to a multiple of four.
+#[derive(Debug)]
+struct Dense {
+    n: usize,
+    rows: Vec<f64>,
+    /// column `j` is `cols[ld j .. ld (j + 1)]`, zero below row `n`
+    cols: Vec<f64>,
+    ld: usize,
+}
+
+impl Dense {
+    fn new(n: usize, rows: Vec<f64>) -> Self {
+        let ld = n.div_ceil(4) * 4;
+        let mut cols = vec![0.0; ld * n];
+        for r in 0..n {
+            for c in 0..n {
+                cols[c * ld + r] = rows[r * n + c];
             }
         }
-        return;
+        Dense { n, rows, cols, ld }
     }
-    for (i, o) in out.iter_mut().enumerate() {
-        *o = dot(&m[i * n..(i + 1) * n], x);
+
+    /// Row `r`.
+    fn row(&self, r: usize) -> &[f64] {
+        &self.rows[r * self.n..(r + 1) * self.n]
+    }
+
+    /// `out = M x`: on CPUs with AVX2 and FMA by columns in fused lanes
+    /// ([`simd::strided_product`], each row a chain over the columns in order), else one
+    /// [`dot`] per row.
+    fn mul(&self, x: &[f64], out: &mut [f64]) {
+        let out = &mut out[..self.n];
+        if let Some(fma) = simd::Fma::detect() {
+            return simd::strided_product(fma, self.ld, &self.cols, &x[..self.n], out);
+        }
+        for (r, o) in out.iter_mut().enumerate() {
+            *o = dot(self.row(r), x);
+        }
     }
 }
 
@@ -358,7 +379,7 @@ impl Decomp {
 
     /// `out = P^-1 f - B w` (the remainder in modal coordinates).
     fn remainder(&self, f: &[f64], w: &[f64], out: &mut [f64]) {
-        matvec(&self.pinv, f, out);
+        self.pinv.mul(f, out);
         for s in &self.slots {
             let g = self.get(s, out) - s.lam * self.get(s, w);
             Self::set(s, g, out);
@@ -595,7 +616,7 @@ fn decompose(j: &DMatrix<f64>, dt_out: f64) -> Option<Decomp> {
             }
         }
     }
-    Some(Decomp { p: p_rows, pinv: pinv_rows, slots, grid, max_freq, p_slot, rows: RefCell::default() })
+    Some(Decomp { p: Dense::new(n, p_rows), pinv: Dense::new(n, pinv_rows), slots, grid, max_freq, p_slot, rows: RefCell::default() })
 }
 
 impl Expo {
@@ -756,7 +777,7 @@ impl Expo {
             dy.rhs(t, y, &mut self.f0);
             self.f0_valid = true;
         }
-        matvec(&d.pinv, y, &mut self.w0);
+        d.pinv.mul(y, &mut self.w0);
         d.remainder(&self.f0, &self.w0, &mut self.g0);
         // predictor (exponential Euler) and its end coefficients
         let mut ends = Vec::with_capacity(d.slots.len());
@@ -770,7 +791,7 @@ impl Expo {
         for i in 0..n {
             self.tmp[i] = self.wa[i] - self.w0[i];
         }
-        matvec(&d.p, &self.tmp, &mut self.ya);
+        d.p.mul(&self.tmp, &mut self.ya);
         for i in 0..n {
             self.ya[i] += y[i];
         }
@@ -787,7 +808,7 @@ impl Expo {
             Decomp::set(s, z, &mut self.w1);
             Decomp::set(s, z - d.get(s, &self.w0), &mut self.tmp);
         }
-        matvec(&d.p, &self.tmp, &mut self.ynew);
+        d.p.mul(&self.tmp, &mut self.ynew);
         for i in 0..n {
             self.ynew[i] += y[i];
         }
@@ -859,7 +880,7 @@ impl Stepper for Expo {
                 *wi = a - b;
             }
         });
-        matvec(&d.p, &w, out);
+        d.p.mul(&w, out);
         for (o, yi) in out.iter_mut().zip(y) {
             *o += yi;
         }
@@ -887,7 +908,7 @@ impl Stepper for Expo {
                 let mut row = vec![0.0; n];
                 for &(j, c) in wts {
                     for k in 0..n {
-                        row[k] += c * d.p[j * n + k];
+                        row[k] += c * d.p.row(j)[k];
                     }
                 }
                 let row = Rc::new(row);

@@ -6,9 +6,10 @@ use crate::dynamics::{Dynamics, EventFn, LinearEvent};
 
 /// An event function passed by a trial step, ready for the root finder.
 enum Located {
-    /// linear in the state: its dense-output coefficients ([`Stepper::project`]), and those
-    /// of its rate (the same weights on the speeds: the function's `q` are free DOFs)
-    Linear(LinearEvent, Projection, Projection),
+    /// linear in the state: its dense-output coefficients ([`Stepper::project`]); those of
+    /// its rate (the same weights on the speeds: the function's `q` are free DOFs) are
+    /// projected when first needed
+    Linear(LinearEvent, Projection),
     /// any other, with the state entries it reads
     General(EventFn, Vec<usize>),
 }
@@ -40,19 +41,17 @@ pub(super) fn earliest_root(
                 );
                 // the secant's root: the order to search them in
                 let est = if f1 > f0 { t + h * (-f0 / (f1 - f0)).clamp(0.0, 1.0) } else { t };
-                let nf = sys.n_free;
-                let rate: Vec<(usize, f64)> = lin.weights.iter().map(|&(j, c)| (nf + j, c)).collect();
-                let pr = stepper.project(y, &rate);
-                (est, Located::Linear(lin, p, pr))
+                (est, Located::Linear(lin, p))
             }
             None => (t + h, Located::General(*ev, dy.event_states(ev))),
         })
         .collect();
     located.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut t_root = t + h;
+    let mut rate = Vec::new();
     for (est, ev) in &located {
         let f = |tau: f64, dy: &mut Dynamics, ys: &mut Vec<f64>| match ev {
-            Located::Linear(lin, p, _) => lin.value(profile, tau, stepper.eval_projected(p, (tau - t) / h)),
+            Located::Linear(lin, p) => lin.value(profile, tau, stepper.eval_projected(p, (tau - t) / h)),
             Located::General(ev, idx) => {
                 // only the entries the event function reads are interpolated
                 stepper.interpolate_some(y, (tau - t) / h, idx, ys);
@@ -61,13 +60,34 @@ pub(super) fn earliest_root(
         };
         // only the earliest root cuts the step: a function still short of its boundary
         // there crosses later, and a later step finds it
-        if t_root < t + h && f(t_root, dy, ys) < 0.0 {
+        let v_root = if t_root < t + h { f(t_root, dy, ys) } else { f64::NAN };
+        if v_root < 0.0 {
             continue;
+        }
+        // the rate's coefficients (for Newton and the check below), projected only for the
+        // functions that reach their boundary by the root found so far
+        let rate_of = |lin: &LinearEvent, rate: &mut Vec<(usize, f64)>| {
+            rate.clear();
+            rate.extend(lin.weights.iter().map(|&(j, c)| (sys.n_free + j, c)));
+            stepper.project(y, rate)
+        };
+        let pr = match ev {
+            Located::Linear(lin, _) => Some(rate_of(lin, &mut rate)),
+            Located::General(..) => None,
+        };
+        // a function that reached its boundary less than the tolerance before the root found
+        // so far (the other planets of an in-phase stage switch together) has that root as
+        // its own: the cut is past its root by less than the tolerance, as a search returns it
+        if let (Located::Linear(lin, _), Some(pr), true) = (ev, &pr, v_root >= 0.0) {
+            let r = lin.rate(profile, t_root, stepper.eval_projected(pr, (t_root - t) / h));
+            if r > 0.0 && v_root < r * root_tol(t_root) {
+                continue;
+            }
         }
         // a linear function by Newton from the secant's root (its rate is known), checked as
         // the bracket would close; Illinois where that does not converge
-        let newton = match ev {
-            Located::Linear(lin, p, pr) => {
+        let newton = match (ev, &pr) {
+            (Located::Linear(lin, p), Some(pr)) => {
                 let g = |tau: f64| {
                     let th = (tau - t) / h;
                     (
@@ -77,7 +97,7 @@ pub(super) fn earliest_root(
                 };
                 newton(t, t_root, *est, g)
             }
-            Located::General(..) => None,
+            _ => None,
         };
         let found = match newton {
             Some(r) => Some(r),
