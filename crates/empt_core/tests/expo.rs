@@ -188,3 +188,27 @@ fn a_defective_basis_falls_back_to_dopri5() {
     assert!(err < 1e-5 * th0, "{err}");
     assert_eq!(out.method, "exponential");
 }
+
+/// The recorder follows the electrical angle's sine and cosine from sample to sample: its phase
+/// currents equal the inverse Park transform, with libm's `sin_cos`, of the recorded d/q
+/// currents at the recorded angle, for both methods.
+#[test]
+fn recorded_phase_currents_are_the_inverse_park_transform_of_the_recorded_dq_currents() {
+    let sys = common::build(&common::testbed_json(600.0, 12.1, Some(common::annulus_crack())));
+    let pp = sys.machines.iter().find(|m| m.name == "generator").expect("a generator").params.pole_pairs;
+    let chans = ["generator.i_abc", "generator.i_d", "generator.i_q", "generator.theta"];
+    for method in [Method::Dopri5, Method::Exponential] {
+        let out = run(&sys, method, 0.2, 50_000.0, 1e-6, &chans);
+        let (abc, id, iq, th) = (ch(&out, chans[0]), ch(&out, chans[1]), ch(&out, chans[2]), ch(&out, chans[3]));
+        assert_eq!(abc.len(), 3 * th.len());
+        let scale = iq.iter().chain(id).fold(0.0f64, |m, v| m.max(v.abs()));
+        let mut worst = 0.0f64;
+        for k in 0..th.len() {
+            let want = empt_core::signal::dq_to_abc_sample(id[k], iq[k], pp * th[k]);
+            for p in 0..3 {
+                worst = worst.max((abc[3 * k + p] - want[p]).abs());
+            }
+        }
+        assert!(worst <= 1e-13 * scale, "{method:?}: {worst:e} A of {scale:e} A");
+    }
+}

@@ -3,7 +3,7 @@
 
 use crate::dynamics::Dynamics;
 use crate::error::IntegrationError;
-use crate::signal::dq_to_abc_sample;
+use crate::signal::park::{dq_to_abc_at, SinCosTrack};
 use crate::system::{ElementKind, MachineDrive, System};
 use std::f64::consts::PI;
 
@@ -167,6 +167,9 @@ pub(super) struct Recorder<'s> {
     need_accel: bool,
     sys: &'s System,
     ydot: Vec<f64>,
+    /// per channel, the sine and cosine of the electrical angle followed from sample to sample
+    /// (phase currents of a PMSM: an exact `sin_cos` every few samples, Taylor steps between)
+    tracks: Vec<SinCosTrack>,
 }
 
 impl<'s> Recorder<'s> {
@@ -204,7 +207,8 @@ impl<'s> Recorder<'s> {
             out.push(Channel { name, width, data: Vec::with_capacity(n_out * width) });
         }
         let need_accel = chans.iter().any(|c| matches!(c.0, Ch::Accel(_)));
-        Ok(Recorder { chans, out, need_accel, sys, ydot: vec![0.0; sys.n_states] })
+        let tracks = chans.iter().map(|_| SinCosTrack::new()).collect();
+        Ok(Recorder { chans, out, need_accel, sys, ydot: vec![0.0; sys.n_states], tracks })
     }
 
     /// The state entries the recorded channels read, sorted (None: every one, for an
@@ -324,7 +328,11 @@ impl<'s> Recorder<'s> {
                         match ch {
                             Ch::Id(_) => data.push(i_d),
                             Ch::Iq(_) => data.push(i_q),
-                            _ => data.extend_from_slice(&dq_to_abc_sample(i_d, i_q, mach.params.pole_pairs * theta)),
+                            _ => data.extend_from_slice(&dq_to_abc_at(
+                                i_d,
+                                i_q,
+                                self.tracks[ci].at(mach.params.pole_pairs * theta),
+                            )),
                         }
                         continue;
                     }
@@ -338,7 +346,11 @@ impl<'s> Recorder<'s> {
                         Ch::Id(_) => data.push(ev.i_d),
                         Ch::Iq(_) => data.push(ev.i_q),
                         Ch::Iabc(_) => {
-                            data.extend_from_slice(&dq_to_abc_sample(ev.i_d, ev.i_q, mach.params.pole_pairs * theta))
+                            data.extend_from_slice(&dq_to_abc_at(
+                                ev.i_d,
+                                ev.i_q,
+                                self.tracks[ci].at(mach.params.pole_pairs * theta),
+                            ))
                         }
                         Ch::Vdq(_) => data.extend_from_slice(&[ev.v_d, ev.v_q]),
                         Ch::Vd(_) => data.push(ev.v_d),

@@ -106,7 +106,12 @@ fn abc_to_dq_at(abc: [f64; 3], (sa, ca): (f64, f64)) -> (f64, f64) {
 #[inline]
 #[must_use]
 pub fn dq_to_abc_sample(d: f64, q: f64, theta_e: f64) -> [f64; 3] {
-    let (sa, ca) = theta_e.sin_cos();
+    dq_to_abc_at(d, q, theta_e.sin_cos())
+}
+
+/// [`dq_to_abc_sample`] given `(sin, cos)` of the electrical angle.
+#[inline]
+pub(crate) fn dq_to_abc_at(d: f64, q: f64, (sa, ca): (f64, f64)) -> [f64; 3] {
     let (s3, c3) = SHIFT.sin_cos();
     let (cb, sb) = (ca * c3 + sa * s3, sa * c3 - ca * s3);
     let (cc, sc) = (ca * c3 - sa * s3, sa * c3 + ca * s3);
