@@ -1,3 +1,7 @@
+//! The exponential method alone on the cracked testbed, for profilers (`perf`, `valgrind
+//! --tool=callgrind`): `cargo run --release -p empt_core --example expo_profile -- FS DURATION
+//! REPEATS` (defaults 50000 6 3; `EMPT_METHOD=dopri5` for DOPRI5). Prints the wall time, the
+//! steps and a checksum of the recorded values.
 use empt_core::integrate::{simulate, Method, SimOptions};
 use empt_core::model::System;
 use empt_core::spec::ModelSpec;
@@ -13,11 +17,20 @@ fn main() {
     let fs: f64 = args.get(1).map(|s| s.parse().unwrap()).unwrap_or(50_000.0);
     let d: f64 = args.get(2).map(|s| s.parse().unwrap()).unwrap_or(6.0);
     let ch: Vec<String> = if fs > 10_000.0 { vec!["generator.i_abc".into(), "generator.encoder".into()] } else { vec!["generator.speed".into()] };
-    let opts = SimOptions { duration: d, fs, method: Method::Exponential, rtol: 1e-3, settle: 0.0, channels: Some(ch), ..Default::default() };
+    let method = match std::env::var("EMPT_METHOD").as_deref() {
+        Ok("dopri5") => Method::Dopri5,
+        _ => Method::Exponential,
+    };
+    let opts = SimOptions { duration: d, fs, method, rtol: 1e-3, settle: 0.0, channels: Some(ch), ..Default::default() };
     let reps: usize = args.get(3).map(|s| s.parse().unwrap()).unwrap_or(3);
     for _ in 0..reps {
         let t0 = std::time::Instant::now();
         let out = simulate(&sys, &opts, &mut |_| true).unwrap();
-        eprintln!("{:.1} ms steps {}", t0.elapsed().as_secs_f64() * 1e3, out.stats.steps);
+        // a checksum of every recorded value's bits: two builds that integrate the same way print
+        // the same one
+        let sum = out.channels.iter().flat_map(|c| c.data.iter()).fold(0u64, |h, v| {
+            (h ^ v.to_bits()).wrapping_mul(0x100_0000_01b3)
+        });
+        eprintln!("{:.1} ms steps {} checksum {sum:016x}", t0.elapsed().as_secs_f64() * 1e3, out.stats.steps);
     }
 }

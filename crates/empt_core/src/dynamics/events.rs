@@ -15,6 +15,11 @@ pub enum Crossing {
     Passed,
 }
 
+/// A fingerprint of a state's bits (to know a state met before again).
+fn state_key(y: &[f64]) -> u64 {
+    y.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, v| (h ^ v.to_bits()).wrapping_mul(0x100_0000_01b3))
+}
+
 impl Dynamics<'_> {
     /// Drop every switch-time prediction (the nominal acceleration jumped: a profile breakpoint).
     pub fn forget_predictions(&mut self) {
@@ -64,11 +69,17 @@ impl Dynamics<'_> {
     /// Set every mode from the state, taking at a boundary the mode the motion enters.
     pub fn set_modes(&mut self, t: f64, y: &[f64]) -> bool {
         let mut changed = false;
+        // the next switch time at the present rates, as [`Self::next_switch_time`] computes it
+        // from the same angles (asked for next, at the same state)
+        let mut next = f64::INFINITY;
         for s in 0..self.sys.switches.len() {
             if !self.sys.switches[s].active {
                 continue;
             }
             let (a, r) = self.switch_angle(s, t, y);
+            if r != 0.0 {
+                next = next.min(t + self.next_boundary(s, a, r.signum()).0 / r.abs());
+            }
             let nudge = r.signum() * ANGLE_TOL.max(r.abs() * EVENT_GROUP_TIME);
             let x = reduce(a + nudge);
             let seg = self.sys.switches[s].segment_of(x) as u16;
@@ -101,6 +112,7 @@ impl Dynamics<'_> {
             self.refresh_stiffness();
         }
         self.refresh_smooth(t, y);
+        self.next_switch = (t, state_key(y), next);
         changed
     }
 
@@ -110,6 +122,11 @@ impl Dynamics<'_> {
     /// boundary and the root finder has one function to search.
     #[must_use]
     pub fn next_switch_time(&self, t: f64, y: &[f64]) -> f64 {
+        let (t_set, key, next) = self.next_switch;
+        if t_set.to_bits() == t.to_bits() && key == state_key(y) {
+            // set_modes at this state found it already
+            return next;
+        }
         let (phi, w, _) = self.sys.profile.state(t);
         let mut best = f64::INFINITY;
         for s in 0..self.sys.switches.len() {
@@ -166,8 +183,21 @@ impl Dynamics<'_> {
 
     /// Classify where the event functions stand at the end of a trial step from (t0, y0) to
     /// (t1, y1) with the modes held; returns the worst case.
+    /// The functions it passed are kept for [`Self::last_passed`] (the root finder's list:
+    /// one scan serves both).
     pub fn check_step(&mut self, t0: f64, y0: &[f64], t1: f64, y1: &[f64]) -> Crossing {
-        self.scan_step(t0, y0, t1, y1, None)
+        let mut passed = std::mem::take(&mut self.passed);
+        passed.clear();
+        let c = self.scan_step(t0, y0, t1, y1, Some(&mut passed));
+        self.passed = passed;
+        c
+    }
+
+    /// The event functions the last [`Self::check_step`] passed beyond tolerance, each with the
+    /// boundary it passed (what [`Self::passed_events`] gives for the same step).
+    #[must_use]
+    pub fn last_passed(&self) -> &[EventFn] {
+        &self.passed
     }
 
     /// The event functions a trial step passed beyond tolerance, each with the boundary it

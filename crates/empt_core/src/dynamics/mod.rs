@@ -72,6 +72,10 @@ pub struct Dynamics<'a> {
     /// the least `t_near` of the active switches after the last complete scan (-inf: unknown);
     /// a step that ends well before it checks no switch
     near_min: f64,
+    /// the event functions the last `check_step` passed
+    passed: Vec<EventFn>,
+    /// the time, state fingerprint and next switch time of the last `set_modes`
+    next_switch: (f64, u64, f64),
     /// deflection rows flattened (element e: entries row_start[e]..row_start[e+1])
     row_start: Vec<usize>,
     row_dof: Vec<usize>,
@@ -106,6 +110,8 @@ impl<'a> Dynamics<'a> {
             force: vec![0.0; n],
             t_near: vec![f64::NAN; sys.switches.len()],
             near_min: f64::NEG_INFINITY,
+            passed: Vec::new(),
+            next_switch: (f64::NAN, 0, f64::INFINITY),
             row_start: std::iter::once(0)
                 .chain(sys.elements.iter().scan(0, |acc, e| {
                     *acc += e.row.len();

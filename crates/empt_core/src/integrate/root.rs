@@ -15,7 +15,7 @@ enum Located {
 }
 
 /// The earliest root in `(t, t + h]` of the event functions the last trial step from `(t, y)`
-/// passed, on its dense output; `t + h` (or later) if none is found before the step's end.
+/// passed (as `dy.check_step` of that step listed them), on its dense output; `t + h` (or later) if none is found before the step's end.
 /// `ys` is scratch of the state's length.
 pub(super) fn earliest_root(
     stepper: &dyn Stepper,
@@ -27,7 +27,8 @@ pub(super) fn earliest_root(
 ) -> f64 {
     let sys: &crate::system::System = dy.sys;
     let profile = &sys.profile;
-    let evs = dy.passed_events(t, y, t + h, stepper.y_new());
+    // the functions the step passed: the driver's check of this step listed them
+    let evs = dy.last_passed().to_vec();
     // Each event function on the step's dense output: a linear one (a mesh switch) as
     // one interpolated scalar, any other from the entries it reads.
     let mut located: Vec<(f64, Located)> = evs
