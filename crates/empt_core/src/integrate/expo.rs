@@ -89,8 +89,8 @@ struct Decomp {
     grid: Vec<(C64, C64, C64)>,
     /// the largest `|Im lambda|` (rad/s)
     max_freq: f64,
-    /// `P` by slot, row-major `n x 2 slots`, each row the real then the imaginary weights: a
-    /// state's increment is `sum_k re[i, k] Re dz_k + im[i, k] Im dz_k` for the complex modal
+    /// `P` by slot, row-major `n x 2 np` (`np` the slots padded to whole lanes of four, the
+    /// padding zero), each row the real then the imaginary weights: a state's increment is `sum_k re[i, k] Re dz_k + im[i, k] Im dz_k` for the complex modal
     /// increments `dz`
     p_slot: Vec<f64>,
     /// the rows `sum_j c_j P[j, :]` of the event functions met (keyed by their weights)
@@ -98,12 +98,16 @@ struct Decomp {
 }
 
 /// The increments `dz = z - z0` of the complex modal coordinates from the step's start to the
-/// last output sample (real parts in `dz[..ns]`, imaginary parts in `dz[ns..]`, one entry per
-/// slot), followed along the output grid, with the step's constants.
+/// last output sample (real parts in `dz[..np]`, imaginary parts in `dz[np..]`, one entry per
+/// slot, zero in the padding to `np`, the slot count rounded up to whole lanes of four),
+/// followed along the output grid, with the step's constants.
 #[derive(Debug, Default)]
 struct SampleCache {
     step: u64,
     tau: f64,
+    /// slots, and slots padded to whole lanes
+    ns: usize,
+    np: usize,
     dz: Vec<f64>,
     /// `dz(s + dt) = e dz(s) + c1 + c2 s`
     er: Vec<f64>,
@@ -136,6 +140,54 @@ fn advance_kernel(dz: &mut [f64], er: &[f64], ei: &[f64], c1r: &[f64], c1i: &[f6
 #[allow(clippy::too_many_arguments)]
 unsafe fn advance_avx2(dz: &mut [f64], er: &[f64], ei: &[f64], c1r: &[f64], c1i: &[f64], c2r: &[f64], c2i: &[f64], sp: f64) {
     advance_kernel(dz, er, ei, c1r, c1i, c2r, c2i, sp);
+}
+
+/// Slots rounded up to whole lanes of four.
+fn padded(ns: usize) -> usize {
+    ns.div_ceil(4) * 4
+}
+
+/// [`advance_kernel`] on whole lanes (`k = [er, ei, c1r, c1i, c2r, c2i]`, each `np` long, `dz`
+/// `2 np`) fused with the dot products of the new increments with four rows (each `2 np`): the
+/// increments stay in registers between the two.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn advance_dot4_avx2(dz: &mut [f64], k: [&[f64]; 6], sp: f64, rows: [&[f64]; 4]) -> [f64; 4] {
+    use std::arch::x86_64::{
+        _mm256_add_pd, _mm256_fmadd_pd, _mm256_fmsub_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_set1_pd,
+        _mm256_setzero_pd, _mm256_storeu_pd,
+    };
+    let np = k[0].len();
+    assert!(np % 4 == 0 && dz.len() == 2 * np && k.iter().all(|v| v.len() == np) && rows.iter().all(|r| r.len() == 2 * np));
+    let spv = _mm256_set1_pd(sp);
+    let mut acc = [_mm256_setzero_pd(); 4];
+    let (zp, kp) = (dz.as_mut_ptr(), k.map(|v| v.as_ptr()));
+    let rp = rows.map(|r| r.as_ptr());
+    for c in (0..np).step_by(4) {
+        // SAFETY: c + 4 <= np, and every array is np (dz and the rows 2 np) long (asserted)
+        unsafe {
+            let (zr, zi) = (_mm256_loadu_pd(zp.add(c)), _mm256_loadu_pd(zp.add(np + c)));
+            let (er, ei) = (_mm256_loadu_pd(kp[0].add(c)), _mm256_loadu_pd(kp[1].add(c)));
+            let (c1r, c1i) = (_mm256_loadu_pd(kp[2].add(c)), _mm256_loadu_pd(kp[3].add(c)));
+            let (c2r, c2i) = (_mm256_loadu_pd(kp[4].add(c)), _mm256_loadu_pd(kp[5].add(c)));
+            let nr = _mm256_fmadd_pd(c2r, spv, _mm256_add_pd(_mm256_fmsub_pd(er, zr, _mm256_mul_pd(ei, zi)), c1r));
+            let ni = _mm256_fmadd_pd(c2i, spv, _mm256_add_pd(_mm256_fmadd_pd(er, zi, _mm256_mul_pd(ei, zr)), c1i));
+            _mm256_storeu_pd(zp.add(c), nr);
+            _mm256_storeu_pd(zp.add(np + c), ni);
+            for (a, r) in acc.iter_mut().zip(&rp) {
+                *a = _mm256_fmadd_pd(_mm256_loadu_pd(r.add(c)), nr, *a);
+                *a = _mm256_fmadd_pd(_mm256_loadu_pd(r.add(np + c)), ni, *a);
+            }
+        }
+    }
+    let mut out = [0.0; 4];
+    for (o, a) in out.iter_mut().zip(&acc) {
+        let mut l = [0.0f64; 4];
+        // SAFETY: four lanes into four f64
+        unsafe { _mm256_storeu_pd(l.as_mut_ptr(), *a) };
+        *o = (l[0] + l[1]) + (l[2] + l[3]);
+    }
+    out
 }
 
 impl SampleCache {
@@ -172,11 +224,36 @@ impl SampleCache {
         }
     }
 
+    /// Room for `ns` slots, the padding zeroed.
     fn resize(&mut self, ns: usize) {
-        self.dz.resize(2 * ns, 0.0);
+        let np = padded(ns);
+        (self.ns, self.np) = (ns, np);
+        self.dz.resize(2 * np, 0.0);
         for v in [&mut self.er, &mut self.ei, &mut self.c1r, &mut self.c1i, &mut self.c2r, &mut self.c2i] {
-            v.resize(ns, 0.0);
+            v.resize(np, 0.0);
+            v[ns..].fill(0.0);
         }
+        self.dz[ns..np].fill(0.0);
+        self.dz[np + ns..].fill(0.0);
+    }
+
+    /// [`Self::advance`] then [`Self::project`] in one pass over the slots (on CPUs with AVX2
+    /// and FMA, for at most four states; false, doing nothing, otherwise).
+    fn advance_project(&mut self, d: &Decomp, sp: f64, y: &[f64], idx: &[usize], out: &mut [f64]) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if let (Some(_), Some(&last), true) = (simd::Fma::detect(), idx.last(), idx.len() <= 4) {
+            let n2 = 2 * self.np;
+            let row = |k: usize| &d.p_slot[idx.get(k).copied().unwrap_or(last) * n2..][..n2];
+            let SampleCache { dz, er, ei, c1r, c1i, c2r, c2i, .. } = self;
+            // SAFETY: the CPU has AVX2 and FMA (checked just above)
+            let v = unsafe { advance_dot4_avx2(dz, [er, ei, c1r, c1i, c2r, c2i], sp, [row(0), row(1), row(2), row(3)]) };
+            for (&i, vi) in idx.iter().zip(v) {
+                out[i] = y[i] + vi;
+            }
+            return true;
+        }
+        let _ = (d, sp, y, idx, out);
+        false
     }
 }
 
@@ -605,14 +682,14 @@ fn decompose(j: &DMatrix<f64>, dt_out: f64) -> Option<Decomp> {
         (0..n).flat_map(|r| (0..n).map(move |c| (r, c))).map(|(r, c)| pinv[(r, c)] / d[c]).collect();
     let grid = slots.iter().map(|s| phis(s, dt_out)).collect();
     let max_freq = slots.iter().map(|s| s.lam.im.abs()).fold(0.0, f64::max);
-    let ns = slots.len();
-    let mut p_slot = vec![0.0; n * 2 * ns];
+    let np = padded(slots.len());
+    let mut p_slot = vec![0.0; n * 2 * np];
     for i in 0..n {
         for (k, s) in slots.iter().enumerate() {
-            p_slot[i * 2 * ns + k] = p_rows[i * n + s.col];
+            p_slot[i * 2 * np + k] = p_rows[i * n + s.col];
             if s.pair {
                 // w[col + 1] = -Im z
-                p_slot[i * 2 * ns + ns + k] = -p_rows[i * n + s.col + 1];
+                p_slot[i * 2 * np + np + k] = -p_rows[i * n + s.col + 1];
             }
         }
     }
@@ -718,9 +795,13 @@ impl Expo {
         let ns = d.slots.len();
         let mut c = self.samples.borrow_mut();
         let on_grid =
-            c.step == self.step_id && c.er.len() == ns && (tau - c.tau - self.dt_out).abs() <= 1e-9 * self.dt_out;
+            c.step == self.step_id && c.ns == ns && (tau - c.tau - self.dt_out).abs() <= 1e-9 * self.dt_out;
         if on_grid {
             let sp = c.tau;
+            c.tau = tau;
+            if c.advance_project(d, sp, y, idx, out) {
+                return;
+            }
             c.advance(sp);
         } else {
             // a new step: its first sample in closed form, and its constants (for the
@@ -734,7 +815,8 @@ impl Expo {
                 let dz = (e - 1.0) * z0 + p1 * g0 + p2 * slope;
                 let (ge, ga, gb) = d.grid[k];
                 let (c1, c2) = ((ge - 1.0) * z0 + ga * g0 + gb * slope, ga * slope);
-                (c.dz[k], c.dz[ns + k]) = (dz.re, dz.im);
+                let np = c.np;
+                (c.dz[k], c.dz[np + k]) = (dz.re, dz.im);
                 (c.er[k], c.ei[k], c.c1r[k], c.c1i[k], c.c2r[k], c.c2i[k]) = (ge.re, ge.im, c1.re, c1.im, c2.re, c2.im);
             }
             c.step = self.step_id;
@@ -1087,6 +1169,33 @@ mod tests {
                     assert!(x.im == 0.0 && (x.re - y.re).abs() <= 4.0 * f64::EPSILON * y.re.abs(), "{lam} {zt}: {x} vs {y}");
                 }
             }
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_fused_output_kernel_matches_the_advance_and_the_dot_products() {
+        if simd::Fma::detect().is_none() {
+            return;
+        }
+        let np = padded(21);
+        let val = |i: usize, s: f64| ((i * 7919 + 13) % 1009) as f64 / 1009.0 * s - 0.5 * s;
+        let k: Vec<Vec<f64>> = (0..6).map(|j| (0..np).map(|i| val(i + 31 * j, if j < 2 { 1.0 } else { 1e-3 })).collect()).collect();
+        let rows: Vec<Vec<f64>> = (0..4).map(|r| (0..2 * np).map(|i| val(i + 101 * r, 2.0)).collect()).collect();
+        let dz0: Vec<f64> = (0..2 * np).map(|i| val(i + 7, 1e-2)).collect();
+        let sp = 3.7e-4;
+        let (mut a, mut b) = (dz0.clone(), dz0.clone());
+        let kr = [&k[0][..], &k[1][..], &k[2][..], &k[3][..], &k[4][..], &k[5][..]];
+        // SAFETY: the CPU has AVX2 and FMA (checked above)
+        let v = unsafe { advance_dot4_avx2(&mut a, kr, sp, [&rows[0][..], &rows[1][..], &rows[2][..], &rows[3][..]]) };
+        advance_kernel(&mut b, &k[0], &k[1], &k[2], &k[3], &k[4], &k[5], sp);
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() <= 4.0 * f64::EPSILON * y.abs().max(1e-2), "{x} vs {y}");
+        }
+        for r in 0..4 {
+            let want: f64 = rows[r].iter().zip(&b).map(|(p, q)| p * q).sum();
+            let scale: f64 = rows[r].iter().zip(&b).map(|(p, q)| (p * q).abs()).sum();
+            assert!((v[r] - want).abs() <= 1e-14 * scale, "row {r}: {} vs {want}", v[r]);
         }
     }
 }
