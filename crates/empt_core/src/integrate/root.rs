@@ -6,10 +6,10 @@ use crate::dynamics::{Dynamics, EventFn, LinearEvent};
 
 /// An event function passed by a trial step, ready for the root finder.
 enum Located {
-    /// linear in the state: its dense-output coefficients ([`Stepper::project`]); those of
-    /// its rate (the same weights on the speeds: the function's `q` are free DOFs) are
-    /// projected when first needed
-    Linear(LinearEvent, Projection),
+    /// linear in the state: its dense-output coefficients ([`Stepper::project`]) and its values
+    /// at the step's ends; those of its rate (the same weights on the speeds: the function's
+    /// `q` are free DOFs) are projected when first needed
+    Linear(LinearEvent, Projection, [f64; 2]),
     /// any other, with the state entries it reads
     General(EventFn, Vec<usize>),
 }
@@ -42,7 +42,7 @@ pub(super) fn earliest_root(
                 );
                 // the secant's root: the order to search them in
                 let est = if f1 > f0 { t + h * (-f0 / (f1 - f0)).clamp(0.0, 1.0) } else { t };
-                (est, Located::Linear(lin, p))
+                (est, Located::Linear(lin, p, [f0, f1]))
             }
             None => (t + h, Located::General(*ev, dy.event_states(ev))),
         })
@@ -52,7 +52,7 @@ pub(super) fn earliest_root(
     let mut rate = Vec::new();
     for (est, ev) in &located {
         let f = |tau: f64, dy: &mut Dynamics, ys: &mut Vec<f64>| match ev {
-            Located::Linear(lin, p) => lin.value(profile, tau, stepper.eval_projected(p, (tau - t) / h)),
+            Located::Linear(lin, p, _) => lin.value(profile, tau, stepper.eval_projected(p, (tau - t) / h)),
             Located::General(ev, idx) => {
                 // only the entries the event function reads are interpolated
                 stepper.interpolate_some(y, (tau - t) / h, idx, ys);
@@ -73,13 +73,13 @@ pub(super) fn earliest_root(
             stepper.project(y, rate)
         };
         let pr = match ev {
-            Located::Linear(lin, _) => Some(rate_of(lin, &mut rate)),
+            Located::Linear(lin, ..) => Some(rate_of(lin, &mut rate)),
             Located::General(..) => None,
         };
         // a function that reached its boundary less than the tolerance before the root found
         // so far (the other planets of an in-phase stage switch together) has that root as
         // its own: the cut is past its root by less than the tolerance, as a search returns it
-        if let (Located::Linear(lin, _), Some(pr), true) = (ev, &pr, v_root >= 0.0) {
+        if let (Located::Linear(lin, ..), Some(pr), true) = (ev, &pr, v_root >= 0.0) {
             let r = lin.rate(profile, t_root, stepper.eval_projected(pr, (t_root - t) / h));
             if r > 0.0 && v_root < r * root_tol(t_root) {
                 continue;
@@ -88,7 +88,7 @@ pub(super) fn earliest_root(
         // a linear function by Newton from the secant's root (its rate is known), checked as
         // the bracket would close; Illinois where that does not converge
         let newton = match (ev, &pr) {
-            (Located::Linear(lin, p), Some(pr)) => {
+            (Located::Linear(lin, p, [f0, f1]), Some(pr)) => {
                 let g = |tau: f64| {
                     let th = (tau - t) / h;
                     (
@@ -96,7 +96,11 @@ pub(super) fn earliest_root(
                         lin.rate(profile, tau, stepper.eval_projected(pr, th)),
                     )
                 };
-                newton(t, t_root, *est, g)
+                // start from the root of the cubic through the ends' values and rates (the
+                // ends are known to the stepper: no probe), closer than the secant's
+                let r = [lin.rate(profile, t, stepper.eval_projected(pr, 0.0)), lin.rate(profile, t + h, stepper.eval_projected(pr, 1.0))];
+                let x0 = hermite_root(*f0, *f1, h * r[0], h * r[1], (*est - t) / h).map_or(*est, |s| t + h * s);
+                newton(t, t_root, x0, g)
             }
             _ => None,
         };
@@ -109,6 +113,32 @@ pub(super) fn earliest_root(
         }
     }
     t_root
+}
+
+/// The root in `[0, 1]` near `s0` of the cubic with values `f0`, `f1` and slopes `d0`, `d1` at
+/// 0 and 1 (Newton from `s0`, at most eight iterations; None if it leaves the interval or the
+/// slope vanishes).
+fn hermite_root(f0: f64, f1: f64, d0: f64, d1: f64, s0: f64) -> Option<f64> {
+    // p(s) = f0 + d0 s + c2 s^2 + c3 s^3
+    let c2 = 3.0 * (f1 - f0) - 2.0 * d0 - d1;
+    let c3 = 2.0 * (f0 - f1) + d0 + d1;
+    let mut s = s0;
+    for _ in 0..8 {
+        let v = f0 + s * (d0 + s * (c2 + s * c3));
+        let dv = d0 + s * (2.0 * c2 + s * 3.0 * c3);
+        if !(dv > 0.0) {
+            return None;
+        }
+        let ds = v / dv;
+        s -= ds;
+        if !(0.0..=1.0).contains(&s) {
+            return None;
+        }
+        if ds.abs() <= 1e-15 {
+            break;
+        }
+    }
+    Some(s)
 }
 
 /// The time tolerance of a root at `b`: to rounding (see [`illinois`]).
@@ -202,4 +232,24 @@ where
     }
     // the far side of the bracket: the event is reached at the end of the redone step
     Some(b)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::hermite_root;
+
+    #[test]
+    fn the_hermite_start_is_the_root_of_the_cubic_through_the_ends() {
+        // p(s) = (s - 0.3)(1 + s + s^2): values and slopes at the ends, root 0.3
+        let p = |s: f64| (s - 0.3) * (1.0 + s + s * s);
+        let dp = |s: f64| (1.0 + s + s * s) + (s - 0.3) * (1.0 + 2.0 * s);
+        let r = hermite_root(p(0.0), p(1.0), dp(0.0), dp(1.0), 0.5).expect("a root");
+        assert!((r - 0.3).abs() <= 1e-15, "{r}");
+        // a straight line: exact from any start
+        let r = hermite_root(-0.25, 0.75, 1.0, 1.0, 0.9).expect("a root");
+        assert!((r - 0.25).abs() <= 1e-16, "{r}");
+        // no root inside, or a falling function: none
+        assert!(hermite_root(0.5, 1.5, 1.0, 1.0, 0.5).is_none());
+        assert!(hermite_root(0.5, -0.5, -1.0, -1.0, 0.5).is_none());
+    }
 }
