@@ -163,15 +163,9 @@ mod portable {
 
     /// As the x86_64 `dense_product`: `out = M x`, each row a chain of fused multiply-adds over
     /// the columns in order, from zero.
-    pub(crate) fn dense_product(_: Fma, rows: usize, m: &[f64], x: &[f64], out: &mut [f64]) {
+    pub(crate) fn dense_product(fma: Fma, rows: usize, m: &[f64], x: &[f64], out: &mut [f64]) {
         assert!(rows % 4 == 0 && rows <= MAX_ROWS && m.len() == rows * x.len() && out.len() <= rows);
-        let mut acc = [0.0f64; MAX_ROWS];
-        for (col, &xj) in m.chunks_exact(rows).zip(x) {
-            for (a, &mij) in acc.iter_mut().zip(col) {
-                *a = mij.mul_add(xj, *a);
-            }
-        }
-        out.copy_from_slice(&acc[..out.len()]);
+        strided_product(fma, rows, m, x, out);
     }
     /// As the x86_64 `strided_product`: `out = M x` for `M` column-major with leading dimension
     /// `ld`, each row a chain of fused multiply-adds over the columns in order, from zero.

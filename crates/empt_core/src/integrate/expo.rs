@@ -402,36 +402,13 @@ fn phis_from(inv: C64, tau: f64, e: C64) -> (C64, C64, C64) {
 #[inline]
 fn phis(s: &Slot, tau: f64) -> (C64, C64, C64) {
     let z_abs = s.lam_abs * tau;
-    if !s.pair {
-        // a real eigenvalue: real arithmetic (no sine and cosine of zero)
-        let (e, p1, p2) = phis_real(s.lam.re, s.inv.re, tau, z_abs);
-        return (C64::new(e, 0.0), C64::new(p1, 0.0), C64::new(p2, 0.0));
-    }
     if z_abs < SERIES_BELOW {
         phis_series(s.lam, tau, z_abs)
+    } else if !s.pair {
+        // a real eigenvalue: a real exponential (no sine and cosine of zero)
+        phis_from(s.inv, tau, C64::new((s.lam.re * tau).exp(), 0.0))
     } else {
         phis_from(s.inv, tau, (s.lam * tau).exp())
-    }
-}
-
-/// [`phis`] of a real eigenvalue `lam` (`inv = 1 / lam`): the same series and closed forms in
-/// real arithmetic.
-#[inline]
-fn phis_real(lam: f64, inv: f64, tau: f64, z_abs: f64) -> (f64, f64, f64) {
-    let z = lam * tau;
-    if z_abs < SERIES_BELOW {
-        let k = if z_abs < 0.01 { 5 } else { 8 };
-        let mut p2 = PHI2_COEF[k];
-        for &c in PHI2_COEF[..k].iter().rev() {
-            p2 = p2 * z + c;
-        }
-        let p1 = z * p2 + 1.0;
-        let e = z * p1 + 1.0;
-        (e, p1 * tau, p2 * (tau * tau))
-    } else {
-        let e = z.exp();
-        let p1 = (e - 1.0) * inv;
-        (e, p1, (p1 - tau) * inv)
     }
 }
 
