@@ -86,6 +86,9 @@ fn agrees_with_dopri5_at_1e_10_on_the_cracked_testbed() {
     }
     // one step per mesh switch: the kHz modes do not bound the step
     assert!(expo.stats.steps < reference.stats.steps / 20, "{} vs {}", expo.stats.steps, reference.stats.steps);
+    // the microsecond steps between two meshes' switches were DOPRI5's (the agreement above
+    // covers them)
+    assert!(expo.stats.short_steps > 0 && expo.stats.short_steps < expo.stats.steps);
 }
 
 #[test]

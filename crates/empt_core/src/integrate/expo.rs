@@ -28,6 +28,12 @@
 //! whose combinations do not repeat (each would cost a decomposition for a few steps).
 //! With backlash the step is also held below `0.5 / max |Im lambda|`, so that a gap cannot be
 //! crossed and left again within one step unseen (the driver checks the gaps at step ends).
+//!
+//! A step to an event closer than `0.1 / max |lambda|` (two meshes switching a microsecond
+//! apart, two steps in three on the testbed) is DOPRI5's: every mode is smooth over it, so
+//! DOPRI5 is accurate there to below `1e-9` of each mode's amplitude in one step of six
+//! right-hand sides, and its polynomial dense output makes the event search cheaper than the
+//! modal one (`Stats::short_steps` counts them).
 
 use super::rk::Rk;
 use super::tableau::Dp5;
@@ -55,6 +61,9 @@ const MISS_RATIO: u64 = 4;
 /// `J P = P B` and the 1-norm condition number of `P`.
 const MAX_RESIDUAL: f64 = 1e-9;
 const MAX_CONDITION: f64 = 1e8;
+/// `|lambda| h` (for every eigenvalue, `h` the step to the next predicted event) below which
+/// DOPRI5 takes the step: its local error there is below `1e-9` of every mode's amplitude.
+const SHORT_BELOW: f64 = 0.1;
 /// `|lambda tau|` below which a mode's phi functions are summed as series.
 const SERIES_BELOW: f64 = 0.1;
 
@@ -89,6 +98,8 @@ struct Decomp {
     grid: Vec<(C64, C64, C64)>,
     /// the largest `|Im lambda|` (rad/s)
     max_freq: f64,
+    /// the spectral radius `max |lambda|` (1/s)
+    rho: f64,
     /// `P` by slot, row-major `n x 2 np` (`np` the slots padded to whole lanes of four, the
     /// padding zero), each row the real then the imaginary weights: a state's increment is `sum_k re[i, k] Re dz_k + im[i, k] Im dz_k` for the complex modal
     /// increments `dz`
@@ -264,6 +275,9 @@ pub(super) struct Expo {
     /// the steps of a combination without a trusted basis, and of a run given up on
     rk: Rk<Dp5>,
     given_up: bool,
+    /// the present step is short against every mode ([`SHORT_BELOW`]): DOPRI5 takes it
+    short: bool,
+    short_steps: u64,
     h: f64,
     hmax: f64,
     dt_out: f64,
@@ -659,6 +673,7 @@ fn decompose(j: &DMatrix<f64>, dt_out: f64) -> Option<Decomp> {
         (0..n).flat_map(|r| (0..n).map(move |c| (r, c))).map(|(r, c)| pinv[(r, c)] / d[c]).collect();
     let grid = slots.iter().map(|s| phis(s, dt_out)).collect();
     let max_freq = slots.iter().map(|s| s.lam.im.abs()).fold(0.0, f64::max);
+    let rho = slots.iter().map(|s| s.lam_abs).fold(0.0, f64::max);
     let np = padded(slots.len());
     let mut p_slot = vec![0.0; n * 2 * np];
     for i in 0..n {
@@ -670,7 +685,7 @@ fn decompose(j: &DMatrix<f64>, dt_out: f64) -> Option<Decomp> {
             }
         }
     }
-    Some(Decomp { p: Dense::new(n, p_rows), pinv: Dense::new(n, pinv_rows), slots, grid, max_freq, p_slot, rows: RefCell::default() })
+    Some(Decomp { p: Dense::new(n, p_rows), pinv: Dense::new(n, pinv_rows), slots, grid, max_freq, rho, p_slot, rows: RefCell::default() })
 }
 
 impl Expo {
@@ -692,6 +707,8 @@ impl Expo {
             cur: None,
             rk,
             given_up: false,
+            short: false,
+            short_steps: 0,
             h: h0,
             hmax,
             dt_out,
@@ -903,7 +920,7 @@ impl Expo {
     }
 
     fn modal(&self) -> bool {
-        self.cur.is_some() && !self.given_up
+        self.cur.is_some() && !self.given_up && !self.short
     }
 }
 
@@ -990,10 +1007,19 @@ impl Stepper for Expo {
             self.f0_valid = false;
         } else {
             self.rk.accept();
+            if self.short {
+                // the next step is the basis's again, from its own step size
+                self.short = false;
+                self.f0_valid = false;
+            }
         }
     }
     fn reset(&mut self, dy: &mut Dynamics, t: f64, y: &[f64]) {
         self.f0_valid = false;
+        if self.short {
+            // a short step ended at an event: the basis's step size is kept
+            self.short = false;
+        }
         let was_modal = self.modal();
         if !self.given_up {
             self.changes += 1;
@@ -1022,6 +1048,18 @@ impl Stepper for Expo {
             if !was_modal {
                 self.h = self.rk.proposed();
             }
+            // the next event so close that every mode is smooth over the step (two meshes
+            // switching a microsecond apart): six right-hand sides of DOPRI5 cost less than the
+            // exponentials and the modal event search
+            let ahead = dy.next_switch_time(t, y) - t;
+            if let Some(d) = &self.cur {
+                if ahead * 1.05 * d.rho < SHORT_BELOW {
+                    self.short = true;
+                    self.short_steps += 1;
+                    self.rk.set_h(self.h);
+                    self.rk.reset(dy, t, y);
+                }
+            }
         } else {
             if was_modal {
                 self.rk.set_h(self.h);
@@ -1034,9 +1072,10 @@ impl Stepper for Expo {
         s.rejected += self.rejected;
         s.jacobians = self.decompositions;
         s.factorizations = self.decompositions;
+        s.short_steps = self.short_steps;
     }
     fn ends_past_next_switch(&self) -> bool {
-        self.modal()
+        self.modal() || self.short
     }
     fn limiting_state(&self) -> Option<usize> {
         if !self.modal() {

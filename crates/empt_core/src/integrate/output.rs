@@ -17,6 +17,9 @@ pub struct Stats {
     pub rhs: u64,
     pub factorizations: u64,
     pub jacobians: u64,
+    /// steps of the exponential method taken by DOPRI5: the next event was closer than a small
+    /// fraction of every mode's time scale
+    pub short_steps: u64,
 }
 
 /// One recorded channel: `width` columns, row-major.
