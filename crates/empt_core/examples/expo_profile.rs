@@ -31,6 +31,6 @@ fn main() {
         let sum = out.channels.iter().flat_map(|c| c.data.iter()).fold(0u64, |h, v| {
             (h ^ v.to_bits()).wrapping_mul(0x100_0000_01b3)
         });
-        eprintln!("{:.1} ms steps {} checksum {sum:016x}", t0.elapsed().as_secs_f64() * 1e3, out.stats.steps);
+        eprintln!("{:.1} ms steps {} short {} decompositions {} checksum {sum:016x}", t0.elapsed().as_secs_f64() * 1e3, out.stats.steps, out.stats.short_steps, out.stats.jacobians);
     }
 }

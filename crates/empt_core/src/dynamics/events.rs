@@ -72,11 +72,12 @@ impl Dynamics<'_> {
         // the next switch time at the present rates, as [`Self::next_switch_time`] computes it
         // from the same angles (asked for next, at the same state)
         let mut next = f64::INFINITY;
+        let (phi, w, _) = self.sys.profile.state(t);
         for s in 0..self.sys.switches.len() {
             if !self.sys.switches[s].active {
                 continue;
             }
-            let (a, r) = self.switch_angle(s, t, y);
+            let (a, r) = self.switch_angle_at(s, t, phi, w, y);
             if r != 0.0 {
                 next = next.min(t + self.next_boundary(s, a, r.signum()).0 / r.abs());
             }
@@ -404,16 +405,48 @@ fn classify(over: f64, tol: f64) -> Crossing {
     }
 }
 
+/// `x.floor()` without the library call that baseline x86-64 makes of it (no `roundsd`
+/// before SSE4.1): truncation, one lower for a negative fraction, which is exact below 2^52.
+#[inline(always)]
+fn floor(x: f64) -> f64 {
+    if x.abs() < 4.0e15 {
+        #[allow(clippy::cast_possible_truncation, clippy::cast_precision_loss)]
+        let t = x as i64 as f64;
+        if t > x {
+            t - 1.0
+        } else {
+            t
+        }
+    } else {
+        x.floor()
+    }
+}
+
 /// `x` reduced to [0, 2 pi): a floor instead of libm's fmod, which costs hundreds of
 /// instructions for arguments of thousands of radians; the rounding is far below the angle's own.
 #[inline]
 pub(super) fn reduce(x: f64) -> f64 {
-    let r = x - TWO_PI * (x * (1.0 / TWO_PI)).floor();
+    let r = x - TWO_PI * floor(x * (1.0 / TWO_PI));
     if r < 0.0 {
         0.0
     } else if r >= TWO_PI {
         r - TWO_PI
     } else {
         r
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_fast_floor_is_the_library_floor() {
+        let mut xs = vec![0.0, -0.5, 0.5, -1.0, 1.0, -1e-300, 1e-300, 2.5, -2.5, 4.0e15, -4.0e15, 1e20, -1e20];
+        for k in -2000..2000 {
+            let x = f64::from(k);
+            xs.extend([x, x + 0.5, x - f64::EPSILON * x.abs(), x + f64::EPSILON * x.abs(), x * 1234.5678]);
+        }
+        for x in xs {
+            assert_eq!(super::floor(x), x.floor(), "{x}");
+        }
     }
 }

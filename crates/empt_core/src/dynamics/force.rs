@@ -88,6 +88,53 @@ impl ForceMatrix {
     }
 }
 
+/// Which terms sum into each stiffness entry of a [`ForceMatrix`], so that the entries an
+/// element touches are recomputed alone when its stiffness changes, with the same sum in the
+/// same order as the whole assembly (bit-identical to it).
+#[derive(Debug, Clone, Default)]
+pub(super) struct SlotTerms {
+    /// slot `s` sums `kel[e] * a * b` over `(e, a, b)` in `terms[start[s]..start[s + 1]]`
+    start: Vec<usize>,
+    terms: Vec<(usize, f64, f64)>,
+    /// the row (free DOF) of each slot
+    row: Vec<usize>,
+    /// the slots of each element (empty for one not assembled)
+    slots_of: Vec<Vec<usize>>,
+    /// the slots to recompute, and a mark per slot
+    todo: Vec<usize>,
+    marked: Vec<bool>,
+}
+
+impl SlotTerms {
+    pub(super) fn new(mat: &ForceMatrix, assembled: &[AssembledElement], n_elements: usize) -> Self {
+        let nnz = mat.col.len();
+        let mut per: Vec<Vec<(usize, f64, f64)>> = vec![vec![]; nnz];
+        let mut slots_of = vec![vec![]; n_elements];
+        for ae in assembled {
+            let n = ae.coef.len();
+            for (ab, slot) in ae.slot.iter().enumerate() {
+                if let Some(s) = *slot {
+                    per[s].push((ae.element, ae.coef[ab / n], ae.coef[ab % n]));
+                    if !slots_of[ae.element].contains(&s) {
+                        slots_of[ae.element].push(s);
+                    }
+                }
+            }
+        }
+        let mut row = vec![0; nnz];
+        for i in 0..mat.start.len().saturating_sub(1) {
+            row[mat.start[i]..mat.start[i + 1]].iter_mut().for_each(|r| *r = i);
+        }
+        let mut start = vec![0];
+        let mut terms = vec![];
+        for p in per {
+            terms.extend(p);
+            start.push(terms.len());
+        }
+        SlotTerms { start, terms, row, slots_of, todo: vec![], marked: vec![false; nnz] }
+    }
+}
+
 /// The assembled forces as one dense, column-major matrix `-[K C]` (rows padded to a multiple of
 /// 4) applied to `[q; u]` with AVX2 and FMA: for the small models this is meant for (up to 32
 /// free DOFs; the testbed has 13) the dense product in 4-wide fused multiply-adds costs fewer
@@ -117,6 +164,11 @@ impl DenseForce {
         }
         d.load(mat);
         Some(d)
+    }
+
+    /// Copy one stiffness entry (slot `s`, row `i`) from the CSR matrix.
+    fn load_one(&mut self, mat: &ForceMatrix, s: usize, i: usize) {
+        self.m[mat.col[s] * self.rows + i] = -mat.k[s];
     }
 
     /// Copy the stiffness columns from the CSR matrix.
@@ -159,12 +211,41 @@ impl Dynamics<'_> {
         if let Some(dense) = &mut self.dense {
             dense.load(&self.mat);
         }
+        self.k_assembled = true;
+    }
+
+    /// Recompute the stiffness entries of the elements in `changed` alone: each entry is the
+    /// same sum, in the same order, as [`Self::assemble_stiffness`] forms it.
+    fn reassemble(&mut self, changed: &[usize]) {
+        let st = &mut self.slot_terms;
+        for &e in changed {
+            for &s in &st.slots_of[e] {
+                if !st.marked[s] {
+                    st.marked[s] = true;
+                    st.todo.push(s);
+                }
+            }
+        }
+        for &s in &st.todo {
+            st.marked[s] = false;
+            let mut v = 0.0;
+            for &(e, a, b) in &st.terms[st.start[s]..st.start[s + 1]] {
+                v += self.kel[e] * a * b;
+            }
+            self.mat.k[s] = v;
+            if let Some(dense) = &mut self.dense {
+                dense.load_one(&self.mat, s, st.row[s]);
+            }
+        }
+        st.todo.clear();
     }
 
     /// Recompute element stiffnesses from the modes.
     pub fn refresh_stiffness(&mut self) {
+        let mut changed = std::mem::take(&mut self.changed);
+        changed.clear();
         for (i, e) in self.sys.elements.iter().enumerate() {
-            self.kel[i] = match &e.law {
+            let k = match &e.law {
                 StiffnessLaw::Constant(k) => *k,
                 StiffnessLaw::Switched { switch, levels, faults } => {
                     let seg = self.modes.seg[*switch] as usize;
@@ -195,8 +276,17 @@ impl Dynamics<'_> {
                     k.max(0.0)
                 }
             };
+            if k.to_bits() != self.kel[i].to_bits() {
+                changed.push(i);
+            }
+            self.kel[i] = k;
         }
-        self.assemble_stiffness();
+        if self.k_assembled {
+            self.reassemble(&changed);
+        } else {
+            self.assemble_stiffness();
+        }
+        self.changed = changed;
     }
 
     /// Stiffness of a smooth-law element at the state (t, y) with the modes held: its table in
@@ -288,6 +378,50 @@ impl Dynamics<'_> {
             }
         } else {
             k * d + el.damping * v
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::dynamics::Dynamics;
+    use crate::spec::ModelSpec;
+    use crate::system::System;
+
+    /// The shipped testbed with the cracked annulus.
+    fn testbed() -> System {
+        let doc: serde_json::Value =
+            toml::from_str(include_str!("../../../../python/empt/data/testbed.toml")).expect("testbed.toml parses");
+        let mut components = doc["components"].clone();
+        for c in components.as_array_mut().expect("components") {
+            if c["name"] == "stage2" {
+                c["faults"] = serde_json::json!([{"gear": "annulus", "tooth": 0, "stiffness_drop": 2e7}]);
+            }
+        }
+        let spec = ModelSpec::from_json(&serde_json::json!({"components": components}).to_string()).expect("spec");
+        System::build(&spec).expect("model builds")
+    }
+
+    #[test]
+    fn refreshing_the_changed_elements_alone_equals_the_whole_assembly_to_the_bit() {
+        let sys = testbed();
+        let mut dy = Dynamics::new(&sys);
+        let ns = sys.switches.len();
+        assert!(ns > 4 && dy.dense.is_some());
+        // a walk through mode combinations, one to three switches changing at a time
+        let mut state = 1u64;
+        for step in 0..200 {
+            for _ in 0..1 + step % 3 {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let s = (state >> 33) as usize % ns;
+                dy.modes.seg[s] = ((state >> 20) % 3) as u16;
+            }
+            dy.refresh_stiffness();
+            let (k, m) = (dy.mat.k.clone(), dy.dense.as_ref().map(|d| d.m.clone()));
+            dy.assemble_stiffness();
+            assert!(k.iter().zip(&dy.mat.k).all(|(a, b)| a.to_bits() == b.to_bits()), "step {step}");
+            assert_eq!(m.map(|m| m.iter().map(|x| x.to_bits()).collect::<Vec<_>>()),
+                dy.dense.as_ref().map(|d| d.m.iter().map(|x| x.to_bits()).collect::<Vec<_>>()));
         }
     }
 }

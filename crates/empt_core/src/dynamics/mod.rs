@@ -22,7 +22,7 @@ pub(crate) mod simd;
 pub use events::{Crossing, EventFn, LinearEvent};
 
 use crate::system::{MachineDrive, System};
-use force::{AssembledElement, DenseForce, ForceMatrix};
+use force::{AssembledElement, DenseForce, ForceMatrix, SlotTerms};
 
 const TWO_PI: f64 = 2.0 * std::f64::consts::PI;
 /// Angle tolerance (rad of the switch angle) within which a boundary counts as reached.
@@ -84,6 +84,12 @@ pub struct Dynamics<'a> {
     /// refreshed with the modes, damping constant)
     assembled: Vec<AssembledElement>,
     mat: ForceMatrix,
+    /// the terms of each stiffness entry, for refreshing only those of changed elements
+    slot_terms: SlotTerms,
+    /// whether `mat` (and `dense`) hold the stiffness of `kel` (after a whole assembly)
+    k_assembled: bool,
+    /// the elements whose stiffness the last refresh changed (scratch)
+    changed: Vec<usize>,
     /// the same forces as a dense column-major `-[K C]` for small models on CPUs with AVX2 and
     /// FMA (used when every DOF is free and every element is assembled)
     dense: Option<DenseForce>,
@@ -122,6 +128,9 @@ impl<'a> Dynamics<'a> {
             row_coef: sys.elements.iter().flat_map(|e| e.row.iter().map(|r| r.1)).collect(),
             assembled: vec![],
             mat: ForceMatrix::default(),
+            slot_terms: SlotTerms::default(),
+            k_assembled: false,
+            changed: vec![],
             dense: None,
             general: vec![],
             inv_inertia: sys.dofs.iter().take(sys.n_free).map(|d| 1.0 / d.inertia).collect(),
@@ -140,6 +149,7 @@ impl<'a> Dynamics<'a> {
         for ae in &assembled {
             ae.scatter(sys.elements[ae.element].damping, &mut d.mat.c);
         }
+        d.slot_terms = SlotTerms::new(&d.mat, &assembled, sys.elements.len());
         d.assembled = assembled;
         d.general = general;
         if sys.n_free == n && d.general.is_empty() {

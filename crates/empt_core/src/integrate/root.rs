@@ -1,22 +1,32 @@
 //! Locating events inside a step: every event function a trial step passed, evaluated on the
 //! step's dense output, and the earliest root among them (Illinois regula falsi).
 
-use super::{Projection, Stepper};
+use super::Stepper;
 use crate::dynamics::{Dynamics, EventFn, LinearEvent};
 
 /// An event function passed by a trial step, ready for the root finder.
 enum Located {
-    /// linear in the state: its dense-output coefficients ([`Stepper::project`]) and its values
-    /// at the step's ends; those of its rate (the same weights on the speeds: the function's
-    /// `q` are free DOFs) are projected when first needed
-    Linear(LinearEvent, Projection, [f64; 2]),
+    /// linear in the state: its values and rates at the step's ends (from the end states: the
+    /// function's `q` are free DOFs, its rate the same weights on the speeds)
+    Linear(LinearEvent, [f64; 2], [f64; 2]),
     /// any other, with the state entries it reads
     General(EventFn, Vec<usize>),
+}
+
+/// `sum_j w_j x[j + offset]`.
+#[inline]
+fn combination(weights: &[(usize, f64)], x: &[f64], offset: usize) -> f64 {
+    weights.iter().map(|&(j, c)| c * x[offset + j]).sum()
 }
 
 /// The earliest root in `(t, t + h]` of the event functions the last trial step from `(t, y)`
 /// passed (as `dy.check_step` of that step listed them), on its dense output; `t + h` (or later) if none is found before the step's end.
 /// `ys` is scratch of the state's length.
+///
+/// A linear function's values and rates at the step's ends come from the end states; only the
+/// one searched is projected on the dense output (its value and rate, for Newton). Once a root
+/// is found, every later function is checked against the state interpolated there once (the
+/// other planets of an in-phase stage reach their boundaries at that root too).
 pub(super) fn earliest_root(
     stepper: &dyn Stepper,
     dy: &mut Dynamics,
@@ -27,86 +37,90 @@ pub(super) fn earliest_root(
 ) -> f64 {
     let sys: &crate::system::System = dy.sys;
     let profile = &sys.profile;
+    let nf = sys.n_free;
+    let y1 = stepper.y_new();
     // the functions the step passed: the driver's check of this step listed them
     let evs = dy.last_passed().to_vec();
-    // Each event function on the step's dense output: a linear one (a mesh switch) as
-    // one interpolated scalar, any other from the entries it reads.
     let mut located: Vec<(f64, Located)> = evs
         .iter()
         .map(|ev| match dy.linear_event(ev) {
             Some(lin) => {
-                let p = stepper.project(y, &lin.weights);
-                let (f0, f1) = (
-                    lin.value(profile, t, stepper.eval_projected(&p, 0.0)),
-                    lin.value(profile, t + h, stepper.eval_projected(&p, 1.0)),
-                );
+                let w = &lin.weights;
+                let f = [lin.value(profile, t, combination(w, y, 0)), lin.value(profile, t + h, combination(w, y1, 0))];
+                let r = [lin.rate(profile, t, combination(w, y, nf)), lin.rate(profile, t + h, combination(w, y1, nf))];
                 // the secant's root: the order to search them in
-                let est = if f1 > f0 { t + h * (-f0 / (f1 - f0)).clamp(0.0, 1.0) } else { t };
-                (est, Located::Linear(lin, p, [f0, f1]))
+                let est = if f[1] > f[0] { t + h * (-f[0] / (f[1] - f[0])).clamp(0.0, 1.0) } else { t };
+                (est, Located::Linear(lin, f, r))
             }
             None => (t + h, Located::General(*ev, dy.event_states(ev))),
         })
         .collect();
     located.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut t_root = t + h;
+    // the whole state at `t_root` (interpolated when a function is first checked there)
+    let mut at_root: Option<(f64, Vec<f64>)> = None;
     let mut rate = Vec::new();
     for (est, ev) in &located {
-        let f = |tau: f64, dy: &mut Dynamics, ys: &mut Vec<f64>| match ev {
-            Located::Linear(lin, p, _) => lin.value(profile, tau, stepper.eval_projected(p, (tau - t) / h)),
-            Located::General(ev, idx) => {
-                // only the entries the event function reads are interpolated
-                stepper.interpolate_some(y, (tau - t) / h, idx, ys);
-                dy.event_value(ev, tau, ys)
-            }
-        };
-        // only the earliest root cuts the step: a function still short of its boundary
-        // there crosses later, and a later step finds it
-        let v_root = if t_root < t + h { f(t_root, dy, ys) } else { f64::NAN };
-        if v_root < 0.0 {
-            continue;
-        }
-        // the rate's coefficients (for Newton and the check below), projected only for the
-        // functions that reach their boundary by the root found so far
-        let rate_of = |lin: &LinearEvent, rate: &mut Vec<(usize, f64)>| {
-            rate.clear();
-            rate.extend(lin.weights.iter().map(|&(j, c)| (sys.n_free + j, c)));
-            stepper.project(y, rate)
-        };
-        let pr = match ev {
-            Located::Linear(lin, ..) => Some(rate_of(lin, &mut rate)),
-            Located::General(..) => None,
-        };
-        // a function that reached its boundary less than the tolerance before the root found
-        // so far (the other planets of an in-phase stage switch together) has that root as
-        // its own: the cut is past its root by less than the tolerance, as a search returns it
-        if let (Located::Linear(lin, ..), Some(pr), true) = (ev, &pr, v_root >= 0.0) {
-            let r = lin.rate(profile, t_root, stepper.eval_projected(pr, (t_root - t) / h));
-            if r > 0.0 && v_root < r * root_tol(t_root) {
+        if t_root < t + h {
+            // only the earliest root cuts the step: a function still short of its boundary
+            // there crosses later, and a later step finds it
+            let v_root = match ev {
+                Located::Linear(lin, ..) => {
+                    let yr = match &mut at_root {
+                        Some((tr, yr)) if *tr == t_root => yr,
+                        _ => {
+                            let mut yr = vec![0.0; y.len()];
+                            stepper.interpolate(y, (t_root - t) / h, &mut yr);
+                            &mut at_root.insert((t_root, yr)).1
+                        }
+                    };
+                    let v = lin.value(profile, t_root, combination(&lin.weights, yr, 0));
+                    // one that reached its boundary less than the tolerance before the root
+                    // found so far has that root as its own: the cut is past its root by less
+                    // than the tolerance, as a search returns it
+                    let r = lin.rate(profile, t_root, combination(&lin.weights, yr, nf));
+                    if v >= 0.0 && r > 0.0 && v < r * root_tol(t_root) {
+                        continue;
+                    }
+                    v
+                }
+                Located::General(gev, idx) => {
+                    stepper.interpolate_some(y, (t_root - t) / h, idx, ys);
+                    dy.event_value(gev, t_root, ys)
+                }
+            };
+            if v_root < 0.0 {
                 continue;
             }
         }
-        // a linear function by Newton from the secant's root (its rate is known), checked as
-        // the bracket would close; Illinois where that does not converge
-        let newton = match (ev, &pr) {
-            (Located::Linear(lin, p, [f0, f1]), Some(pr)) => {
+        // a linear function by Newton from the root of the cubic through the ends' values and
+        // rates, on its projection (value and rate) on the dense output, checked as the
+        // bracket would close; Illinois where that does not converge
+        let found = match ev {
+            Located::Linear(lin, [f0, f1], [r0, r1]) => {
+                let p = stepper.project(y, &lin.weights);
+                rate.clear();
+                rate.extend(lin.weights.iter().map(|&(j, c)| (nf + j, c)));
+                let pr = stepper.project(y, &rate);
                 let g = |tau: f64| {
                     let th = (tau - t) / h;
                     (
-                        lin.value(profile, tau, stepper.eval_projected(p, th)),
-                        lin.rate(profile, tau, stepper.eval_projected(pr, th)),
+                        lin.value(profile, tau, stepper.eval_projected(&p, th)),
+                        lin.rate(profile, tau, stepper.eval_projected(&pr, th)),
                     )
                 };
-                // start from the root of the cubic through the ends' values and rates (the
-                // ends are known to the stepper: no probe), closer than the secant's
-                let r = [lin.rate(profile, t, stepper.eval_projected(pr, 0.0)), lin.rate(profile, t + h, stepper.eval_projected(pr, 1.0))];
-                let x0 = hermite_root(*f0, *f1, h * r[0], h * r[1], (*est - t) / h).map_or(*est, |s| t + h * s);
-                newton(t, t_root, x0, g)
+                let x0 = hermite_root(*f0, *f1, h * r0, h * r1, (*est - t) / h).map_or(*est, |s| t + h * s);
+                newton(t, t_root, x0, g).or_else(|| {
+                    illinois(t, t_root, dy, ys, |tau, _: &mut Dynamics, _: &mut Vec<f64>| {
+                        lin.value(profile, tau, stepper.eval_projected(&p, (tau - t) / h))
+                    })
+                })
             }
-            _ => None,
-        };
-        let found = match newton {
-            Some(r) => Some(r),
-            None => illinois(t, t_root, dy, ys, f),
+            Located::General(gev, idx) => illinois(t, t_root, dy, ys, |tau, dy: &mut Dynamics, ys: &mut Vec<f64>| {
+                // only the entries the event function reads are interpolated
+                stepper.interpolate_some(y, (tau - t) / h, idx, ys);
+                dy.event_value(gev, tau, ys)
+            }),
         };
         if let Some(r) = found {
             t_root = t_root.min(r);
