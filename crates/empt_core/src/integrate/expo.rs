@@ -64,6 +64,11 @@ const MAX_CONDITION: f64 = 1e8;
 /// `|lambda| h` (for every eigenvalue, `h` the step to the next predicted event) below which
 /// DOPRI5 takes the step: its local error there is below `1e-9` of every mode's amplitude.
 const SHORT_BELOW: f64 = 0.1;
+/// The spectral radius of a combination not yet decomposed, against the largest of those that
+/// are: a mode change moves the fastest mode by less than this (by 20% on the testbed, whose
+/// 30 combinations have radii from 3.48e4 to 4.16e4 1/s); where it moves more, DOPRI5's own
+/// error control still holds the short step to the tolerance.
+const RHO_MARGIN: f64 = 1.25;
 /// `|lambda tau|` below which a mode's phi functions are summed as series.
 const SERIES_BELOW: f64 = 0.1;
 
@@ -278,6 +283,8 @@ pub(super) struct Expo {
     /// the present step is short against every mode ([`SHORT_BELOW`]): DOPRI5 takes it
     short: bool,
     short_steps: u64,
+    /// the largest spectral radius of the bases made so far
+    rho_seen: f64,
     h: f64,
     hmax: f64,
     dt_out: f64,
@@ -596,7 +603,15 @@ fn decompose(j: &DMatrix<f64>, dt_out: f64) -> Option<Decomp> {
             x[(i, k)] = -s / den;
         }
     }
-    let v = q * x;
+    // V = Q X in real products (nalgebra's complex product is generic scalar code, ten times
+    // the cost of four real ones through its matrix-multiply kernel)
+    let v = {
+        let (qr, qi) = (q.map(|z| z.re), q.map(|z| z.im));
+        let (xr, xi) = (x.map(|z| z.re), x.map(|z| z.im));
+        let vr = &qr * &xr - &qi * &xi;
+        let vi = &qr * &xi + &qi * &xr;
+        DMatrix::from_fn(n, n, |r, c| C64::new(vr[(r, c)], vi[(r, c)]))
+    };
     // the real basis: a real eigenvalue's vector, or a pair's real and imaginary parts
     let tol_im = 1e-10 * norm;
     let mut p = DMatrix::<f64>::zeros(n, n);
@@ -709,6 +724,7 @@ impl Expo {
             given_up: false,
             short: false,
             short_steps: 0,
+            rho_seen: 0.0,
             h: h0,
             hmax,
             dt_out,
@@ -1016,16 +1032,29 @@ impl Stepper for Expo {
     }
     fn reset(&mut self, dy: &mut Dynamics, t: f64, y: &[f64]) {
         self.f0_valid = false;
-        if self.short {
-            // a short step ended at an event: the basis's step size is kept
-            self.short = false;
-        }
-        let was_modal = self.modal();
+        // (a short step that ended at an event keeps the basis's step size)
+        let was_modal = self.modal() || self.short;
+        self.short = false;
+        // the next event so close that every mode is smooth over the step (two meshes switching
+        // a microsecond apart): six right-hand sides of DOPRI5 cost less than the exponentials
+        // and the modal event search
+        let ahead = || dy.next_switch_time(t, y) - t;
+        let mut short = false;
         if !self.given_up {
             self.changes += 1;
             let known = self.cache.get(&dy.modes).cloned();
             self.cur = match known {
-                Some(d) => d,
+                Some(d) => {
+                    short = d.as_ref().is_some_and(|d| ahead() * 1.05 * d.rho < SHORT_BELOW);
+                    d
+                }
+                // a combination first met for a short step is not decomposed for it (two in
+                // three of the testbed's are met only between two close switches): its
+                // spectral radius is taken as RHO_MARGIN times the largest met so far
+                None if self.rho_seen > 0.0 && ahead() * 1.05 * RHO_MARGIN * self.rho_seen < SHORT_BELOW => {
+                    short = true;
+                    None
+                }
                 None => {
                     if self.decompositions >= MISS_FLOOR && self.decompositions * MISS_RATIO > self.changes {
                         // the combinations do not repeat: DOPRI5 from here on
@@ -1035,6 +1064,9 @@ impl Stepper for Expo {
                         let j = self.jacobian(dy, t, y);
                         self.decompositions += 1;
                         let d = decompose(&j, self.dt_out).map(Rc::new);
+                        if let Some(d) = &d {
+                            self.rho_seen = self.rho_seen.max(d.rho);
+                        }
                         if self.cache.len() >= CACHE_MAX {
                             self.cache.clear();
                         }
@@ -1044,21 +1076,18 @@ impl Stepper for Expo {
                 }
             };
         }
-        if self.modal() {
+        if short {
+            // (without a basis for the combination, the steps after this one are DOPRI5's too,
+            // until the next event)
+            self.short = true;
+            self.short_steps += 1;
+            if was_modal {
+                self.rk.set_h(self.h);
+            }
+            self.rk.reset(dy, t, y);
+        } else if self.modal() {
             if !was_modal {
                 self.h = self.rk.proposed();
-            }
-            // the next event so close that every mode is smooth over the step (two meshes
-            // switching a microsecond apart): six right-hand sides of DOPRI5 cost less than the
-            // exponentials and the modal event search
-            let ahead = dy.next_switch_time(t, y) - t;
-            if let Some(d) = &self.cur {
-                if ahead * 1.05 * d.rho < SHORT_BELOW {
-                    self.short = true;
-                    self.short_steps += 1;
-                    self.rk.set_h(self.h);
-                    self.rk.reset(dy, t, y);
-                }
             }
         } else {
             if was_modal {
