@@ -408,7 +408,7 @@ fn classify(over: f64, tol: f64) -> Crossing {
 /// `x.floor()` without the library call that baseline x86-64 makes of it (no `roundsd`
 /// before SSE4.1): truncation, one lower for a negative fraction, which is exact below 2^52.
 #[inline(always)]
-fn floor(x: f64) -> f64 {
+pub(crate) fn floor(x: f64) -> f64 {
     if x.abs() < 4.0e15 {
         #[allow(clippy::cast_possible_truncation, clippy::cast_precision_loss)]
         let t = x as i64 as f64;

@@ -20,6 +20,7 @@ mod rhs;
 pub(crate) mod simd;
 
 pub use events::{Crossing, EventFn, LinearEvent};
+pub(crate) use events::floor;
 
 use crate::system::{MachineDrive, System};
 use force::{AssembledElement, DenseForce, ForceMatrix, SlotTerms};

@@ -272,18 +272,14 @@ pub fn simulate(
     let mut ys = session.state().to_vec();
     // outputs inside (t, t_new] of each accepted step, with the modes of that step
     let mut observe = |dy: &mut Dynamics, stepper: &dyn Stepper, t: f64, y: &[f64], h: f64, t_new: f64| {
-        while t_out.len() < n_out {
-            let tk = t_out.len() as f64 / fs;
-            if tk > t_new * (1.0 + 1e-14) + 1e-300 {
-                break;
-            }
-            let theta = ((tk - t) / h).clamp(0.0, 1.0);
-            match &read {
-                Some(idx) => stepper.interpolate_some(y, theta, idx, &mut ys),
-                None => stepper.interpolate(y, theta, &mut ys),
-            }
-            rec.record(dy, tk, &ys);
-            t_out.push(tk);
+        let k0 = t_out.len();
+        let mut k1 = k0;
+        while k1 < n_out && (k1 as f64 / fs) <= t_new * (1.0 + 1e-14) + 1e-300 {
+            k1 += 1;
+        }
+        if k1 > k0 {
+            stepper.sample_grid(y, t, h, k0..k1, fs, read.as_deref(), &mut ys, &mut |tk, ys| rec.record(dy, tk, ys));
+            t_out.extend((k0..k1).map(|k| k as f64 / fs));
         }
     };
     session.advance_observed(opts.duration, &mut observe, progress)?;

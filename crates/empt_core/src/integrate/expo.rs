@@ -983,6 +983,62 @@ impl Stepper for Expo {
         };
         self.sample_some(d, th * self.h_used, y, idx, out);
     }
+    fn sample_grid(
+        &self,
+        y: &[f64],
+        t: f64,
+        h: f64,
+        ks: std::ops::Range<usize>,
+        fs: f64,
+        idx: Option<&[usize]>,
+        ys: &mut [f64],
+        sink: &mut dyn FnMut(f64, &[f64]),
+    ) {
+        // the step's samples in one call: the basis, the rows of the recorded states and the
+        // CPU's features are looked up once, and each on-grid sample is one fused pass
+        #[cfg(target_arch = "x86_64")]
+        if let (Some(d), Some(idx), Some(_)) = (self.cur.as_ref().filter(|_| self.modal()), idx, simd::Fma::detect()) {
+            if let (Some(&last), true) = (idx.last(), idx.len() <= 4) {
+                let ns = d.slots.len();
+                let n2 = 2 * padded(ns);
+                let row = |k: usize| &d.p_slot[idx.get(k).copied().unwrap_or(last) * n2..][..n2];
+                let rows = [row(0), row(1), row(2), row(3)];
+                for k in ks {
+                    let tk = k as f64 / fs;
+                    let tau = ((tk - t) / h).clamp(0.0, 1.0) * self.h_used;
+                    let mut c = self.samples.borrow_mut();
+                    let on_grid = c.step == self.step_id
+                        && c.ns == ns
+                        && (tau - c.tau - self.dt_out).abs() <= 1e-9 * self.dt_out;
+                    if on_grid {
+                        // as SampleCache::advance_project
+                        let sp = c.tau;
+                        c.tau = tau;
+                        let SampleCache { dz, er, ei, c1r, c1i, c2r, c2i, .. } = &mut *c;
+                        // SAFETY: the CPU has AVX2 and FMA (checked above)
+                        let v = unsafe { advance_dot4_avx2(dz, [er, ei, c1r, c1i, c2r, c2i], sp, rows) };
+                        for (&i, vi) in idx.iter().zip(v) {
+                            ys[i] = y[i] + vi;
+                        }
+                    } else {
+                        drop(c);
+                        self.sample_some(d, tau, y, idx, ys);
+                    }
+                    sink(tk, ys);
+                }
+                return;
+            }
+        }
+        for k in ks {
+            let tk = k as f64 / fs;
+            let theta = ((tk - t) / h).clamp(0.0, 1.0);
+            match idx {
+                Some(idx) => self.interpolate_some(y, theta, idx, ys),
+                None => self.interpolate(y, theta, ys),
+            }
+            sink(tk, ys);
+        }
+    }
     fn project(&self, y: &[f64], wts: &[(usize, f64)]) -> Projection {
         let Some(d) = self.cur.as_ref().filter(|_| self.modal()) else {
             return self.rk.project(y, wts);

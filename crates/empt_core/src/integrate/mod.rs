@@ -63,6 +63,33 @@ trait Stepper {
     fn interpolate(&self, y: &[f64], theta: f64, out: &mut [f64]);
     /// [`Self::interpolate`] of the entries `idx` only (the others of `out` are left as they are).
     fn interpolate_some(&self, y: &[f64], theta: f64, idx: &[usize], out: &mut [f64]);
+    /// The state at the output times `k / fs`, `k` in `ks` (all inside the last accepted step,
+    /// from `(t, y)` of size `h`), each handed to `sink(t_k, ys)`: the entries `idx` only
+    /// (`None`: all of them; `ys` has the state's length, its other entries are left as they
+    /// are). As [`Self::interpolate_some`] at `theta = (t_k - t) / h` one sample at a time; a
+    /// method may share the work of a step's samples.
+    #[allow(clippy::too_many_arguments)]
+    fn sample_grid(
+        &self,
+        y: &[f64],
+        t: f64,
+        h: f64,
+        ks: std::ops::Range<usize>,
+        fs: f64,
+        idx: Option<&[usize]>,
+        ys: &mut [f64],
+        sink: &mut dyn FnMut(f64, &[f64]),
+    ) {
+        for k in ks {
+            let tk = k as f64 / fs;
+            let theta = ((tk - t) / h).clamp(0.0, 1.0);
+            match idx {
+                Some(idx) => self.interpolate_some(y, theta, idx, ys),
+                None => self.interpolate(y, theta, ys),
+            }
+            sink(tk, ys);
+        }
+    }
     /// Dense-output coefficients, over the last trial step, of the combination `sum_j w_j y_j`
     /// (for [`Self::eval_projected`]: an event function's root costs a few flops per probe).
     fn project(&self, y: &[f64], w: &[(usize, f64)]) -> Projection;

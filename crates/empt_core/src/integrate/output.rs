@@ -173,6 +173,59 @@ pub(super) struct Recorder<'s> {
     /// per channel, the sine and cosine of the electrical angle followed from sample to sample
     /// (phase currents of a PMSM: an exact `sin_cos` every few samples, Taylor steps between)
     tracks: Vec<SinCosTrack>,
+    /// the channels as direct reads of the state, when every one is of a kind that has one
+    /// (the common recording of phase currents, encoder and speeds): no dispatch per sample
+    fast: Option<Vec<Fast>>,
+}
+
+/// A channel read straight from the state (a free DOF, a PMSM's fluxes), as
+/// [`Recorder::record`] computes it in general: the same operations, so the same values.
+#[derive(Debug, Clone, Copy)]
+enum Fast {
+    /// `kappa phi + q` (`scale` 1) or the encoder's count of it (`scale` the counts per radian)
+    Angle { dof: usize, kappa: f64, ppr: Option<f64> },
+    Speed { dof: usize, kappa: f64 },
+    /// a PMSM's currents from its fluxes at `state`, `state + 1`: d, q or the three phases
+    /// (at electrical angle `pp (kappa phi + q)`)
+    Current { which: u8, state: usize, flux: f64, ld: f64, lq: f64, dof: usize, kappa: f64, pp: f64 },
+}
+
+impl Fast {
+    /// The direct read of channel `ch` (None where it needs more than the state).
+    fn of(sys: &System, ch: Ch) -> Option<Fast> {
+        let nf = sys.n_free;
+        let free = |d: usize| (d < nf).then_some(d);
+        match ch {
+            Ch::Theta(d) => Some(Fast::Angle { dof: free(d)?, kappa: sys.kappa[d], ppr: None }),
+            Ch::Speed(d) => Some(Fast::Speed { dof: free(d)?, kappa: sys.kappa[d] }),
+            Ch::Encoder(m) => {
+                let mach = &sys.machines[m];
+                Some(Fast::Angle { dof: free(mach.dof)?, kappa: sys.kappa[mach.dof], ppr: Some(mach.encoder_ppr as f64) })
+            }
+            Ch::Id(m) | Ch::Iq(m) | Ch::Iabc(m) => {
+                let mach = &sys.machines[m];
+                if !matches!(mach.drive, MachineDrive::VectorControl { .. } | MachineDrive::Resistive { .. }) {
+                    return None;
+                }
+                let p = &mach.params;
+                Some(Fast::Current {
+                    which: match ch {
+                        Ch::Id(_) => 0,
+                        Ch::Iq(_) => 1,
+                        _ => 2,
+                    },
+                    state: mach.state,
+                    flux: p.flux,
+                    ld: p.ld,
+                    lq: p.lq,
+                    dof: free(mach.dof)?,
+                    kappa: sys.kappa[mach.dof],
+                    pp: p.pole_pairs,
+                })
+            }
+            _ => None,
+        }
+    }
 }
 
 impl<'s> Recorder<'s> {
@@ -211,7 +264,8 @@ impl<'s> Recorder<'s> {
         }
         let need_accel = chans.iter().any(|c| matches!(c.0, Ch::Accel(_)));
         let tracks = chans.iter().map(|_| SinCosTrack::new()).collect();
-        Ok(Recorder { chans, out, need_accel, sys, ydot: vec![0.0; sys.n_states], tracks })
+        let fast = chans.iter().map(|&(ch, _)| Fast::of(sys, ch)).collect();
+        Ok(Recorder { chans, out, need_accel, sys, ydot: vec![0.0; sys.n_states], tracks, fast })
     }
 
     /// The state entries the recorded channels read, sorted (None: every one, for an
@@ -289,6 +343,36 @@ impl<'s> Recorder<'s> {
     }
 
     pub(super) fn record(&mut self, dy: &mut Dynamics, t: f64, y: &[f64]) {
+        if let Some(fast) = &self.fast {
+            let nf = self.sys.n_free;
+            let (phi, w, _) = self.sys.profile.state(t);
+            for (ci, f) in fast.iter().enumerate() {
+                let data = &mut self.out[ci].data;
+                match *f {
+                    Fast::Angle { dof, kappa, ppr } => {
+                        let theta = kappa * phi + y[dof];
+                        data.push(match ppr {
+                            None => theta,
+                            Some(ppr) => crate::dynamics::floor(theta * ppr / (2.0 * PI)) * 2.0 * PI / ppr,
+                        });
+                    }
+                    Fast::Speed { dof, kappa } => data.push(kappa * w + y[nf + dof]),
+                    Fast::Current { which, state, flux, ld, lq, dof, kappa, pp } => {
+                        // PmsmParams::currents
+                        let (i_d, i_q) = ((y[state] - flux) / ld, y[state + 1] / lq);
+                        match which {
+                            0 => data.push(i_d),
+                            1 => data.push(i_q),
+                            _ => {
+                                let theta = kappa * phi + y[dof];
+                                data.extend_from_slice(&dq_to_abc_at(i_d, i_q, self.tracks[ci].at(pp * theta)));
+                            }
+                        }
+                    }
+                }
+            }
+            return;
+        }
         let sys = self.sys;
         let nf = sys.n_free;
         let (phi, w, _) = sys.profile.state(t);
@@ -341,7 +425,7 @@ impl<'s> Recorder<'s> {
                     }
                     if let Ch::Encoder(_) = ch {
                         let ppr = mach.encoder_ppr as f64;
-                        data.push((theta * ppr / (2.0 * PI)).floor() * 2.0 * PI / ppr);
+                        data.push(crate::dynamics::floor(theta * ppr / (2.0 * PI)) * 2.0 * PI / ppr);
                         continue;
                     }
                     let ev = dy.machine(m, t, y, sys.kappa[mach.dof] * w + u);
@@ -361,7 +445,7 @@ impl<'s> Recorder<'s> {
                         Ch::Torque(_) => data.push(ev.torque),
                         _ => {
                             let ppr = mach.encoder_ppr as f64;
-                            data.push((theta * ppr / (2.0 * PI)).floor() * 2.0 * PI / ppr);
+                            data.push(crate::dynamics::floor(theta * ppr / (2.0 * PI)) * 2.0 * PI / ppr);
                         }
                     }
                 }
