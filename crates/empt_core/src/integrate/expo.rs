@@ -168,7 +168,7 @@ fn padded(ns: usize) -> usize {
 /// increments stay in registers between the two.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn advance_dot4_avx2(dz: &mut [f64], k: [&[f64]; 6], sp: f64, rows: [&[f64]; 4]) -> [f64; 4] {
+unsafe fn advance_dot_avx2<const R: usize>(dz: &mut [f64], k: [&[f64]; 6], sp: f64, rows: [&[f64]; R]) -> [f64; R] {
     use std::arch::x86_64::{
         _mm256_add_pd, _mm256_fmadd_pd, _mm256_fmsub_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_set1_pd,
         _mm256_setzero_pd, _mm256_storeu_pd,
@@ -176,7 +176,7 @@ unsafe fn advance_dot4_avx2(dz: &mut [f64], k: [&[f64]; 6], sp: f64, rows: [&[f6
     let np = k[0].len();
     assert!(np % 4 == 0 && dz.len() == 2 * np && k.iter().all(|v| v.len() == np) && rows.iter().all(|r| r.len() == 2 * np));
     let spv = _mm256_set1_pd(sp);
-    let mut acc = [_mm256_setzero_pd(); 4];
+    let mut acc = [_mm256_setzero_pd(); R];
     let (zp, kp) = (dz.as_mut_ptr(), k.map(|v| v.as_ptr()));
     let rp = rows.map(|r| r.as_ptr());
     for c in (0..np).step_by(4) {
@@ -196,7 +196,7 @@ unsafe fn advance_dot4_avx2(dz: &mut [f64], k: [&[f64]; 6], sp: f64, rows: [&[f6
             }
         }
     }
-    let mut out = [0.0; 4];
+    let mut out = [0.0; R];
     for (o, a) in out.iter_mut().zip(&acc) {
         let mut l = [0.0f64; 4];
         // SAFETY: four lanes into four f64
@@ -262,7 +262,7 @@ impl SampleCache {
             let row = |k: usize| &d.p_slot[idx.get(k).copied().unwrap_or(last) * n2..][..n2];
             let SampleCache { dz, er, ei, c1r, c1i, c2r, c2i, .. } = self;
             // SAFETY: the CPU has AVX2 and FMA (checked just above)
-            let v = unsafe { advance_dot4_avx2(dz, [er, ei, c1r, c1i, c2r, c2i], sp, [row(0), row(1), row(2), row(3)]) };
+            let v = unsafe { advance_dot_avx2(dz, [er, ei, c1r, c1i, c2r, c2i], sp, [row(0), row(1), row(2), row(3)]) };
             for (&i, vi) in idx.iter().zip(v) {
                 out[i] = y[i] + vi;
             }
@@ -935,6 +935,47 @@ impl Expo {
         }
     }
 
+    /// [`Stepper::sample_grid`] of `R` recorded states on the basis `d`: an on-grid sample is
+    /// one fused pass over the slots ([`advance_dot_avx2`], as [`SampleCache::advance_project`]
+    /// computes it), any other [`Self::sample_some`].
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[allow(clippy::type_complexity)]
+    unsafe fn grid_run<const R: usize>(
+        &self,
+        d: &Decomp,
+        (y, t, h, ks, fs, idx): (&[f64], f64, f64, &std::ops::Range<usize>, f64, &[usize]),
+        ys: &mut [f64],
+        sink: &mut dyn FnMut(f64, &[f64]),
+    ) {
+        let ns = d.slots.len();
+        let n2 = 2 * padded(ns);
+        let rows: [&[f64]; R] = std::array::from_fn(|k| &d.p_slot[idx[k] * n2..][..n2]);
+        for k in ks.clone() {
+            let tk = k as f64 / fs;
+            let tau = ((tk - t) / h).clamp(0.0, 1.0) * self.h_used;
+            let mut c = self.samples.borrow_mut();
+            let on_grid =
+                c.step == self.step_id && c.ns == ns && (tau - c.tau - self.dt_out).abs() <= 1e-9 * self.dt_out;
+            if on_grid {
+                let sp = c.tau;
+                c.tau = tau;
+                let SampleCache { dz, er, ei, c1r, c1i, c2r, c2i, .. } = &mut *c;
+                // SAFETY: the caller's
+                let v = unsafe { advance_dot_avx2(dz, [er, ei, c1r, c1i, c2r, c2i], sp, rows) };
+                for (&i, vi) in idx.iter().zip(v) {
+                    ys[i] = y[i] + vi;
+                }
+            } else {
+                drop(c);
+                self.sample_some(d, tau, y, idx, ys);
+            }
+            sink(tk, ys);
+        }
+    }
+
     fn modal(&self) -> bool {
         self.cur.is_some() && !self.given_up && !self.short
     }
@@ -998,35 +1039,14 @@ impl Stepper for Expo {
         // CPU's features are looked up once, and each on-grid sample is one fused pass
         #[cfg(target_arch = "x86_64")]
         if let (Some(d), Some(idx), Some(_)) = (self.cur.as_ref().filter(|_| self.modal()), idx, simd::Fma::detect()) {
-            if let (Some(&last), true) = (idx.last(), idx.len() <= 4) {
-                let ns = d.slots.len();
-                let n2 = 2 * padded(ns);
-                let row = |k: usize| &d.p_slot[idx.get(k).copied().unwrap_or(last) * n2..][..n2];
-                let rows = [row(0), row(1), row(2), row(3)];
-                for k in ks {
-                    let tk = k as f64 / fs;
-                    let tau = ((tk - t) / h).clamp(0.0, 1.0) * self.h_used;
-                    let mut c = self.samples.borrow_mut();
-                    let on_grid = c.step == self.step_id
-                        && c.ns == ns
-                        && (tau - c.tau - self.dt_out).abs() <= 1e-9 * self.dt_out;
-                    if on_grid {
-                        // as SampleCache::advance_project
-                        let sp = c.tau;
-                        c.tau = tau;
-                        let SampleCache { dz, er, ei, c1r, c1i, c2r, c2i, .. } = &mut *c;
-                        // SAFETY: the CPU has AVX2 and FMA (checked above)
-                        let v = unsafe { advance_dot4_avx2(dz, [er, ei, c1r, c1i, c2r, c2i], sp, rows) };
-                        for (&i, vi) in idx.iter().zip(v) {
-                            ys[i] = y[i] + vi;
-                        }
-                    } else {
-                        drop(c);
-                        self.sample_some(d, tau, y, idx, ys);
-                    }
-                    sink(tk, ys);
-                }
-                return;
+            let run = (y, t, h, &ks, fs, idx);
+            // SAFETY (each): the CPU has AVX2 and FMA (checked above)
+            match idx.len() {
+                1 => return unsafe { self.grid_run::<1>(d, run, ys, sink) },
+                2 => return unsafe { self.grid_run::<2>(d, run, ys, sink) },
+                3 => return unsafe { self.grid_run::<3>(d, run, ys, sink) },
+                4 => return unsafe { self.grid_run::<4>(d, run, ys, sink) },
+                _ => {}
             }
         }
         for k in ks {
@@ -1288,7 +1308,7 @@ mod tests {
         let (mut a, mut b) = (dz0.clone(), dz0.clone());
         let kr = [&k[0][..], &k[1][..], &k[2][..], &k[3][..], &k[4][..], &k[5][..]];
         // SAFETY: the CPU has AVX2 and FMA (checked above)
-        let v = unsafe { advance_dot4_avx2(&mut a, kr, sp, [&rows[0][..], &rows[1][..], &rows[2][..], &rows[3][..]]) };
+        let v = unsafe { advance_dot_avx2(&mut a, kr, sp, [&rows[0][..], &rows[1][..], &rows[2][..], &rows[3][..]]) };
         advance_kernel(&mut b, &k[0], &k[1], &k[2], &k[3], &k[4], &k[5], sp);
         for (x, y) in a.iter().zip(&b) {
             assert!((x - y).abs() <= 4.0 * f64::EPSILON * y.abs().max(1e-2), "{x} vs {y}");

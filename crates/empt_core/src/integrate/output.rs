@@ -344,10 +344,10 @@ impl<'s> Recorder<'s> {
 
     pub(super) fn record(&mut self, dy: &mut Dynamics, t: f64, y: &[f64]) {
         if let Some(fast) = &self.fast {
-            let nf = self.sys.n_free;
             let (phi, w, _) = self.sys.profile.state(t);
-            for (ci, f) in fast.iter().enumerate() {
-                let data = &mut self.out[ci].data;
+            let nf = self.sys.n_free;
+            for ((f, ch), track) in fast.iter().zip(self.out.iter_mut()).zip(self.tracks.iter_mut()) {
+                let data = &mut ch.data;
                 match *f {
                     Fast::Angle { dof, kappa, ppr } => {
                         let theta = kappa * phi + y[dof];
@@ -365,7 +365,8 @@ impl<'s> Recorder<'s> {
                             1 => data.push(i_q),
                             _ => {
                                 let theta = kappa * phi + y[dof];
-                                data.extend_from_slice(&dq_to_abc_at(i_d, i_q, self.tracks[ci].at(pp * theta)));
+                                let [a, b, c] = dq_to_abc_at(i_d, i_q, track.at(pp * theta));
+                                data.extend([a, b, c]);
                             }
                         }
                     }
