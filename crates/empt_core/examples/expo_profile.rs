@@ -1,6 +1,7 @@
 //! The exponential method alone on the cracked testbed, for profilers (`perf`, `valgrind
 //! --tool=callgrind`): `cargo run --release -p empt_core --example expo_profile -- FS DURATION
-//! REPEATS` (defaults 50000 6 3; `EMPT_METHOD=dopri5` for DOPRI5). Prints the wall time, the
+//! REPEATS` (defaults 50000 6 3; `EMPT_METHOD=dopri5` for DOPRI5, `EMPT_CHANNELS=a,b` for other
+//! channels). Prints the wall time, the
 //! steps and a checksum of the recorded values.
 use empt_core::integrate::{simulate, Method, SimOptions};
 use empt_core::model::System;
@@ -16,7 +17,11 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let fs: f64 = args.get(1).map(|s| s.parse().unwrap()).unwrap_or(50_000.0);
     let d: f64 = args.get(2).map(|s| s.parse().unwrap()).unwrap_or(6.0);
-    let ch: Vec<String> = if fs > 10_000.0 { vec!["generator.i_abc".into(), "generator.encoder".into()] } else { vec!["generator.speed".into()] };
+    let ch: Vec<String> = match std::env::var("EMPT_CHANNELS") {
+        Ok(c) => c.split(',').map(String::from).collect(),
+        Err(_) if fs > 10_000.0 => vec!["generator.i_abc".into(), "generator.encoder".into()],
+        Err(_) => vec!["generator.speed".into()],
+    };
     let method = match std::env::var("EMPT_METHOD").as_deref() {
         Ok("dopri5") => Method::Dopri5,
         _ => Method::Exponential,

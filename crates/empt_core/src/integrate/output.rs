@@ -188,6 +188,9 @@ enum Fast {
     /// a PMSM's currents from its fluxes at `state`, `state + 1`: d, q or the three phases
     /// (at electrical angle `pp (kappa phi + q)`)
     Current { which: u8, state: usize, flux: f64, ld: f64, lq: f64, dof: usize, kappa: f64, pp: f64 },
+    /// a plain element (no transmission error, no backlash, its stiffness from the modes, on
+    /// free DOFs): force (`which` 0), deflection (1) or stiffness (2)
+    Element { e: usize, which: u8 },
 }
 
 impl Fast {
@@ -221,6 +224,21 @@ impl Fast {
                     dof: free(mach.dof)?,
                     kappa: sys.kappa[mach.dof],
                     pp: p.pole_pairs,
+                })
+            }
+            Ch::Force(e) | Ch::CouplingTorque(e) | Ch::Dte(e) | Ch::Twist(e) | Ch::Stiffness(e) => {
+                let el = &sys.elements[e];
+                let plain = el.te.is_empty()
+                    && el.half_backlash == 0.0
+                    && !matches!(el.law, crate::system::StiffnessLaw::Smooth { .. })
+                    && el.row.iter().all(|&(j, _)| j < nf);
+                plain.then_some(Fast::Element {
+                    e,
+                    which: match ch {
+                        Ch::Force(_) | Ch::CouplingTorque(_) => 0,
+                        Ch::Dte(_) | Ch::Twist(_) => 1,
+                        _ => 2,
+                    },
                 })
             }
             _ => None,
@@ -369,6 +387,21 @@ impl<'s> Recorder<'s> {
                                 data.extend([a, b, c]);
                             }
                         }
+                    }
+                    Fast::Element { e, which } => {
+                        // Dynamics::deflection_in and element_force_with of a plain element
+                        let el = &self.sys.elements[e];
+                        let (mut d, mut v) = (0.0, 0.0);
+                        for &(j, c) in &el.row {
+                            d += c * y[j];
+                            v += c * y[nf + j];
+                        }
+                        let k = dy.stiffness()[e];
+                        data.push(match which {
+                            0 => k * d + el.damping * v,
+                            1 => d,
+                            _ => k,
+                        });
                     }
                 }
             }
