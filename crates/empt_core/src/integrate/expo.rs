@@ -1046,6 +1046,12 @@ impl Stepper for Expo {
                 2 => return unsafe { self.grid_run::<2>(d, run, ys, sink) },
                 3 => return unsafe { self.grid_run::<3>(d, run, ys, sink) },
                 4 => return unsafe { self.grid_run::<4>(d, run, ys, sink) },
+                5 => return unsafe { self.grid_run::<5>(d, run, ys, sink) },
+                6 => return unsafe { self.grid_run::<6>(d, run, ys, sink) },
+                7 => return unsafe { self.grid_run::<7>(d, run, ys, sink) },
+                8 => return unsafe { self.grid_run::<8>(d, run, ys, sink) },
+                9 => return unsafe { self.grid_run::<9>(d, run, ys, sink) },
+                10 => return unsafe { self.grid_run::<10>(d, run, ys, sink) },
                 _ => {}
             }
         }
