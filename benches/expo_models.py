@@ -1,0 +1,63 @@
+"""Benchmark (not a test): the exponential method against the explicit methods on the other
+benchmark models, side by side in one run.
+
+- the chains of ``benches.peers.chain_model`` (2, 4 and 8 planetary stages, 50 kHz
+  ``generator.i_abc``, rtol 1e-3): the cost of a long run (ms per simulated second, from runs of
+  0.5 s and 1.5 s) and the bases the exponential method makes;
+- the gear-rattle rig (backlash, pulsating engine torque; 0.5 s at 20 kHz): wall time and steps.
+
+Run: python benches/expo_models.py [--repeat 3] [--pairs 1 2 4]
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import empt  # noqa: E402
+from benches.peers import chain_model  # noqa: E402
+from empt.rattle import rattle_rig  # noqa: E402
+
+
+def best(m, duration, fs, method, rtol, channels, repeat):
+    t_best, res = np.inf, None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        res = empt.simulate(m, duration, fs, method=method, rtol=rtol, channels=channels, settle=0.0)
+        t_best = min(t_best, time.perf_counter() - t0)
+    return t_best, res
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--pairs", type=int, nargs="+", default=[1, 2, 4])
+    a = ap.parse_args()
+    print("| chain | tsit5 ms per simulated s | exponential ms per simulated s | exponential bases | exponential 0.5 s run (ms) |")
+    print("|---|---|---|---|---|")
+    for pairs in a.pairs:
+        m = chain_model(pairs)
+        cost = {}
+        for method in ("tsit5", "exponential"):
+            t1, _ = best(m, 0.5, 50_000.0, method, 1e-3, ["generator.i_abc"], a.repeat)
+            t2, r2 = best(m, 1.5, 50_000.0, method, 1e-3, ["generator.i_abc"], a.repeat)
+            cost[method] = ((t2 - t1) * 1e3, t1 * 1e3, r2.stats.get("jacobians", 0))
+        print(f"| {2 * pairs} stages | {cost['tsit5'][0]:.1f} | {cost['exponential'][0]:.1f} | "
+              f"{cost['exponential'][2]} | {cost['exponential'][1]:.0f} |", flush=True)
+    print()
+    print("| rattle rig, 0.5 s at 20 kHz | wall (s) | steps |")
+    print("|---|---|---|")
+    rig = rattle_rig()
+    for method in ("dopri5", "exponential"):
+        for rtol in (1e-3, 1e-6):
+            t, r = best(rig, 0.5, 20_000.0, method, rtol, None, a.repeat)
+            print(f"| {method} rtol {rtol:g} | {t:.3f} | {r.stats['steps']} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
