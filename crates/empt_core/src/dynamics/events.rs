@@ -69,6 +69,9 @@ impl Dynamics<'_> {
     /// Set every mode from the state, taking at a boundary the mode the motion enters.
     pub fn set_modes(&mut self, t: f64, y: &[f64]) -> bool {
         let mut changed = false;
+        let mut contact_changed = false;
+        let mut switched = std::mem::take(&mut self.changed_switches);
+        switched.clear();
         // the next switch time at the present rates, as [`Self::next_switch_time`] computes it
         // from the same angles (asked for next, at the same state)
         let mut next = f64::INFINITY;
@@ -78,7 +81,9 @@ impl Dynamics<'_> {
                 continue;
             }
             let (a, r) = self.switch_angle_at(s, t, phi, w, y);
-            if r != 0.0 {
+            // a switch whose earliest time (`t_near`, a bound below its crossing that the scan
+            // trusts) is past the least prediction so far cannot be the next
+            if r != 0.0 && !(self.t_near[s] >= next) {
                 next = next.min(t + self.next_boundary(s, a, r.signum()).0 / r.abs());
             }
             let nudge = r.signum() * ANGLE_TOL.max(r.abs() * EVENT_GROUP_TIME);
@@ -86,6 +91,7 @@ impl Dynamics<'_> {
             let seg = self.sys.switches[s].segment_of(x) as u16;
             if seg != self.modes.seg[s] {
                 changed = true;
+                switched.push(s);
                 // a switch's prediction is of its angle, which a mode change elsewhere does not
                 // move by more than the margin: only this one is stale
                 self.t_near[s] = f64::NAN;
@@ -105,13 +111,18 @@ impl Dynamics<'_> {
                 } else {
                     0
                 };
-                changed |= c != self.modes.contact[e];
+                contact_changed |= c != self.modes.contact[e];
                 self.modes.contact[e] = c;
             }
         }
-        if changed {
+        if contact_changed {
             self.refresh_stiffness();
+        } else if changed {
+            // only the laws that read a switch that changed
+            self.refresh_after_switches(&switched);
         }
+        changed |= contact_changed;
+        self.changed_switches = switched;
         self.refresh_smooth(t, y);
         self.next_switch = (t, state_key(y), next);
         changed
@@ -258,6 +269,9 @@ impl Dynamics<'_> {
                 (Crossing::Passed, Some(EventFn::Angle { s, target, sign }))
             } else if travel >= dist - tol {
                 (Crossing::Landed, None)
+            } else if travel >= 0.0 {
+                // forward, short of the next boundary: no previous one can be passed
+                (Crossing::None, None)
             } else {
                 // backwards past the previous boundary (the angle rate reversed)
                 let (back, target_b) = self.next_boundary(s, a0, -sign);

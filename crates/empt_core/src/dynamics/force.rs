@@ -240,47 +240,77 @@ impl Dynamics<'_> {
         st.todo.clear();
     }
 
+    /// The stiffness of element `i` from the modes.
+    #[inline]
+    fn element_k(&self, i: usize) -> f64 {
+        let e = &self.sys.elements[i];
+        match &e.law {
+            StiffnessLaw::Constant(k) => *k,
+            StiffnessLaw::Switched { switch, levels, faults } => {
+                let seg = self.modes.seg[*switch] as usize;
+                let base = levels[seg.min(levels.len() - 1)];
+                let mut k = base;
+                for f in faults {
+                    if self.modes.seg[f.switch] == 0 {
+                        // the drop depends on the contact zone: double contact at above-mean levels
+                        k -= if base > e.mean_k { f.drop_double } else { f.drop_single };
+                    }
+                }
+                k.max(0.0)
+            }
+            // segment means until a state is at hand (`set_modes`, the right-hand side)
+            StiffnessLaw::Smooth { switch, table, faults } => {
+                let seg = (self.modes.seg[*switch] as usize).min(table.splines.len() - 1);
+                let mut k = table.segment_means()[seg];
+                for f in faults {
+                    if f.open(self.modes.seg[f.switch]) {
+                        k -= match &f.profile {
+                            Some(p) => {
+                                p.segment_means()[(self.modes.seg[f.switch] as usize).min(p.splines.len() - 1)]
+                            }
+                            None => f.drop_single,
+                        };
+                    }
+                }
+                k.max(0.0)
+            }
+        }
+    }
+
     /// Recompute element stiffnesses from the modes.
     pub fn refresh_stiffness(&mut self) {
         let mut changed = std::mem::take(&mut self.changed);
         changed.clear();
-        for (i, e) in self.sys.elements.iter().enumerate() {
-            let k = match &e.law {
-                StiffnessLaw::Constant(k) => *k,
-                StiffnessLaw::Switched { switch, levels, faults } => {
-                    let seg = self.modes.seg[*switch] as usize;
-                    let base = levels[seg.min(levels.len() - 1)];
-                    let mut k = base;
-                    for f in faults {
-                        if self.modes.seg[f.switch] == 0 {
-                            // the drop depends on the contact zone: double contact at above-mean levels
-                            k -= if base > e.mean_k { f.drop_double } else { f.drop_single };
-                        }
-                    }
-                    k.max(0.0)
-                }
-                // segment means until a state is at hand (`set_modes`, the right-hand side)
-                StiffnessLaw::Smooth { switch, table, faults } => {
-                    let seg = (self.modes.seg[*switch] as usize).min(table.splines.len() - 1);
-                    let mut k = table.segment_means()[seg];
-                    for f in faults {
-                        if f.open(self.modes.seg[f.switch]) {
-                            k -= match &f.profile {
-                                Some(p) => {
-                                    p.segment_means()[(self.modes.seg[f.switch] as usize).min(p.splines.len() - 1)]
-                                }
-                                None => f.drop_single,
-                            };
-                        }
-                    }
-                    k.max(0.0)
-                }
-            };
-            if k.to_bits() != self.kel[i].to_bits() {
-                changed.push(i);
-            }
-            self.kel[i] = k;
+        for i in 0..self.sys.elements.len() {
+            self.refresh_element(i, &mut changed);
         }
+        self.finish_refresh(changed);
+    }
+
+    /// [`Self::refresh_stiffness`] after a change of the segments of `switches` alone: only the
+    /// elements whose law reads one of them (the same values).
+    pub(super) fn refresh_after_switches(&mut self, switches: &[usize]) {
+        let mut changed = std::mem::take(&mut self.changed);
+        changed.clear();
+        for &s in switches {
+            for k in 0..self.switch_elements[s].len() {
+                let i = self.switch_elements[s][k];
+                self.refresh_element(i, &mut changed);
+            }
+        }
+        self.finish_refresh(changed);
+    }
+
+    #[inline]
+    fn refresh_element(&mut self, i: usize, changed: &mut Vec<usize>) {
+        let k = self.element_k(i);
+        if k.to_bits() != self.kel[i].to_bits() {
+            changed.push(i);
+        }
+        self.kel[i] = k;
+    }
+
+    fn finish_refresh(&mut self, changed: Vec<usize>) {
         if self.k_assembled {
             self.reassemble(&changed);
         } else {

@@ -91,6 +91,10 @@ pub struct Dynamics<'a> {
     k_assembled: bool,
     /// the elements whose stiffness the last refresh changed (scratch)
     changed: Vec<usize>,
+    /// per switch, the elements whose stiffness law reads its segment
+    switch_elements: Vec<Vec<usize>>,
+    /// the switches whose segment the last `set_modes` changed (scratch)
+    changed_switches: Vec<usize>,
     /// the same forces as a dense column-major `-[K C]` for small models on CPUs with AVX2 and
     /// FMA (used when every DOF is free and every element is assembled)
     dense: Option<DenseForce>,
@@ -132,6 +136,27 @@ impl<'a> Dynamics<'a> {
             slot_terms: SlotTerms::default(),
             k_assembled: false,
             changed: vec![],
+            switch_elements: {
+                let mut v = vec![vec![]; sys.switches.len()];
+                for (i, e) in sys.elements.iter().enumerate() {
+                    let reads: Vec<usize> = match &e.law {
+                        crate::system::StiffnessLaw::Constant(_) => vec![],
+                        crate::system::StiffnessLaw::Switched { switch, faults, .. } => {
+                            std::iter::once(*switch).chain(faults.iter().map(|f| f.switch)).collect()
+                        }
+                        crate::system::StiffnessLaw::Smooth { switch, faults, .. } => {
+                            std::iter::once(*switch).chain(faults.iter().map(|f| f.switch)).collect()
+                        }
+                    };
+                    for s in reads {
+                        if !v[s].contains(&i) {
+                            v[s].push(i);
+                        }
+                    }
+                }
+                v
+            },
+            changed_switches: vec![],
             dense: None,
             general: vec![],
             inv_inertia: sys.dofs.iter().take(sys.n_free).map(|d| 1.0 / d.inertia).collect(),
