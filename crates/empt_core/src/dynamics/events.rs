@@ -76,13 +76,20 @@ impl Dynamics<'_> {
         // from the same angles (asked for next, at the same state)
         let mut next = f64::INFINITY;
         let (phi, w, _) = self.sys.profile.state(t);
+        // the least earliest time of the switches passed over below
+        let mut skipped = f64::INFINITY;
         for s in 0..self.sys.switches.len() {
             if !self.sys.switches[s].active {
                 continue;
             }
+            if self.t_near[s] > t {
+                // short of its next boundary until its earliest time (`t_near`, the bound below
+                // its crossing that the scan trusts): its segment stands
+                skipped = skipped.min(self.t_near[s]);
+                continue;
+            }
             let (a, r) = self.switch_angle_at(s, t, phi, w, y);
-            // a switch whose earliest time (`t_near`, a bound below its crossing that the scan
-            // trusts) is past the least prediction so far cannot be the next
+            // a switch whose earliest time is past the least prediction so far cannot be the next
             if r != 0.0 && !(self.t_near[s] >= next) {
                 next = next.min(t + self.next_boundary(s, a, r.signum()).0 / r.abs());
             }
@@ -98,6 +105,17 @@ impl Dynamics<'_> {
                 self.near_min = f64::NEG_INFINITY;
             }
             self.modes.seg[s] = seg;
+        }
+        if skipped < next {
+            // one passed over may still be the next
+            for s in 0..self.sys.switches.len() {
+                if self.sys.switches[s].active && self.t_near[s] > t && self.t_near[s] < next {
+                    let (a, r) = self.switch_angle_at(s, t, phi, w, y);
+                    if r != 0.0 {
+                        next = next.min(t + self.next_boundary(s, a, r.signum()).0 / r.abs());
+                    }
+                }
+            }
         }
         for e in 0..self.sys.elements.len() {
             let b = self.sys.elements[e].half_backlash;
