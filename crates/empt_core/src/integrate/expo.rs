@@ -207,6 +207,14 @@ unsafe fn advance_dot_avx2<const R: usize>(dz: &mut [f64], k: [&[f64]; 6], sp: f
 }
 
 impl SampleCache {
+    /// Whether the sample at `tau` of step `step` (`ns` slots) is one output spacing `dt` after
+    /// the cached one: if so its time `tau` is taken, and the cached sample's returned.
+    #[inline]
+    fn step_to(&mut self, step: u64, ns: usize, tau: f64, dt: f64) -> Option<f64> {
+        let on_grid = self.step == step && self.ns == ns && (tau - self.tau - dt).abs() <= 1e-9 * dt;
+        on_grid.then(|| std::mem::replace(&mut self.tau, tau))
+    }
+
     /// One output spacing on from the sample at `sp` (on CPUs with AVX2 and FMA in a variant
     /// compiled for them).
     fn advance(&mut self, sp: f64) {
@@ -804,11 +812,7 @@ impl Expo {
     fn sample_some(&self, d: &Decomp, tau: f64, y: &[f64], idx: &[usize], out: &mut [f64]) {
         let ns = d.slots.len();
         let mut c = self.samples.borrow_mut();
-        let on_grid =
-            c.step == self.step_id && c.ns == ns && (tau - c.tau - self.dt_out).abs() <= 1e-9 * self.dt_out;
-        if on_grid {
-            let sp = c.tau;
-            c.tau = tau;
+        if let Some(sp) = c.step_to(self.step_id, ns, tau, self.dt_out) {
             if c.advance_project(d, sp, y, idx, out) {
                 return;
             }
@@ -957,11 +961,7 @@ impl Expo {
             let tk = k as f64 / fs;
             let tau = ((tk - t) / h).clamp(0.0, 1.0) * self.h_used;
             let mut c = self.samples.borrow_mut();
-            let on_grid =
-                c.step == self.step_id && c.ns == ns && (tau - c.tau - self.dt_out).abs() <= 1e-9 * self.dt_out;
-            if on_grid {
-                let sp = c.tau;
-                c.tau = tau;
+            if let Some(sp) = c.step_to(self.step_id, ns, tau, self.dt_out) {
                 let SampleCache { dz, er, ei, c1r, c1i, c2r, c2i, .. } = &mut *c;
                 // SAFETY: the caller's
                 let v = unsafe { advance_dot_avx2(dz, [er, ei, c1r, c1i, c2r, c2i], sp, rows) };
@@ -1055,15 +1055,7 @@ impl Stepper for Expo {
                 _ => {}
             }
         }
-        for k in ks {
-            let tk = k as f64 / fs;
-            let theta = ((tk - t) / h).clamp(0.0, 1.0);
-            match idx {
-                Some(idx) => self.interpolate_some(y, theta, idx, ys),
-                None => self.interpolate(y, theta, ys),
-            }
-            sink(tk, ys);
-        }
+        super::sample_each(self, y, t, h, ks, fs, idx, ys, sink);
     }
     fn project(&self, y: &[f64], wts: &[(usize, f64)]) -> Projection {
         let Some(d) = self.cur.as_ref().filter(|_| self.modal()) else {

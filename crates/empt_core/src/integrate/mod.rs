@@ -80,15 +80,7 @@ trait Stepper {
         ys: &mut [f64],
         sink: &mut dyn FnMut(f64, &[f64]),
     ) {
-        for k in ks {
-            let tk = k as f64 / fs;
-            let theta = ((tk - t) / h).clamp(0.0, 1.0);
-            match idx {
-                Some(idx) => self.interpolate_some(y, theta, idx, ys),
-                None => self.interpolate(y, theta, ys),
-            }
-            sink(tk, ys);
-        }
+        sample_each(self, y, t, h, ks, fs, idx, ys, sink);
     }
     /// Dense-output coefficients, over the last trial step, of the combination `sum_j w_j y_j`
     /// (for [`Self::eval_projected`]: an event function's root costs a few flops per probe).
@@ -108,6 +100,31 @@ trait Stepper {
     /// whose steps would otherwise pass many).
     fn ends_past_next_switch(&self) -> bool {
         false
+    }
+}
+
+/// [`Stepper::sample_grid`] one sample at a time, by [`Stepper::interpolate_some`] (or
+/// [`Stepper::interpolate`] for every entry).
+#[allow(clippy::too_many_arguments)]
+fn sample_each<S: Stepper + ?Sized>(
+    stepper: &S,
+    y: &[f64],
+    t: f64,
+    h: f64,
+    ks: std::ops::Range<usize>,
+    fs: f64,
+    idx: Option<&[usize]>,
+    ys: &mut [f64],
+    sink: &mut dyn FnMut(f64, &[f64]),
+) {
+    for k in ks {
+        let tk = k as f64 / fs;
+        let theta = ((tk - t) / h).clamp(0.0, 1.0);
+        match idx {
+            Some(idx) => stepper.interpolate_some(y, theta, idx, ys),
+            None => stepper.interpolate(y, theta, ys),
+        }
+        sink(tk, ys);
     }
 }
 
