@@ -41,7 +41,8 @@ class SimulationResult:
         if "t" not in data:
             raise ValueError("a simulation result needs a 't' array")
         data = dict(data)
-        #: integrator counters (steps, rejected, events, located, rhs, factorizations, method)
+        #: integrator counters (steps, rejected, events, located, rhs, factorizations, jacobians,
+        #: short_steps: the exponential method's steps taken by DOPRI5, method)
         self.stats: Dict[str, Any] = dict(data.pop("__stats__", None) or {})
         self._data: Dict[str, np.ndarray] = {k: np.asarray(v) for k, v in data.items()}
         self.fs = float(fs)
