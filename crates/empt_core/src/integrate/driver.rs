@@ -278,7 +278,8 @@ pub fn simulate(
             k1 += 1;
         }
         if k1 > k0 {
-            stepper.sample_grid(y, t, h, k0..k1, fs, read.as_deref(), &mut ys, &mut |tk, ys| rec.record(dy, tk, ys));
+            let grid = super::Grid { y, t, h, ks: k0..k1, fs, idx: read.as_deref() };
+            stepper.sample_grid(&grid, &mut ys, &mut |tk, ys| rec.record(dy, tk, ys));
             t_out.extend((k0..k1).map(|k| k as f64 / fs));
         }
     };

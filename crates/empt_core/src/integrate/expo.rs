@@ -37,7 +37,7 @@
 
 use super::rk::Rk;
 use super::tableau::Dp5;
-use super::{lane_sum, largest_error, Projection, Stats, Stepper};
+use super::{lane_sum, largest_error, Grid, Projection, Stats, Stepper};
 use crate::dynamics::{simd, Dynamics, Modes};
 use crate::error::EmptError;
 use nalgebra::{Complex, DMatrix};
@@ -946,20 +946,20 @@ impl Expo {
     /// # Safety
     /// The CPU must have AVX2 and FMA.
     #[cfg(target_arch = "x86_64")]
-    #[allow(clippy::type_complexity)]
     unsafe fn grid_run<const R: usize>(
         &self,
         d: &Decomp,
-        (y, t, h, ks, fs, idx): (&[f64], f64, f64, &std::ops::Range<usize>, f64, &[usize]),
+        grid: &Grid<'_>,
+        idx: &[usize],
         ys: &mut [f64],
         sink: &mut dyn FnMut(f64, &[f64]),
     ) {
         let ns = d.slots.len();
         let n2 = 2 * padded(ns);
         let rows: [&[f64]; R] = std::array::from_fn(|k| &d.p_slot[idx[k] * n2..][..n2]);
-        for k in ks.clone() {
-            let tk = k as f64 / fs;
-            let tau = ((tk - t) / h).clamp(0.0, 1.0) * self.h_used;
+        let y = grid.y;
+        for (tk, theta) in grid.times() {
+            let tau = theta * self.h_used;
             let mut c = self.samples.borrow_mut();
             if let Some(sp) = c.step_to(self.step_id, ns, tau, self.dt_out) {
                 let SampleCache { dz, er, ei, c1r, c1i, c2r, c2i, .. } = &mut *c;
@@ -1024,38 +1024,27 @@ impl Stepper for Expo {
         };
         self.sample_some(d, th * self.h_used, y, idx, out);
     }
-    fn sample_grid(
-        &self,
-        y: &[f64],
-        t: f64,
-        h: f64,
-        ks: std::ops::Range<usize>,
-        fs: f64,
-        idx: Option<&[usize]>,
-        ys: &mut [f64],
-        sink: &mut dyn FnMut(f64, &[f64]),
-    ) {
+    fn sample_grid(&self, grid: &Grid<'_>, ys: &mut [f64], sink: &mut dyn FnMut(f64, &[f64])) {
         // the step's samples in one call: the basis, the rows of the recorded states and the
         // CPU's features are looked up once, and each on-grid sample is one fused pass
         #[cfg(target_arch = "x86_64")]
-        if let (Some(d), Some(idx), Some(_)) = (self.cur.as_ref().filter(|_| self.modal()), idx, simd::Fma::detect()) {
-            let run = (y, t, h, &ks, fs, idx);
+        if let (Some(d), Some(idx), Some(_)) = (self.cur.as_ref().filter(|_| self.modal()), grid.idx, simd::Fma::detect()) {
             // SAFETY (each): the CPU has AVX2 and FMA (checked above)
             match idx.len() {
-                1 => return unsafe { self.grid_run::<1>(d, run, ys, sink) },
-                2 => return unsafe { self.grid_run::<2>(d, run, ys, sink) },
-                3 => return unsafe { self.grid_run::<3>(d, run, ys, sink) },
-                4 => return unsafe { self.grid_run::<4>(d, run, ys, sink) },
-                5 => return unsafe { self.grid_run::<5>(d, run, ys, sink) },
-                6 => return unsafe { self.grid_run::<6>(d, run, ys, sink) },
-                7 => return unsafe { self.grid_run::<7>(d, run, ys, sink) },
-                8 => return unsafe { self.grid_run::<8>(d, run, ys, sink) },
-                9 => return unsafe { self.grid_run::<9>(d, run, ys, sink) },
-                10 => return unsafe { self.grid_run::<10>(d, run, ys, sink) },
+                1 => return unsafe { self.grid_run::<1>(d, grid, idx, ys, sink) },
+                2 => return unsafe { self.grid_run::<2>(d, grid, idx, ys, sink) },
+                3 => return unsafe { self.grid_run::<3>(d, grid, idx, ys, sink) },
+                4 => return unsafe { self.grid_run::<4>(d, grid, idx, ys, sink) },
+                5 => return unsafe { self.grid_run::<5>(d, grid, idx, ys, sink) },
+                6 => return unsafe { self.grid_run::<6>(d, grid, idx, ys, sink) },
+                7 => return unsafe { self.grid_run::<7>(d, grid, idx, ys, sink) },
+                8 => return unsafe { self.grid_run::<8>(d, grid, idx, ys, sink) },
+                9 => return unsafe { self.grid_run::<9>(d, grid, idx, ys, sink) },
+                10 => return unsafe { self.grid_run::<10>(d, grid, idx, ys, sink) },
                 _ => {}
             }
         }
-        super::sample_each(self, y, t, h, ks, fs, idx, ys, sink);
+        super::sample_each(self, grid, ys, sink);
     }
     fn project(&self, y: &[f64], wts: &[(usize, f64)]) -> Projection {
         let Some(d) = self.cur.as_ref().filter(|_| self.modal()) else {

@@ -63,24 +63,12 @@ trait Stepper {
     fn interpolate(&self, y: &[f64], theta: f64, out: &mut [f64]);
     /// [`Self::interpolate`] of the entries `idx` only (the others of `out` are left as they are).
     fn interpolate_some(&self, y: &[f64], theta: f64, idx: &[usize], out: &mut [f64]);
-    /// The state at the output times `k / fs`, `k` in `ks` (all inside the last accepted step,
-    /// from `(t, y)` of size `h`), each handed to `sink(t_k, ys)`: the entries `idx` only
-    /// (`None`: all of them; `ys` has the state's length, its other entries are left as they
-    /// are). As [`Self::interpolate_some`] at `theta = (t_k - t) / h` one sample at a time; a
-    /// method may share the work of a step's samples.
-    #[allow(clippy::too_many_arguments)]
-    fn sample_grid(
-        &self,
-        y: &[f64],
-        t: f64,
-        h: f64,
-        ks: std::ops::Range<usize>,
-        fs: f64,
-        idx: Option<&[usize]>,
-        ys: &mut [f64],
-        sink: &mut dyn FnMut(f64, &[f64]),
-    ) {
-        sample_each(self, y, t, h, ks, fs, idx, ys, sink);
+    /// The state at the output times of `grid`, each handed to `sink(t_k, ys)` (`ys` has the
+    /// state's length; only the entries `grid.idx` are written, or all for `None`). As
+    /// [`Self::interpolate_some`] one sample at a time; a method may share the work of a step's
+    /// samples.
+    fn sample_grid(&self, grid: &Grid<'_>, ys: &mut [f64], sink: &mut dyn FnMut(f64, &[f64])) {
+        sample_each(self, grid, ys, sink);
     }
     /// Dense-output coefficients, over the last trial step, of the combination `sum_j w_j y_j`
     /// (for [`Self::eval_projected`]: an event function's root costs a few flops per probe).
@@ -103,26 +91,34 @@ trait Stepper {
     }
 }
 
-/// [`Stepper::sample_grid`] one sample at a time, by [`Stepper::interpolate_some`] (or
-/// [`Stepper::interpolate`] for every entry).
-#[allow(clippy::too_many_arguments)]
-fn sample_each<S: Stepper + ?Sized>(
-    stepper: &S,
-    y: &[f64],
+/// The output samples of one accepted step: times `k / fs` for `k` in `ks`, all inside the step
+/// from `(t, y)` of size `h`, of the state entries `idx` (`None`: every one).
+struct Grid<'a> {
+    y: &'a [f64],
     t: f64,
     h: f64,
     ks: std::ops::Range<usize>,
     fs: f64,
-    idx: Option<&[usize]>,
-    ys: &mut [f64],
-    sink: &mut dyn FnMut(f64, &[f64]),
-) {
-    for k in ks {
-        let tk = k as f64 / fs;
-        let theta = ((tk - t) / h).clamp(0.0, 1.0);
-        match idx {
-            Some(idx) => stepper.interpolate_some(y, theta, idx, ys),
-            None => stepper.interpolate(y, theta, ys),
+    idx: Option<&'a [usize]>,
+}
+
+impl Grid<'_> {
+    /// `(t_k, theta_k)`: each sample's time and its place in the step, `(t_k - t) / h` in [0, 1].
+    fn times(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+        self.ks.clone().map(|k| {
+            let tk = k as f64 / self.fs;
+            (tk, ((tk - self.t) / self.h).clamp(0.0, 1.0))
+        })
+    }
+}
+
+/// [`Stepper::sample_grid`] one sample at a time, by [`Stepper::interpolate_some`] (or
+/// [`Stepper::interpolate`] for every entry).
+fn sample_each<S: Stepper + ?Sized>(stepper: &S, grid: &Grid<'_>, ys: &mut [f64], sink: &mut dyn FnMut(f64, &[f64])) {
+    for (tk, theta) in grid.times() {
+        match grid.idx {
+            Some(idx) => stepper.interpolate_some(grid.y, theta, idx, ys),
+            None => stepper.interpolate(grid.y, theta, ys),
         }
         sink(tk, ys);
     }
