@@ -215,3 +215,29 @@ fn recorded_phase_currents_are_the_inverse_park_transform_of_the_recorded_dq_cur
         assert!(worst <= 1e-13 * scale, "{method:?}: {worst:e} A of {scale:e} A");
     }
 }
+
+/// A plain element's force and deflection are recorded as one combination of the state over a
+/// step (one dot product over the modes): they equal the general recorder's `k d + c v` from
+/// the interpolated states (an acceleration channel beside them takes the general path), for
+/// both methods.
+#[test]
+fn a_force_recorded_as_one_combination_equals_the_force_from_the_states() {
+    let sys = common::build(&common::testbed_json(600.0, 12.1, Some(common::annulus_crack())));
+    let names = ["stage2.ring_planet1.force", "stage1.sun_planet2.force", "stage2.ring_planet1.dte", "generator.i_abc"];
+    for method in [Method::Dopri5, Method::Exponential] {
+        let fast = run(&sys, method, 0.2, 50_000.0, 1e-6, &names);
+        let mut with_accel = names.to_vec();
+        with_accel.push("generator.accel");
+        let general = run(&sys, method, 0.2, 50_000.0, 1e-6, &with_accel);
+        for name in names {
+            let (a, b) = (ch(&fast, name), ch(&general, name));
+            assert_eq!(a.len(), b.len());
+            let mean = b.iter().sum::<f64>() / b.len() as f64;
+            let ripple = b.iter().fold(0.0f64, |m, v| m.max((v - mean).abs()));
+            let worst = a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+            // rounding of a sum of six products against the same sum in another order (found:
+            // 2e-11 N of forces of 120 +- 80 N)
+            assert!(worst <= 1e-12 * (ripple + mean.abs()), "{method:?} {name}: {worst:e} of ripple {ripple:e}");
+        }
+    }
+}

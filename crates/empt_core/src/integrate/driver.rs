@@ -269,7 +269,12 @@ pub fn simulate(
     // the recorded channels read these states only: the others are not interpolated at the
     // output samples (the entries of `ys` outside them are never read)
     let read = rec.states_read();
+    let direct = rec.direct_states().unwrap_or_default();
+    // the combinations the channels read (a plain element's force), after the state in `ys`
+    let mut lin = vec![];
+    rec.lin_weights(&Dynamics::new(sys), &mut lin);
     let mut ys = session.state().to_vec();
+    ys.resize(ys.len() + lin.len(), 0.0);
     // outputs inside (t, t_new] of each accepted step, with the modes of that step
     let mut observe = |dy: &mut Dynamics, stepper: &dyn Stepper, t: f64, y: &[f64], h: f64, t_new: f64| {
         let k0 = t_out.len();
@@ -278,7 +283,8 @@ pub fn simulate(
             k1 += 1;
         }
         if k1 > k0 {
-            let grid = super::Grid { y, t, h, ks: k0..k1, fs, idx: read.as_deref() };
+            rec.lin_weights(dy, &mut lin);
+            let grid = super::Grid { y, t, h, ks: k0..k1, fs, idx: read.as_deref(), direct: &direct, lin: &lin };
             stepper.sample_grid(&grid, &mut ys, &mut |tk, ys| rec.record(dy, tk, ys));
             t_out.extend((k0..k1).map(|k| k as f64 / fs));
         }

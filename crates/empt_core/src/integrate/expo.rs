@@ -111,6 +111,8 @@ struct Decomp {
     p_slot: Vec<f64>,
     /// the rows `sum_j c_j P[j, :]` of the event functions met (keyed by their weights)
     rows: RefCell<RowCache>,
+    /// the same of the recorded combinations ([`Grid::lin`]), in the layout of `p_slot`
+    slot_rows: RefCell<RowCache>,
 }
 
 /// The increments `dz = z - z0` of the complex modal coordinates from the step's start to the
@@ -708,7 +710,7 @@ fn decompose(j: &DMatrix<f64>, dt_out: f64) -> Option<Decomp> {
             }
         }
     }
-    Some(Decomp { p: Dense::new(n, p_rows), pinv: Dense::new(n, pinv_rows), slots, grid, max_freq, rho, p_slot, rows: RefCell::default() })
+    Some(Decomp { p: Dense::new(n, p_rows), pinv: Dense::new(n, pinv_rows), slots, grid, max_freq, rho, p_slot, rows: RefCell::default(), slot_rows: RefCell::default() })
 }
 
 impl Expo {
@@ -945,19 +947,29 @@ impl Expo {
     ///
     /// # Safety
     /// The CPU must have AVX2 and FMA.
+    ///
+    /// The `R` rows are those of the states `grid.direct` then of the combinations `grid.lin`
+    /// (whose values at the step's start are `lin0`); an off-grid sample interpolates every
+    /// state of `idx` and combines them.
     #[cfg(target_arch = "x86_64")]
+    #[allow(clippy::too_many_arguments)]
     unsafe fn grid_run<const R: usize>(
         &self,
         d: &Decomp,
         grid: &Grid<'_>,
         idx: &[usize],
+        lin_rows: &[Rc<Vec<f64>>],
+        lin0: &[f64],
         ys: &mut [f64],
         sink: &mut dyn FnMut(f64, &[f64]),
     ) {
         let ns = d.slots.len();
         let n2 = 2 * padded(ns);
-        let rows: [&[f64]; R] = std::array::from_fn(|k| &d.p_slot[idx[k] * n2..][..n2]);
-        let y = grid.y;
+        let direct = grid.direct;
+        let nd = direct.len();
+        let rows: [&[f64]; R] =
+            std::array::from_fn(|k| if k < nd { &d.p_slot[direct[k] * n2..][..n2] } else { &lin_rows[k - nd][..] });
+        let (y, n) = (grid.y, grid.y.len());
         for (tk, theta) in grid.times() {
             let tau = theta * self.h_used;
             let mut c = self.samples.borrow_mut();
@@ -965,15 +977,43 @@ impl Expo {
                 let SampleCache { dz, er, ei, c1r, c1i, c2r, c2i, .. } = &mut *c;
                 // SAFETY: the caller's
                 let v = unsafe { advance_dot_avx2(dz, [er, ei, c1r, c1i, c2r, c2i], sp, rows) };
-                for (&i, vi) in idx.iter().zip(v) {
+                for (&i, vi) in direct.iter().zip(v) {
                     ys[i] = y[i] + vi;
+                }
+                for (l, (b, vi)) in lin0.iter().zip(&v[nd..]).enumerate() {
+                    ys[n + l] = b + vi;
                 }
             } else {
                 drop(c);
                 self.sample_some(d, tau, y, idx, ys);
+                for (l, w) in grid.lin.iter().enumerate() {
+                    ys[n + l] = w.iter().map(|&(j, c)| c * ys[j]).sum();
+                }
             }
             sink(tk, ys);
         }
+    }
+
+    /// The row `sum_j c_j P[j, :]` of combination `w` in the layout of `p_slot`, once per basis
+    /// and combination.
+    fn slot_row(&self, d: &Decomp, w: &[(usize, f64)]) -> Rc<Vec<f64>> {
+        let mut key = self.key.borrow_mut();
+        key.clear();
+        key.extend(w.iter().map(|&(j, c)| (j, c.to_bits())));
+        let mut rows = d.slot_rows.borrow_mut();
+        if let Some(r) = rows.get(key.as_slice()) {
+            return r.clone();
+        }
+        let n2 = 2 * padded(d.slots.len());
+        let mut row = vec![0.0; n2];
+        for &(j, c) in w {
+            for (r, p) in row.iter_mut().zip(&d.p_slot[j * n2..][..n2]) {
+                *r += c * p;
+            }
+        }
+        let row = Rc::new(row);
+        rows.insert(key.clone(), row.clone());
+        row
     }
 
     fn modal(&self) -> bool {
@@ -1029,18 +1069,22 @@ impl Stepper for Expo {
         // CPU's features are looked up once, and each on-grid sample is one fused pass
         #[cfg(target_arch = "x86_64")]
         if let (Some(d), Some(idx), Some(_)) = (self.cur.as_ref().filter(|_| self.modal()), grid.idx, simd::Fma::detect()) {
+            // a combination (a force) is one row: its value is one dot product per sample
+            let lin_rows: Vec<Rc<Vec<f64>>> = grid.lin.iter().map(|w| self.slot_row(d, w)).collect();
+            let lin0: Vec<f64> = grid.lin.iter().map(|w| w.iter().map(|&(j, c)| c * grid.y[j]).sum()).collect();
+            let a = (d, grid, idx, &lin_rows[..], &lin0[..]);
             // SAFETY (each): the CPU has AVX2 and FMA (checked above)
-            match idx.len() {
-                1 => return unsafe { self.grid_run::<1>(d, grid, idx, ys, sink) },
-                2 => return unsafe { self.grid_run::<2>(d, grid, idx, ys, sink) },
-                3 => return unsafe { self.grid_run::<3>(d, grid, idx, ys, sink) },
-                4 => return unsafe { self.grid_run::<4>(d, grid, idx, ys, sink) },
-                5 => return unsafe { self.grid_run::<5>(d, grid, idx, ys, sink) },
-                6 => return unsafe { self.grid_run::<6>(d, grid, idx, ys, sink) },
-                7 => return unsafe { self.grid_run::<7>(d, grid, idx, ys, sink) },
-                8 => return unsafe { self.grid_run::<8>(d, grid, idx, ys, sink) },
-                9 => return unsafe { self.grid_run::<9>(d, grid, idx, ys, sink) },
-                10 => return unsafe { self.grid_run::<10>(d, grid, idx, ys, sink) },
+            match grid.direct.len() + grid.lin.len() {
+                1 => return unsafe { self.grid_run::<1>(a.0, a.1, a.2, a.3, a.4, ys, sink) },
+                2 => return unsafe { self.grid_run::<2>(a.0, a.1, a.2, a.3, a.4, ys, sink) },
+                3 => return unsafe { self.grid_run::<3>(a.0, a.1, a.2, a.3, a.4, ys, sink) },
+                4 => return unsafe { self.grid_run::<4>(a.0, a.1, a.2, a.3, a.4, ys, sink) },
+                5 => return unsafe { self.grid_run::<5>(a.0, a.1, a.2, a.3, a.4, ys, sink) },
+                6 => return unsafe { self.grid_run::<6>(a.0, a.1, a.2, a.3, a.4, ys, sink) },
+                7 => return unsafe { self.grid_run::<7>(a.0, a.1, a.2, a.3, a.4, ys, sink) },
+                8 => return unsafe { self.grid_run::<8>(a.0, a.1, a.2, a.3, a.4, ys, sink) },
+                9 => return unsafe { self.grid_run::<9>(a.0, a.1, a.2, a.3, a.4, ys, sink) },
+                10 => return unsafe { self.grid_run::<10>(a.0, a.1, a.2, a.3, a.4, ys, sink) },
                 _ => {}
             }
         }

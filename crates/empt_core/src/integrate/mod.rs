@@ -92,7 +92,12 @@ trait Stepper {
 }
 
 /// The output samples of one accepted step: times `k / fs` for `k` in `ks`, all inside the step
-/// from `(t, y)` of size `h`, of the state entries `idx` (`None`: every one).
+/// from `(t, y)` of size `h`, of the state entries `idx` (`None`: every one), and of the
+/// combinations `lin` (`sum_j w_j y_j`, into the entries after the state's: `ys[y.len() + l]`).
+///
+/// With `idx` given, it holds every entry the combinations read too, and `direct` the entries
+/// read for themselves: a method that evaluates a combination directly (one dot product over
+/// the modes for a force, where its element's DOFs are six states) need produce only those.
 struct Grid<'a> {
     y: &'a [f64],
     t: f64,
@@ -100,6 +105,8 @@ struct Grid<'a> {
     ks: std::ops::Range<usize>,
     fs: f64,
     idx: Option<&'a [usize]>,
+    direct: &'a [usize],
+    lin: &'a [Vec<(usize, f64)>],
 }
 
 impl Grid<'_> {
@@ -115,10 +122,14 @@ impl Grid<'_> {
 /// [`Stepper::sample_grid`] one sample at a time, by [`Stepper::interpolate_some`] (or
 /// [`Stepper::interpolate`] for every entry).
 fn sample_each<S: Stepper + ?Sized>(stepper: &S, grid: &Grid<'_>, ys: &mut [f64], sink: &mut dyn FnMut(f64, &[f64])) {
+    let n = grid.y.len();
     for (tk, theta) in grid.times() {
         match grid.idx {
             Some(idx) => stepper.interpolate_some(grid.y, theta, idx, ys),
-            None => stepper.interpolate(grid.y, theta, ys),
+            None => stepper.interpolate(grid.y, theta, &mut ys[..n]),
+        }
+        for (l, w) in grid.lin.iter().enumerate() {
+            ys[n + l] = w.iter().map(|&(j, c)| c * ys[j]).sum();
         }
         sink(tk, ys);
     }

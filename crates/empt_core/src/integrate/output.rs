@@ -176,6 +176,9 @@ pub(super) struct Recorder<'s> {
     /// the channels as direct reads of the state, when every one is of a kind that has one
     /// (the common recording of phase currents, encoder and speeds): no dispatch per sample
     fast: Option<Vec<Fast>>,
+    /// per channel, its combination's place in [`Self::lin_weights`]: a plain element's force or
+    /// deflection is one combination of the state over a step (its stiffness set by the modes)
+    lin: Vec<Option<usize>>,
 }
 
 /// A channel read straight from the state (a free DOF, a PMSM's fluxes), as
@@ -282,8 +285,76 @@ impl<'s> Recorder<'s> {
         }
         let need_accel = chans.iter().any(|c| matches!(c.0, Ch::Accel(_)));
         let tracks = chans.iter().map(|_| SinCosTrack::new()).collect();
-        let fast = chans.iter().map(|&(ch, _)| Fast::of(sys, ch)).collect();
-        Ok(Recorder { chans, out, need_accel, sys, ydot: vec![0.0; sys.n_states], tracks, fast })
+        let fast: Option<Vec<Fast>> = chans.iter().map(|&(ch, _)| Fast::of(sys, ch)).collect();
+        let mut n_lin = 0;
+        let lin = match &fast {
+            Some(f) => f
+                .iter()
+                .map(|f| {
+                    matches!(f, Fast::Element { which: 0 | 1, .. }).then(|| {
+                        n_lin += 1;
+                        n_lin - 1
+                    })
+                })
+                .collect(),
+            None => vec![None; chans.len()],
+        };
+        Ok(Recorder { chans, out, need_accel, sys, ydot: vec![0.0; sys.n_states], tracks, fast, lin })
+    }
+
+    /// The combinations `sum_j w_j y_j` of the state that channels read over a step with the
+    /// modes of `dy` (see [`super::Grid`]), into `out`; a sample's state entries are followed
+    /// by their values.
+    pub(super) fn lin_weights(&self, dy: &Dynamics, out: &mut Vec<Vec<(usize, f64)>>) {
+        let nf = self.sys.n_free;
+        let mut l = 0;
+        for (f, lin) in self.fast.iter().flatten().zip(&self.lin) {
+            let (Fast::Element { e, which }, Some(_)) = (*f, lin) else { continue };
+            if out.len() <= l {
+                out.push(vec![]);
+            }
+            let w = &mut out[l];
+            w.clear();
+            let el = &self.sys.elements[e];
+            if which == 0 {
+                // Dynamics::element_force_with of a plain element: k d + c v
+                let k = dy.stiffness()[e];
+                w.extend(el.row.iter().map(|&(j, c)| (j, k * c)));
+                w.extend(el.row.iter().map(|&(j, c)| (nf + j, el.damping * c)));
+            } else {
+                w.extend(el.row.iter().copied());
+            }
+            l += 1;
+        }
+        out.truncate(l);
+    }
+
+    /// The state entries read for themselves, not through a combination of
+    /// [`Self::lin_weights`] (a subset of [`Self::states_read`]; None with it).
+    pub(super) fn direct_states(&self) -> Option<Vec<usize>> {
+        let mut all = self.states_read()?;
+        let Some(fast) = &self.fast else { return Some(all) };
+        let nf = self.sys.n_free;
+        let mut own = vec![];
+        for (f, lin) in fast.iter().zip(&self.lin) {
+            match *f {
+                _ if lin.is_some() => {}
+                Fast::Angle { dof, .. } => own.push(dof),
+                Fast::Speed { dof, .. } => own.push(nf + dof),
+                Fast::Current { which, state, dof, .. } => {
+                    own.extend([state, state + 1]);
+                    if which == 2 {
+                        own.push(dof);
+                    }
+                }
+                Fast::Element { e, .. } => {
+                    let el = &self.sys.elements[e];
+                    own.extend(el.row.iter().flat_map(|&(j, _)| [j, nf + j]));
+                }
+            }
+        }
+        all.retain(|i| own.contains(i));
+        Some(all)
     }
 
     /// The state entries the recorded channels read, sorted (None: every one, for an
@@ -364,7 +435,7 @@ impl<'s> Recorder<'s> {
         if let Some(fast) = &self.fast {
             let (phi, w, _) = self.sys.profile.state(t);
             let nf = self.sys.n_free;
-            for ((f, ch), track) in fast.iter().zip(self.out.iter_mut()).zip(self.tracks.iter_mut()) {
+            for (((f, ch), track), lin) in fast.iter().zip(self.out.iter_mut()).zip(self.tracks.iter_mut()).zip(&self.lin) {
                 let data = &mut ch.data;
                 match *f {
                     Fast::Angle { dof, kappa, ppr } => {
@@ -387,6 +458,10 @@ impl<'s> Recorder<'s> {
                                 data.extend([a, b, c]);
                             }
                         }
+                    }
+                    Fast::Element { .. } if y.len() > self.sys.n_states && lin.is_some() => {
+                        // the combination, evaluated with the state (Grid::lin)
+                        data.push(y[self.sys.n_states + lin.unwrap_or(0)]);
                     }
                     Fast::Element { e, which } => {
                         // Dynamics::deflection_in and element_force_with of a plain element
