@@ -350,19 +350,31 @@ impl Dynamics<'_> {
         row.iter().filter(|&&(j, _)| j < nf).map(|&(j, _)| j).collect()
     }
 
+    /// Value of an event function (< 0 before the event) at (t, y).
+    pub fn event_value(&mut self, ev: &EventFn, t: f64, y: &[f64]) -> f64 {
+        match *ev {
+            EventFn::Angle { s, target, sign } => (self.switch_angle(s, t, y).0 - target) * sign,
+            EventFn::Gap { e, target, sign } => (self.gap(e, t, y).0 - target) * sign,
+        }
+    }
+}
+
+impl<'a> Dynamics<'a> {
     /// The event function as a linear form in the state, when it is one: an angle switch
     /// whose coordinates are all free DOFs. (Backlash gaps and switches on driven DOFs are not.)
+    /// It borrows the system, not these dynamics.
     #[must_use]
-    pub fn linear_event(&self, ev: &EventFn) -> Option<LinearEvent> {
-        let nf = self.sys.n_free;
+    pub fn linear_event(&self, ev: &EventFn) -> Option<LinearEvent<'a>> {
+        let sys: &'a crate::system::System = self.sys;
+        let nf = sys.n_free;
         match *ev {
             EventFn::Angle { s, target, sign } => {
-                let sw = &self.sys.switches[s];
+                let sw = &sys.switches[s];
                 if sw.coef.iter().any(|&(j, _)| j >= nf) {
                     return None;
                 }
                 Some(LinearEvent {
-                    weights: sw.coef.clone(),
+                    weights: &sw.coef,
                     kappa_coef: sw.kappa_coef,
                     offset: sw.offset,
                     target,
@@ -370,14 +382,6 @@ impl Dynamics<'_> {
                 })
             }
             EventFn::Gap { .. } => None,
-        }
-    }
-
-    /// Value of an event function (< 0 before the event) at (t, y).
-    pub fn event_value(&mut self, ev: &EventFn, t: f64, y: &[f64]) -> f64 {
-        match *ev {
-            EventFn::Angle { s, target, sign } => (self.switch_angle(s, t, y).0 - target) * sign,
-            EventFn::Gap { e, target, sign } => (self.gap(e, t, y).0 - target) * sign,
         }
     }
 }
@@ -392,17 +396,17 @@ pub enum EventFn {
 /// An event function linear in the state, `sign (kappa_coef phi(t) + offset + sum_j w_j y_j -
 /// target)`: the same value as [`Dynamics::event_value`], from `sum_j w_j y_j` (which a stepper
 /// can interpolate as one scalar).
-#[derive(Debug, Clone)]
-pub struct LinearEvent {
+#[derive(Debug, Clone, Copy)]
+pub struct LinearEvent<'a> {
     /// (state index, weight)
-    pub weights: Vec<(usize, f64)>,
+    pub weights: &'a [(usize, f64)],
     kappa_coef: f64,
     offset: f64,
     target: f64,
     sign: f64,
 }
 
-impl LinearEvent {
+impl LinearEvent<'_> {
     /// The event function at `t` where the state's combination `sum_j w_j y_j` is `lin`.
     #[inline]
     #[must_use]

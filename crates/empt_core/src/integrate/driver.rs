@@ -195,7 +195,7 @@ pub(super) fn step_end(
     t: f64,
     y: &[f64],
     h: f64,
-    ys: &mut Vec<f64>,
+    scratch: &mut root::RootScratch,
     y_cut: &mut [f64],
     stats: &mut Stats,
 ) -> (Crossing, f64, bool) {
@@ -204,7 +204,7 @@ pub(super) fn step_end(
         return (crossing, t + h, false);
     }
     stats.located += 1;
-    let t_root = root::earliest_root(stepper, dy, t, y, h, ys);
+    let t_root = root::earliest_root(stepper, dy, t, y, h, scratch);
     if t_root >= t + h {
         return (Crossing::Landed, t + h, false);
     }

@@ -48,8 +48,15 @@ use std::rc::Rc;
 type C64 = Complex<f64>;
 /// An event function's modal row, keyed by its weights (state index, weight's bits).
 type RowCache = HashMap<Vec<(usize, u64)>, Rc<Vec<f64>>>;
-/// The step a probe memo belongs to, and its `(theta, modal coordinates)` entries.
-type Probes = (u64, Vec<(f64, Vec<f64>)>);
+/// The modal coordinates at the last four event-function probes of step `step` (`theta` NaN:
+/// an empty entry), replaced oldest first; the buffers are kept from step to step.
+#[derive(Debug, Default)]
+struct Probes {
+    step: u64,
+    theta: [f64; 4],
+    w: Vec<Vec<f64>>,
+    next: usize,
+}
 
 /// Decompositions kept at once (a full cache is emptied).
 const CACHE_MAX: usize = 256;
@@ -321,8 +328,9 @@ pub(super) struct Expo {
     scratch: RefCell<Vec<f64>>,
     /// the key of an event function's row, built for a lookup
     key: RefCell<Vec<(usize, u64)>>,
-    /// the modal coordinates at the last few event-function probes of the step `.0`
     probes: RefCell<Probes>,
+    /// a modal step's `phi2` per slot
+    ends: Vec<C64>,
     last_rejected: bool,
     rejected: u64,
     decompositions: u64,
@@ -758,7 +766,8 @@ impl Expo {
             samples: RefCell::new(SampleCache::default()),
             scratch: RefCell::new(vec![0.0; n]),
             key: RefCell::new(vec![]),
-            probes: RefCell::new((0, vec![])),
+            probes: RefCell::new(Probes { theta: [f64::NAN; 4], ..Default::default() }),
+            ends: vec![],
             last_rejected: false,
             rejected: 0,
             decompositions: 0,
@@ -853,19 +862,25 @@ impl Expo {
             return f(&self.w1);
         }
         let mut memo = self.probes.borrow_mut();
-        if memo.0 != self.step_id {
-            *memo = (self.step_id, vec![]);
+        if memo.step != self.step_id {
+            memo.step = self.step_id;
+            memo.theta = [f64::NAN; 4];
+            memo.next = 0;
         }
-        let k = match memo.1.iter().position(|(t, _)| *t == th) {
+        let k = match memo.theta.iter().position(|t| *t == th) {
             Some(k) => k,
             None => {
-                let mut w = if memo.1.len() >= 4 { memo.1.remove(0).1 } else { vec![0.0; self.n] };
-                self.modal_at(d, th * self.h_used, &mut w);
-                memo.1.push((th, w));
-                memo.1.len() - 1
+                let k = memo.next;
+                memo.next = (k + 1) % 4;
+                if memo.w.len() <= k {
+                    memo.w.push(vec![0.0; self.n]);
+                }
+                memo.theta[k] = th;
+                self.modal_at(d, th * self.h_used, &mut memo.w[k]);
+                k
             }
         };
-        f(&memo.1[k].1)
+        f(&memo.w[k])
     }
 
     fn try_modal(&mut self, dy: &mut Dynamics, t: f64, y: &[f64], h: f64, limited: bool) -> bool {
@@ -878,7 +893,8 @@ impl Expo {
         d.pinv.mul(y, &mut self.w0);
         d.remainder(&self.f0, &self.w0, &mut self.g0);
         // predictor (exponential Euler) and its end coefficients
-        let mut ends = Vec::with_capacity(d.slots.len());
+        let mut ends = std::mem::take(&mut self.ends);
+        ends.clear();
         for s in &d.slots {
             let (e, p1, p2) = phis(s, h);
             let za = e * d.get(s, &self.w0) + p1 * d.get(s, &self.g0);
@@ -906,6 +922,7 @@ impl Expo {
             Decomp::set(s, z, &mut self.w1);
             Decomp::set(s, z - d.get(s, &self.w0), &mut self.tmp);
         }
+        self.ends = ends;
         d.p.mul(&self.tmp, &mut self.ynew);
         for i in 0..n {
             self.ynew[i] += y[i];

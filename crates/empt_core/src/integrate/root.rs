@@ -2,15 +2,34 @@
 //! step's dense output, and the earliest root among them (Illinois regula falsi).
 
 use super::Stepper;
-use crate::dynamics::{Dynamics, EventFn, LinearEvent};
+use crate::dynamics::{Dynamics, EventFn};
 
-/// An event function passed by a trial step, ready for the root finder.
-enum Located {
-    /// linear in the state: its values and rates at the step's ends (from the end states: the
-    /// function's `q` are free DOFs, its rate the same weights on the speeds)
-    Linear(LinearEvent, [f64; 2], [f64; 2]),
-    /// any other, with the state entries it reads
-    General(EventFn, Vec<usize>),
+/// An event function passed by a trial step, ready for the root finder: where to search it
+/// first, and for a linear one ([`Dynamics::linear_event`]) its values and rates at the step's
+/// ends (from the end states: the function's `q` are free DOFs, its rate the same weights on
+/// the speeds).
+#[derive(Clone, Copy)]
+struct Located {
+    est: f64,
+    ev: EventFn,
+    ends: Option<([f64; 2], [f64; 2])>,
+}
+
+/// The root finder's buffers, kept from step to step (a located switch allocates nothing).
+#[derive(Default)]
+pub(super) struct RootScratch {
+    /// scratch of the state's length, for the entries a general function reads
+    pub(super) ys: Vec<f64>,
+    located: Vec<Located>,
+    /// the whole state at the root found so far
+    at_root: Vec<f64>,
+    rate: Vec<(usize, f64)>,
+}
+
+impl RootScratch {
+    pub(super) fn new(n: usize) -> Self {
+        RootScratch { ys: vec![0.0; n], ..Default::default() }
+    }
 }
 
 /// `sum_j w_j x[j + offset]`.
@@ -21,7 +40,6 @@ fn combination(weights: &[(usize, f64)], x: &[f64], offset: usize) -> f64 {
 
 /// The earliest root in `(t, t + h]` of the event functions the last trial step from `(t, y)`
 /// passed (as `dy.check_step` of that step listed them), on its dense output; `t + h` (or later) if none is found before the step's end.
-/// `ys` is scratch of the state's length.
 ///
 /// A linear function's values and rates at the step's ends come from the end states; only the
 /// one searched is projected on the dense output (its value and rate, for Newton). Once a root
@@ -33,60 +51,56 @@ pub(super) fn earliest_root(
     t: f64,
     y: &[f64],
     h: f64,
-    ys: &mut Vec<f64>,
+    scratch: &mut RootScratch,
 ) -> f64 {
     let sys: &crate::system::System = dy.sys;
     let profile = &sys.profile;
     let nf = sys.n_free;
     let y1 = stepper.y_new();
+    let RootScratch { ys, located, at_root, rate } = scratch;
     // the functions the step passed: the driver's check of this step listed them
-    let evs = dy.last_passed().to_vec();
-    let mut located: Vec<(f64, Located)> = evs
-        .iter()
-        .map(|ev| match dy.linear_event(ev) {
-            Some(lin) => {
-                let w = &lin.weights;
-                let f = [lin.value(profile, t, combination(w, y, 0)), lin.value(profile, t + h, combination(w, y1, 0))];
-                let r = [lin.rate(profile, t, combination(w, y, nf)), lin.rate(profile, t + h, combination(w, y1, nf))];
-                // the secant's root: the order to search them in
-                let est = if f[1] > f[0] { t + h * (-f[0] / (f[1] - f[0])).clamp(0.0, 1.0) } else { t };
-                (est, Located::Linear(lin, f, r))
-            }
-            None => (t + h, Located::General(*ev, dy.event_states(ev))),
-        })
-        .collect();
-    located.sort_by(|a, b| a.0.total_cmp(&b.0));
+    located.clear();
+    located.extend(dy.last_passed().iter().map(|ev| match dy.linear_event(ev) {
+        Some(lin) => {
+            let w = lin.weights;
+            let f = [lin.value(profile, t, combination(w, y, 0)), lin.value(profile, t + h, combination(w, y1, 0))];
+            let r = [lin.rate(profile, t, combination(w, y, nf)), lin.rate(profile, t + h, combination(w, y1, nf))];
+            // the secant's root: the order to search them in
+            let est = if f[1] > f[0] { t + h * (-f[0] / (f[1] - f[0])).clamp(0.0, 1.0) } else { t };
+            Located { est, ev: *ev, ends: Some((f, r)) }
+        }
+        None => Located { est: t + h, ev: *ev, ends: None },
+    }));
+    located.sort_by(|a, b| a.est.total_cmp(&b.est));
     let mut t_root = t + h;
-    // the whole state at `t_root` (interpolated when a function is first checked there)
-    let mut at_root: Option<(f64, Vec<f64>)> = None;
-    let mut rate = Vec::new();
-    for (est, ev) in &located {
+    // the time at which `at_root` holds the interpolated state (NaN: none yet)
+    let mut at_root_t = f64::NAN;
+    for &Located { est, ev, ends } in located.iter() {
+        let lin = ends.and_then(|_| dy.linear_event(&ev));
         if t_root < t + h {
             // only the earliest root cuts the step: a function still short of its boundary
             // there crosses later, and a later step finds it
-            let v_root = match ev {
-                Located::Linear(lin, ..) => {
-                    let yr = match &mut at_root {
-                        Some((tr, yr)) if *tr == t_root => yr,
-                        _ => {
-                            let mut yr = vec![0.0; y.len()];
-                            stepper.interpolate(y, (t_root - t) / h, &mut yr);
-                            &mut at_root.insert((t_root, yr)).1
-                        }
-                    };
-                    let v = lin.value(profile, t_root, combination(&lin.weights, yr, 0));
+            let v_root = match &lin {
+                Some(lin) => {
+                    if at_root_t != t_root {
+                        at_root.resize(y.len(), 0.0);
+                        stepper.interpolate(y, (t_root - t) / h, at_root);
+                        at_root_t = t_root;
+                    }
+                    let v = lin.value(profile, t_root, combination(lin.weights, at_root, 0));
                     // one that reached its boundary less than the tolerance before the root
                     // found so far has that root as its own: the cut is past its root by less
                     // than the tolerance, as a search returns it
-                    let r = lin.rate(profile, t_root, combination(&lin.weights, yr, nf));
+                    let r = lin.rate(profile, t_root, combination(lin.weights, at_root, nf));
                     if v >= 0.0 && r > 0.0 && v < r * root_tol(t_root) {
                         continue;
                     }
                     v
                 }
-                Located::General(gev, idx) => {
-                    stepper.interpolate_some(y, (t_root - t) / h, idx, ys);
-                    dy.event_value(gev, t_root, ys)
+                None => {
+                    let idx = dy.event_states(&ev);
+                    stepper.interpolate_some(y, (t_root - t) / h, &idx, ys);
+                    dy.event_value(&ev, t_root, ys)
                 }
             };
             if v_root < 0.0 {
@@ -96,12 +110,12 @@ pub(super) fn earliest_root(
         // a linear function by Newton from the root of the cubic through the ends' values and
         // rates, on its projection (value and rate) on the dense output, checked as the
         // bracket would close; Illinois where that does not converge
-        let found = match ev {
-            Located::Linear(lin, [f0, f1], [r0, r1]) => {
-                let p = stepper.project(y, &lin.weights);
+        let found = match (&lin, ends) {
+            (Some(lin), Some(([f0, f1], [r0, r1]))) => {
+                let p = stepper.project(y, lin.weights);
                 rate.clear();
                 rate.extend(lin.weights.iter().map(|&(j, c)| (nf + j, c)));
-                let pr = stepper.project(y, &rate);
+                let pr = stepper.project(y, rate);
                 let g = |tau: f64| {
                     let th = (tau - t) / h;
                     (
@@ -109,18 +123,21 @@ pub(super) fn earliest_root(
                         lin.rate(profile, tau, stepper.eval_projected(&pr, th)),
                     )
                 };
-                let x0 = hermite_root(*f0, *f1, h * r0, h * r1, (*est - t) / h).map_or(*est, |s| t + h * s);
+                let x0 = hermite_root(f0, f1, h * r0, h * r1, (est - t) / h).map_or(est, |s| t + h * s);
                 newton(t, t_root, x0, g).or_else(|| {
                     illinois(t, t_root, dy, ys, |tau, _: &mut Dynamics, _: &mut Vec<f64>| {
                         lin.value(profile, tau, stepper.eval_projected(&p, (tau - t) / h))
                     })
                 })
             }
-            Located::General(gev, idx) => illinois(t, t_root, dy, ys, |tau, dy: &mut Dynamics, ys: &mut Vec<f64>| {
-                // only the entries the event function reads are interpolated
-                stepper.interpolate_some(y, (tau - t) / h, idx, ys);
-                dy.event_value(gev, tau, ys)
-            }),
+            _ => {
+                let idx = dy.event_states(&ev);
+                illinois(t, t_root, dy, ys, |tau, dy: &mut Dynamics, ys: &mut Vec<f64>| {
+                    // only the entries the event function reads are interpolated
+                    stepper.interpolate_some(y, (tau - t) / h, &idx, ys);
+                    dy.event_value(&ev, tau, ys)
+                })
+            }
         };
         if let Some(r) = found {
             t_root = t_root.min(r);

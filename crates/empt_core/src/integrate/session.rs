@@ -388,7 +388,7 @@ impl Session {
             stepper.reset(&mut dy, *t, y);
             *restart = false;
         }
-        let mut ys = vec![0.0; n];
+        let mut scratch = super::root::RootScratch::new(n);
         let mut y_cut = vec![0.0; n];
         let mut next_progress = 0.01;
         let result = (|| -> Result<(), EmptError> {
@@ -414,7 +414,7 @@ impl Session {
                 let mut limited = h < stepper.proposed();
                 driver::accepted_step(stepper.as_mut(), &mut dy, *t, y, &mut h, &mut limited, budget)?;
                 let (crossing, t_new, cut) =
-                    driver::step_end(stepper.as_ref(), &mut dy, *t, y, h, &mut ys, &mut y_cut, stats);
+                    driver::step_end(stepper.as_ref(), &mut dy, *t, y, h, &mut scratch, &mut y_cut, stats);
                 observe(&mut dy, stepper.as_ref(), *t, y, h, t_new);
                 if cut {
                     y.copy_from_slice(&y_cut);
