@@ -312,8 +312,13 @@ class Model:
         Raises :class:`~empt.errors.InvalidParameterError` naming the field (as
         ``coupling2.stiffness``) for a NaN or infinite number, which JSON cannot carry.
         """
-        _check_finite(self.spec, "")
-        return json.dumps(self.spec, indent=indent, allow_nan=False)
+        try:
+            return json.dumps(self.spec, indent=indent, allow_nan=False)
+        except ValueError:
+            # (the walk that names the field only when there is a bad number: it costs ten
+            # times the serialisation, which every simulate call makes)
+            _check_finite(self.spec, "")
+            raise
 
     def built(self):
         """The model as the core assembled it (``empt._empt.BuiltModel``).

@@ -597,7 +597,7 @@ fn decompose(j: &DMatrix<f64>, dt_out: f64) -> Option<Decomp> {
     let (q, t) = complex_schur(jb.clone(), norm)?;
     for r in 0..n {
         for c in 0..r {
-            if t[(r, c)].norm() > 1e-12 * norm {
+            if t[(r, c)].norm_sqr() > (1e-12 * norm).powi(2) {
                 return None;
             }
         }
@@ -615,7 +615,7 @@ fn decompose(j: &DMatrix<f64>, dt_out: f64) -> Option<Decomp> {
                 s += t[(i, jj)] * x[(jj, k)];
             }
             let mut den = t[(i, i)] - lk;
-            if den.norm() < small {
+            if den.norm_sqr() < small * small {
                 den = C64::new(small, 0.0);
             }
             x[(i, k)] = -s / den;
@@ -658,7 +658,7 @@ fn decompose(j: &DMatrix<f64>, dt_out: f64) -> Option<Decomp> {
                 return None;
             }
             // the phase that makes the vector real
-            let big = vk.iter().copied().max_by(|a, b| a.norm().total_cmp(&b.norm()))?;
+            let big = vk.iter().copied().max_by(|a, b| a.norm_sqr().total_cmp(&b.norm_sqr()))?;
             let ph = big.conj() / big.norm().max(f64::MIN_POSITIVE);
             let re: Vec<f64> = vk.iter().map(|z| (z * ph).re).collect();
             let nr = re.iter().map(|v| v * v).sum::<f64>().sqrt();
