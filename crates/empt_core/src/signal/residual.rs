@@ -908,26 +908,31 @@ impl ResonanceResidual {
 fn period_means(x: &[f64], angle: &[f64], period: f64) -> Vec<f64> {
     let Some(&a0) = angle.first() else { return vec![] };
     let n_whole = ((angle[angle.len() - 1] - a0) / period).floor().max(0.0) as usize;
-    let mut means = vec![f64::NAN; n_whole];
     let per_rad = 1.0 / period;
-    // the angle never decreases: each period's samples are one run (summed in a register)
-    let (mut g, mut sum, mut count) = (0usize, 0.0, 0usize);
-    for (v, a) in x.iter().zip(angle) {
-        // the angle does not fall below its first sample: truncation is the floor
-        let gi = ((a - a0) * per_rad) as usize;
-        if gi != g {
-            if g < n_whole && count > 0 {
-                means[g] = sum / count as f64;
+    // the period of a sample (the angle does not fall below its first sample: truncation is
+    // the floor); it never decreases along the record, so each period is one run of samples,
+    // found by bisection and summed in four lanes
+    let period_of = |a: f64| ((a - a0) * per_rad) as usize;
+    let mut start = 0;
+    (0..n_whole)
+        .map(|g| {
+            let end = start + angle[start..].partition_point(|&a| period_of(a) <= g);
+            let run = &x[start..end];
+            start = end;
+            if run.is_empty() {
+                return f64::NAN;
             }
-            (g, sum, count) = (gi, 0.0, 0);
-        }
-        sum += v;
-        count += 1;
-    }
-    if g < n_whole && count > 0 {
-        means[g] = sum / count as f64;
-    }
-    means
+            let mut acc = [0.0f64; 4];
+            let mut quads = run.chunks_exact(4);
+            for q in &mut quads {
+                for (a, v) in acc.iter_mut().zip(q) {
+                    *a += v;
+                }
+            }
+            let tail: f64 = quads.remainder().iter().sum();
+            ((acc[0] + acc[1]) + (acc[2] + acc[3]) + tail) / run.len() as f64
+        })
+        .collect()
 }
 
 /// The rows of a row-major `(full, cols)` array `x` without its first and last `trim` rows.
@@ -1112,4 +1117,41 @@ fn comb_statistic(
     let t = comb.iter().map(|&k| spec[k].norm_sqr()).sum::<f64>() / sigma2;
     let p = f_sf(t / l as f64, 2.0 * l as f64, 2.0 * mm as f64);
     Comb { statistic: Some(t), lines: l, noise_bins: mm, p_value: Some(p), orders }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::period_means;
+
+    /// Against the means written out sample by sample: an angle whose speed swings by 30 %, with
+    /// flat runs (an encoder sampled faster than it counts), over 7.4 periods.
+    #[test]
+    fn period_means_are_the_means_over_each_whole_period() {
+        let n = 10_007;
+        let period = 2.0;
+        let angle: Vec<f64> = (0..n)
+            .map(|i| {
+                let t = i as f64 / n as f64;
+                let a = 1.0 + 7.4 * period * (t + 0.05 * (6.0 * t).sin());
+                if i % 7 < 2 { (a * 50.0).floor() / 50.0 } else { a }
+            })
+            .scan(f64::NEG_INFINITY, |m, a| {
+                *m = a.max(*m);
+                Some(*m)
+            })
+            .collect();
+        let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin() + 0.01 * i as f64).collect();
+        let got = period_means(&x, &angle, period);
+        assert_eq!(got.len(), 7);
+        for (g, m) in got.iter().enumerate() {
+            let members: Vec<f64> = x
+                .iter()
+                .zip(&angle)
+                .filter(|(_, a)| ((*a - angle[0]) / period).floor() as usize == g)
+                .map(|(v, _)| *v)
+                .collect();
+            let want = members.iter().sum::<f64>() / members.len() as f64;
+            assert!((m - want).abs() <= 1e-12 * want.abs().max(1.0), "period {g}: {m} vs {want}");
+        }
+    }
 }
