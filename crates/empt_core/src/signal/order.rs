@@ -526,7 +526,16 @@ pub(crate) fn stencil<const N: usize>(n: usize, s: f64) -> (usize, [f64; N]) {
 #[inline]
 pub(crate) fn interp_at<const N: usize>(x: &[f64], s: f64) -> f64 {
     let (base, w) = stencil::<N>(x.len(), s);
-    x[base..base + N].iter().zip(&w).map(|(a, b)| a * b).sum()
+    // two partial sums, even and odd terms (as [`interp_lanes`] adds them)
+    let (mut even, mut odd) = (0.0, 0.0);
+    for (i, (a, b)) in x[base..base + N].iter().zip(&w).enumerate() {
+        if i % 2 == 0 {
+            even += a * b;
+        } else {
+            odd += a * b;
+        }
+    }
+    even + odd
 }
 
 /// [`lagrange_weights`] at `L` offsets at once, lane by lane the same operations in the same
@@ -573,14 +582,18 @@ fn interp_lanes<const N: usize>(x: &[f64], s: [f64; LANES]) -> [f64; LANES] {
     for l in 0..LANES {
         xs[l] = x[base[l]..base[l] + N].try_into().expect("stencil inside x");
     }
+    // two partial sums per lane, of the even and of the odd terms: independent chains of
+    // additions (one chain waited on each addition in turn)
+    let (mut even, mut odd) = ([0.0; LANES], [0.0; LANES]);
+    for i in (0..N).step_by(2) {
+        for l in 0..LANES {
+            even[l] += xs[l][i] * w[i][l];
+            odd[l] += xs[l][i + 1] * w[i + 1][l];
+        }
+    }
     let mut acc = [0.0; LANES];
     for l in 0..LANES {
-        acc[l] = xs[l][0] * w[0][l];
-    }
-    for i in 1..N {
-        for l in 0..LANES {
-            acc[l] += xs[l][i] * w[i][l];
-        }
+        acc[l] = even[l] + odd[l];
     }
     acc
 }

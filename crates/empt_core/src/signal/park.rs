@@ -254,39 +254,46 @@ fn park_chunk(
     i0: usize,
     chunk: &mut [f64],
 ) {
+    use crate::signal::Component;
+    // one loop per layout and component, so that the lanes' arithmetic has no branch in it
+    macro_rules! run {
+        ($abc:expr) => {
+            match component {
+                Component::Q => park_lanes::<_, 0>($abc, theta_m, pole_pairs, i0, chunk),
+                Component::D => park_lanes::<_, 1>($abc, theta_m, pole_pairs, i0, chunk),
+                Component::Magnitude => park_lanes::<_, 2>($abc, theta_m, pole_pairs, i0, chunk),
+            }
+        };
+    }
     match phases {
-        Phases::Columns(a, b, c) => park_lanes(|i| (a[i], b[i], c[i]), theta_m, pole_pairs, component, i0, chunk),
-        Phases::Rows(r) => {
-            park_lanes(|i| (r[3 * i], r[3 * i + 1], r[3 * i + 2]), theta_m, pole_pairs, component, i0, chunk);
-        }
+        Phases::Columns(a, b, c) => run!(|i: usize| (a[i], b[i], c[i])),
+        Phases::Rows(r) => run!(|i: usize| (r[3 * i], r[3 * i + 1], r[3 * i + 2])),
     }
 }
 
-/// The component of the phases `abc(i)` at the angles `theta_m` for the samples of `chunk`,
-/// `LANES` at a time.
+/// The component `C` (0 q, 1 d, 2 the magnitude) of the phases `abc(i)` at the angles
+/// `theta_m` for the samples of `chunk`, `LANES` at a time.
 #[inline(always)]
-fn park_lanes<F: Fn(usize) -> (f64, f64, f64)>(
+fn park_lanes<F: Fn(usize) -> (f64, f64, f64), const C: u8>(
     abc: F,
     theta_m: &[f64],
     pole_pairs: f64,
-    component: crate::signal::Component,
     i0: usize,
     chunk: &mut [f64],
 ) {
-    use crate::signal::Component;
     let (s3, c3) = SHIFT.sin_cos();
     // i_d = 2/3 sum i_x cos th_x, i_q = -2/3 sum i_x sin th_x with th_b,c = th -+ 2pi/3:
     // sum over b, c of cos th_x = ca c3 (b + c) + sa s3 (b - c), etc.
-    let one = |(a, b, c): (f64, f64, f64), (sa, ca): (f64, f64)| {
-        let (bp, bm) = (b + c, b - c);
+    #[inline(always)]
+    fn one<const C: u8>(a: f64, bp: f64, bm: f64, sa: f64, ca: f64, s3: f64, c3: f64) -> f64 {
         let d = || (2.0 / 3.0) * (a * ca + bp * ca * c3 + bm * sa * s3);
         let q = || -(2.0 / 3.0) * (a * sa + bp * sa * c3 - bm * ca * s3);
-        match component {
-            Component::Q => q(),
-            Component::D => d(),
-            Component::Magnitude => d().hypot(q()),
+        match C {
+            0 => q(),
+            1 => d(),
+            _ => d().hypot(q()),
         }
-    };
+    }
     // sin and cos tracked along the slowly advancing angle
     let mut track = SinCosTrack::new();
     let n = chunk.len();
@@ -294,16 +301,22 @@ fn park_lanes<F: Fn(usize) -> (f64, f64, f64)>(
     let whole = n - n % LANES;
     for i in (0..whole).step_by(LANES) {
         let mut phi = [0.0; LANES];
+        let (mut a, mut bp, mut bm) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
         for l in 0..LANES {
             phi[l] = pole_pairs * th[i + l];
+            let (x, y, z) = abc(i0 + i + l);
+            (a[l], bp[l], bm[l]) = (x, y + z, y - z);
         }
         let (sa, ca) = track.at_lanes(phi);
+        let out: &mut [f64; LANES] = (&mut chunk[i..i + LANES]).try_into().expect("a whole lane");
         for l in 0..LANES {
-            chunk[i + l] = one(abc(i0 + i + l), (sa[l], ca[l]));
+            out[l] = one::<C>(a[l], bp[l], bm[l], sa[l], ca[l], s3, c3);
         }
     }
     for i in whole..n {
-        chunk[i] = one(abc(i0 + i), track.at(pole_pairs * th[i]));
+        let (x, y, z) = abc(i0 + i);
+        let (sa, ca) = track.at(pole_pairs * th[i]);
+        chunk[i] = one::<C>(x, y + z, y - z, sa, ca, s3, c3);
     }
 }
 
