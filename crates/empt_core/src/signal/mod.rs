@@ -37,7 +37,14 @@ pub(crate) fn invalid(field: &str, value: f64, allowed: impl Into<String>) -> Si
 pub(crate) fn check_finite(field: &str, x: &[f64]) -> Result<(), SignalError> {
     // a branch-free test per block (vectorised), the index searched only in a failing block
     const BLOCK: usize = 512;
-    let bad_block = x.chunks(BLOCK).position(|b| !b.iter().fold(true, |ok, v| ok & v.is_finite()));
+    let bad = |b: &[f64]| !b.iter().fold(true, |ok, v| ok & v.is_finite());
+    // a long record on every core (the first failing block still decides the index)
+    let bad_block = if x.len() >= 1 << 16 {
+        use rayon::prelude::*;
+        x.par_chunks(BLOCK).position_first(|b| bad(b))
+    } else {
+        x.chunks(BLOCK).position(bad)
+    };
     match bad_block.and_then(|k| x[k * BLOCK..].iter().position(|v| !v.is_finite()).map(|i| k * BLOCK + i)) {
         Some(index) => Err(SignalError::NonFinite { field: field.to_string(), index }),
         None => Ok(()),

@@ -40,9 +40,22 @@ fn monotone_flags(a: &[f64]) -> (bool, bool) {
     let Some(&first) = a.first() else { return (true, true) };
     let (mut valid, mut strict) = (first.is_finite(), true);
     const BLOCK: usize = 1024;
-    for (p, q) in a[..a.len() - 1].chunks(BLOCK).zip(a[1..].chunks(BLOCK)) {
-        let (v, s) =
-            p.iter().zip(q).fold((true, true), |(v, s), (x0, x1)| (v & (x1 >= x0) & x1.is_finite(), s & (x1 > x0)));
+    let block = |(p, q): (&[f64], &[f64])| {
+        p.iter().zip(q).fold((true, true), |(v, s), (x0, x1)| (v & (x1 >= x0) & x1.is_finite(), s & (x1 > x0)))
+    };
+    let (head, tail) = (&a[..a.len() - 1], &a[1..]);
+    if a.len() >= 1 << 16 {
+        // a long record on every core
+        use rayon::prelude::*;
+        let (v, s) = head
+            .par_chunks(BLOCK)
+            .zip(tail.par_chunks(BLOCK))
+            .map(block)
+            .reduce(|| (true, true), |x, y| (x.0 & y.0, x.1 & y.1));
+        return (valid & v, strict & s & valid & v);
+    }
+    for pq in head.chunks(BLOCK).zip(tail.chunks(BLOCK)) {
+        let (v, s) = block(pq);
         valid &= v;
         strict &= s;
         if !valid {
