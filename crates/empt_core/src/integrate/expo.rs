@@ -970,7 +970,7 @@ impl Expo {
     /// state of `idx` and combines them.
     #[cfg(target_arch = "x86_64")]
     #[allow(clippy::too_many_arguments)]
-    unsafe fn grid_run<const R: usize>(
+    unsafe fn grid_run<const R: usize, const LIN: bool>(
         &self,
         d: &Decomp,
         grid: &Grid<'_>,
@@ -997,14 +997,18 @@ impl Expo {
                 for (&i, vi) in direct.iter().zip(v) {
                     ys[i] = y[i] + vi;
                 }
-                for (l, (b, vi)) in lin0.iter().zip(&v[nd..]).enumerate() {
-                    ys[n + l] = b + vi;
+                if LIN {
+                    for (l, (b, vi)) in lin0.iter().zip(&v[nd..]).enumerate() {
+                        ys[n + l] = b + vi;
+                    }
                 }
             } else {
                 drop(c);
                 self.sample_some(d, tau, y, idx, ys);
-                for (l, w) in grid.lin.iter().enumerate() {
-                    ys[n + l] = w.iter().map(|&(j, c)| c * ys[j]).sum();
+                if LIN {
+                    for (l, w) in grid.lin.iter().enumerate() {
+                        ys[n + l] = w.iter().map(|&(j, c)| c * ys[j]).sum();
+                    }
                 }
             }
             sink(tk, ys);
@@ -1091,19 +1095,18 @@ impl Stepper for Expo {
             let lin0: Vec<f64> = grid.lin.iter().map(|w| w.iter().map(|&(j, c)| c * grid.y[j]).sum()).collect();
             let a = (d, grid, idx, &lin_rows[..], &lin0[..]);
             // SAFETY (each): the CPU has AVX2 and FMA (checked above)
-            match grid.direct.len() + grid.lin.len() {
-                1 => return unsafe { self.grid_run::<1>(a.0, a.1, a.2, a.3, a.4, ys, sink) },
-                2 => return unsafe { self.grid_run::<2>(a.0, a.1, a.2, a.3, a.4, ys, sink) },
-                3 => return unsafe { self.grid_run::<3>(a.0, a.1, a.2, a.3, a.4, ys, sink) },
-                4 => return unsafe { self.grid_run::<4>(a.0, a.1, a.2, a.3, a.4, ys, sink) },
-                5 => return unsafe { self.grid_run::<5>(a.0, a.1, a.2, a.3, a.4, ys, sink) },
-                6 => return unsafe { self.grid_run::<6>(a.0, a.1, a.2, a.3, a.4, ys, sink) },
-                7 => return unsafe { self.grid_run::<7>(a.0, a.1, a.2, a.3, a.4, ys, sink) },
-                8 => return unsafe { self.grid_run::<8>(a.0, a.1, a.2, a.3, a.4, ys, sink) },
-                9 => return unsafe { self.grid_run::<9>(a.0, a.1, a.2, a.3, a.4, ys, sink) },
-                10 => return unsafe { self.grid_run::<10>(a.0, a.1, a.2, a.3, a.4, ys, sink) },
-                _ => {}
+            macro_rules! run {
+                ($($r:literal)*) => {
+                    match (grid.direct.len() + grid.lin.len(), grid.lin.is_empty()) {
+                        $(
+                            ($r, true) => return unsafe { self.grid_run::<$r, false>(a.0, a.1, a.2, a.3, a.4, ys, sink) },
+                            ($r, false) => return unsafe { self.grid_run::<$r, true>(a.0, a.1, a.2, a.3, a.4, ys, sink) },
+                        )*
+                        _ => {}
+                    }
+                };
             }
+            run!(1 2 3 4 5 6 7 8 9 10);
         }
         super::sample_each(self, grid, ys, sink);
     }

@@ -176,9 +176,6 @@ pub(super) struct Recorder<'s> {
     /// the channels as direct reads of the state, when every one is of a kind that has one
     /// (the common recording of phase currents, encoder and speeds): no dispatch per sample
     fast: Option<Vec<Fast>>,
-    /// per channel, its combination's place in [`Self::lin_weights`]: a plain element's force or
-    /// deflection is one combination of the state over a step (its stiffness set by the modes)
-    lin: Vec<Option<usize>>,
 }
 
 /// A channel read straight from the state (a free DOF, a PMSM's fluxes), as
@@ -194,6 +191,10 @@ enum Fast {
     /// a plain element (no transmission error, no backlash, its stiffness from the modes, on
     /// free DOFs): force (`which` 0), deflection (1) or stiffness (2)
     Element { e: usize, which: u8 },
+    /// the same element's force or deflection as combination `l` of [`Recorder::lin_weights`]:
+    /// one combination of the state over a step (its stiffness set by the modes), whose value a
+    /// sample carries after the state (`y[n_states + l]`)
+    Lin { l: usize, e: usize, which: u8 },
 }
 
 impl Fast {
@@ -285,21 +286,15 @@ impl<'s> Recorder<'s> {
         }
         let need_accel = chans.iter().any(|c| matches!(c.0, Ch::Accel(_)));
         let tracks = chans.iter().map(|_| SinCosTrack::new()).collect();
-        let fast: Option<Vec<Fast>> = chans.iter().map(|&(ch, _)| Fast::of(sys, ch)).collect();
+        let mut fast: Option<Vec<Fast>> = chans.iter().map(|&(ch, _)| Fast::of(sys, ch)).collect();
         let mut n_lin = 0;
-        let lin = match &fast {
-            Some(f) => f
-                .iter()
-                .map(|f| {
-                    matches!(f, Fast::Element { which: 0 | 1, .. }).then(|| {
-                        n_lin += 1;
-                        n_lin - 1
-                    })
-                })
-                .collect(),
-            None => vec![None; chans.len()],
-        };
-        Ok(Recorder { chans, out, need_accel, sys, ydot: vec![0.0; sys.n_states], tracks, fast, lin })
+        for f in fast.iter_mut().flatten() {
+            if let Fast::Element { e, which: which @ (0 | 1) } = *f {
+                *f = Fast::Lin { l: n_lin, e, which };
+                n_lin += 1;
+            }
+        }
+        Ok(Recorder { chans, out, need_accel, sys, ydot: vec![0.0; sys.n_states], tracks, fast })
     }
 
     /// The combinations `sum_j w_j y_j` of the state that channels read over a step with the
@@ -308,8 +303,8 @@ impl<'s> Recorder<'s> {
     pub(super) fn lin_weights(&self, dy: &Dynamics, out: &mut Vec<Vec<(usize, f64)>>) {
         let nf = self.sys.n_free;
         let mut l = 0;
-        for (f, lin) in self.fast.iter().flatten().zip(&self.lin) {
-            let (Fast::Element { e, which }, Some(_)) = (*f, lin) else { continue };
+        for f in self.fast.iter().flatten() {
+            let Fast::Lin { e, which, .. } = *f else { continue };
             if out.len() <= l {
                 out.push(vec![]);
             }
@@ -336,9 +331,9 @@ impl<'s> Recorder<'s> {
         let Some(fast) = &self.fast else { return Some(all) };
         let nf = self.sys.n_free;
         let mut own = vec![];
-        for (f, lin) in fast.iter().zip(&self.lin) {
+        for f in fast {
             match *f {
-                _ if lin.is_some() => {}
+                Fast::Lin { .. } => {}
                 Fast::Angle { dof, .. } => own.push(dof),
                 Fast::Speed { dof, .. } => own.push(nf + dof),
                 Fast::Current { which, state, dof, .. } => {
@@ -435,7 +430,7 @@ impl<'s> Recorder<'s> {
         if let Some(fast) = &self.fast {
             let (phi, w, _) = self.sys.profile.state(t);
             let nf = self.sys.n_free;
-            for (((f, ch), track), lin) in fast.iter().zip(self.out.iter_mut()).zip(self.tracks.iter_mut()).zip(&self.lin) {
+            for ((f, ch), track) in fast.iter().zip(self.out.iter_mut()).zip(self.tracks.iter_mut()) {
                 let data = &mut ch.data;
                 match *f {
                     Fast::Angle { dof, kappa, ppr } => {
@@ -459,11 +454,11 @@ impl<'s> Recorder<'s> {
                             }
                         }
                     }
-                    Fast::Element { .. } if y.len() > self.sys.n_states && lin.is_some() => {
+                    Fast::Lin { l, .. } if y.len() > self.sys.n_states => {
                         // the combination, evaluated with the state (Grid::lin)
-                        data.push(y[self.sys.n_states + lin.unwrap_or(0)]);
+                        data.push(y[self.sys.n_states + l]);
                     }
-                    Fast::Element { e, which } => {
+                    Fast::Element { e, which } | Fast::Lin { e, which, .. } => {
                         // Dynamics::deflection_in and element_force_with of a plain element
                         let el = &self.sys.elements[e];
                         let (mut d, mut v) = (0.0, 0.0);
