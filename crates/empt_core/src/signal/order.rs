@@ -558,15 +558,19 @@ pub(crate) fn interp_at<const N: usize>(x: &[f64], s: f64) -> f64 {
 fn lagrange_weights_lanes<const N: usize, const L: usize>(t: [f64; L]) -> [[f64; L]; N] {
     let c: [f64; N] = const { lagrange_denominators::<N>() };
     let off = (N / 2 - 1) as f64;
-    let mut w = [[0.0; L]; N];
+    // (the prefix products written straight in: zeroing the array first cost a 768-byte
+    // memset call per eight grid points)
+    let mut wu = [std::mem::MaybeUninit::<[f64; L]>::uninit(); N];
     let mut pre = [1.0; L];
-    for j in 0..N {
-        w[j] = pre;
+    for (j, wj) in wu.iter_mut().enumerate() {
+        wj.write(pre);
         let xj = j as f64 - off;
         for l in 0..L {
             pre[l] *= t[l] - xj;
         }
     }
+    // SAFETY: every entry was written just above; `MaybeUninit<T>` has `T`'s layout
+    let mut w: [[f64; L]; N] = unsafe { std::mem::transmute_copy(&wu) };
     let mut suf = [1.0; L];
     for j in (0..N).rev() {
         let xj = j as f64 - off;
