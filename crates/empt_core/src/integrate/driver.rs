@@ -271,10 +271,10 @@ pub fn simulate(
     let read = rec.states_read();
     let direct = rec.direct_states().unwrap_or_default();
     // the combinations the channels read (a plain element's force), after the state in `ys`
+    // (their weights set per step, with the step's modes)
     let mut lin = vec![];
-    rec.lin_weights(&Dynamics::new(sys), &mut lin);
     let mut ys = session.state().to_vec();
-    ys.resize(ys.len() + lin.len(), 0.0);
+    ys.resize(ys.len() + rec.lin_count(), 0.0);
     // outputs inside (t, t_new] of each accepted step, with the modes of that step
     let mut observe = |dy: &mut Dynamics, stepper: &dyn Stepper, t: f64, y: &[f64], h: f64, t_new: f64| {
         let k0 = t_out.len();

@@ -37,7 +37,7 @@
 
 use super::rk::Rk;
 use super::tableau::Dp5;
-use super::{lane_sum, largest_error, Grid, Projection, Stats, Stepper};
+use super::{combination, lane_sum, largest_error, Grid, Projection, Stats, Stepper};
 use crate::dynamics::{simd, Dynamics, Modes};
 use crate::error::EmptError;
 use nalgebra::{Complex, DMatrix};
@@ -1007,7 +1007,7 @@ impl Expo {
                 self.sample_some(d, tau, y, idx, ys);
                 if LIN {
                     for (l, w) in grid.lin.iter().enumerate() {
-                        ys[n + l] = w.iter().map(|&(j, c)| c * ys[j]).sum();
+                        ys[n + l] = combination(w, ys, 0);
                     }
                 }
             }
@@ -1018,23 +1018,35 @@ impl Expo {
     /// The row `sum_j c_j P[j, :]` of combination `w` in the layout of `p_slot`, once per basis
     /// and combination.
     fn slot_row(&self, d: &Decomp, w: &[(usize, f64)]) -> Rc<Vec<f64>> {
+        let n2 = 2 * padded(d.slots.len());
+        self.cached_row(&d.slot_rows, w, n2, |j| &d.p_slot[j * n2..][..n2])
+    }
+
+    /// `sum_j c_j row(j)` (`len` long) of the weights `w`, from `cache` or computed into it
+    /// (looked up without allocating: the key is built in a kept buffer).
+    fn cached_row<'r>(
+        &self,
+        cache: &RefCell<RowCache>,
+        w: &[(usize, f64)],
+        len: usize,
+        row: impl Fn(usize) -> &'r [f64],
+    ) -> Rc<Vec<f64>> {
         let mut key = self.key.borrow_mut();
         key.clear();
         key.extend(w.iter().map(|&(j, c)| (j, c.to_bits())));
-        let mut rows = d.slot_rows.borrow_mut();
+        let mut rows = cache.borrow_mut();
         if let Some(r) = rows.get(key.as_slice()) {
             return r.clone();
         }
-        let n2 = 2 * padded(d.slots.len());
-        let mut row = vec![0.0; n2];
+        let mut out = vec![0.0; len];
         for &(j, c) in w {
-            for (r, p) in row.iter_mut().zip(&d.p_slot[j * n2..][..n2]) {
-                *r += c * p;
+            for (o, p) in out.iter_mut().zip(row(j)) {
+                *o += c * p;
             }
         }
-        let row = Rc::new(row);
-        rows.insert(key.clone(), row.clone());
-        row
+        let out = Rc::new(out);
+        rows.insert(key.clone(), out.clone());
+        out
     }
 
     fn modal(&self) -> bool {
@@ -1092,7 +1104,7 @@ impl Stepper for Expo {
         if let (Some(d), Some(idx), Some(_)) = (self.cur.as_ref().filter(|_| self.modal()), grid.idx, simd::Fma::detect()) {
             // a combination (a force) is one row: its value is one dot product per sample
             let lin_rows: Vec<Rc<Vec<f64>>> = grid.lin.iter().map(|w| self.slot_row(d, w)).collect();
-            let lin0: Vec<f64> = grid.lin.iter().map(|w| w.iter().map(|&(j, c)| c * grid.y[j]).sum()).collect();
+            let lin0: Vec<f64> = grid.lin.iter().map(|w| combination(w, grid.y, 0)).collect();
             let a = (d, grid, idx, &lin_rows[..], &lin0[..]);
             // SAFETY (each): the CPU has AVX2 and FMA (checked above)
             macro_rules! run {
@@ -1114,29 +1126,9 @@ impl Stepper for Expo {
         let Some(d) = self.cur.as_ref().filter(|_| self.modal()) else {
             return self.rk.project(y, wts);
         };
-        let n = self.n;
-        // the row sum_j c_j P[j, :], once per basis and combination (looked up without
-        // allocating: the key is built in a kept buffer)
-        let mut key = self.key.borrow_mut();
-        key.clear();
-        key.extend(wts.iter().map(|&(j, c)| (j, c.to_bits())));
-        let mut rows = d.rows.borrow_mut();
-        let row = match rows.get(key.as_slice()) {
-            Some(r) => r.clone(),
-            None => {
-                let mut row = vec![0.0; n];
-                for &(j, c) in wts {
-                    for k in 0..n {
-                        row[k] += c * d.p.row(j)[k];
-                    }
-                }
-                let row = Rc::new(row);
-                rows.insert(key.clone(), row.clone());
-                row
-            }
-        };
-        let c0: f64 = wts.iter().map(|&(j, c)| c * y[j]).sum();
-        let c = c0 - dot(&row, &self.w0);
+        // the row sum_j c_j P[j, :], once per basis and combination
+        let row = self.cached_row(&d.rows, wts, self.n, |j| d.p.row(j));
+        let c = combination(wts, y, 0) - dot(&row, &self.w0);
         Projection::Modal(row, c)
     }
     fn eval_projected(&self, p: &Projection, th: f64) -> f64 {

@@ -119,6 +119,13 @@ impl Grid<'_> {
     }
 }
 
+/// `sum_j w_j x[j + offset]`: a recorded combination ([`Grid::lin`]), an event function's
+/// linear form or its rate (`offset` the free DOFs, for the speeds).
+#[inline]
+fn combination(weights: &[(usize, f64)], x: &[f64], offset: usize) -> f64 {
+    weights.iter().map(|&(j, c)| c * x[offset + j]).sum()
+}
+
 /// [`Stepper::sample_grid`] one sample at a time, by [`Stepper::interpolate_some`] (or
 /// [`Stepper::interpolate`] for every entry).
 fn sample_each<S: Stepper + ?Sized>(stepper: &S, grid: &Grid<'_>, ys: &mut [f64], sink: &mut dyn FnMut(f64, &[f64])) {
@@ -129,7 +136,7 @@ fn sample_each<S: Stepper + ?Sized>(stepper: &S, grid: &Grid<'_>, ys: &mut [f64]
             None => stepper.interpolate(grid.y, theta, &mut ys[..n]),
         }
         for (l, w) in grid.lin.iter().enumerate() {
-            ys[n + l] = w.iter().map(|&(j, c)| c * ys[j]).sum();
+            ys[n + l] = combination(w, ys, 0);
         }
         sink(tk, ys);
     }

@@ -297,6 +297,11 @@ impl<'s> Recorder<'s> {
         Ok(Recorder { chans, out, need_accel, sys, ydot: vec![0.0; sys.n_states], tracks, fast })
     }
 
+    /// How many combinations [`Self::lin_weights`] gives.
+    pub(super) fn lin_count(&self) -> usize {
+        self.fast.iter().flatten().filter(|f| matches!(f, Fast::Lin { .. })).count()
+    }
+
     /// The combinations `sum_j w_j y_j` of the state that channels read over a step with the
     /// modes of `dy` (see [`super::Grid`]), into `out`; a sample's state entries are followed
     /// by their values.

@@ -1,7 +1,7 @@
 //! Locating events inside a step: every event function a trial step passed, evaluated on the
 //! step's dense output, and the earliest root among them (Illinois regula falsi).
 
-use super::Stepper;
+use super::{combination, Stepper};
 use crate::dynamics::{Dynamics, EventFn};
 
 /// An event function passed by a trial step, ready for the root finder: where to search it
@@ -30,12 +30,6 @@ impl RootScratch {
     pub(super) fn new(n: usize) -> Self {
         RootScratch { ys: vec![0.0; n], ..Default::default() }
     }
-}
-
-/// `sum_j w_j x[j + offset]`.
-#[inline]
-fn combination(weights: &[(usize, f64)], x: &[f64], offset: usize) -> f64 {
-    weights.iter().map(|&(j, c)| c * x[offset + j]).sum()
 }
 
 /// The earliest root in `(t, t + h]` of the event functions the last trial step from `(t, y)`
