@@ -26,16 +26,25 @@ fn main() {
         Ok("dopri5") => Method::Dopri5,
         _ => Method::Exponential,
     };
-    let opts = SimOptions { duration: d, fs, method, rtol: 1e-3, settle: 0.0, channels: Some(ch), ..Default::default() };
+    let opts =
+        SimOptions { duration: d, fs, method, rtol: 1e-3, settle: 0.0, channels: Some(ch), ..Default::default() };
     let reps: usize = args.get(3).map(|s| s.parse().unwrap()).unwrap_or(3);
     for _ in 0..reps {
         let t0 = std::time::Instant::now();
         let out = simulate(&sys, &opts, &mut |_| true).unwrap();
         // a checksum of every recorded value's bits: two builds that integrate the same way print
         // the same one
-        let sum = out.channels.iter().flat_map(|c| c.data.iter()).fold(0u64, |h, v| {
-            (h ^ v.to_bits()).wrapping_mul(0x100_0000_01b3)
-        });
-        eprintln!("{:.1} ms steps {} short {} decompositions {} checksum {sum:016x}", t0.elapsed().as_secs_f64() * 1e3, out.stats.steps, out.stats.short_steps, out.stats.jacobians);
+        let sum = out
+            .channels
+            .iter()
+            .flat_map(|c| c.data.iter())
+            .fold(0u64, |h, v| (h ^ v.to_bits()).wrapping_mul(0x100_0000_01b3));
+        eprintln!(
+            "{:.1} ms steps {} short {} decompositions {} checksum {sum:016x}",
+            t0.elapsed().as_secs_f64() * 1e3,
+            out.stats.steps,
+            out.stats.short_steps,
+            out.stats.jacobians
+        );
     }
 }

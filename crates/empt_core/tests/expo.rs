@@ -219,11 +219,24 @@ fn recorded_phase_currents_are_the_inverse_park_transform_of_the_recorded_dq_cur
 /// A plain element's force and deflection are recorded as one combination of the state over a
 /// step (one dot product over the modes): they equal the general recorder's `k d + c v` from
 /// the interpolated states (an acceleration channel beside them takes the general path), for
-/// both methods.
+/// both methods. So do the other direct reads (currents, speed, angle, stiffness, encoder),
+/// which are recorded a batch of samples at a time.
 #[test]
 fn a_force_recorded_as_one_combination_equals_the_force_from_the_states() {
     let sys = common::build(&common::testbed_json(600.0, 12.1, Some(common::annulus_crack())));
-    let names = ["stage2.ring_planet1.force", "stage1.sun_planet2.force", "stage2.ring_planet1.dte", "generator.i_abc"];
+    // (the direct reads of every kind, recorded a batch of samples at a time, channel by
+    // channel: Recorder::record_rows)
+    let names = [
+        "stage2.ring_planet1.force",
+        "stage1.sun_planet2.force",
+        "stage2.ring_planet1.dte",
+        "generator.i_abc",
+        "generator.i_d",
+        "generator.speed",
+        "generator.theta",
+        "stage1.sun_planet1.stiffness",
+        "generator.encoder",
+    ];
     for method in [Method::Dopri5, Method::Exponential] {
         let fast = run(&sys, method, 0.2, 50_000.0, 1e-6, &names);
         let mut with_accel = names.to_vec();
@@ -232,6 +245,14 @@ fn a_force_recorded_as_one_combination_equals_the_force_from_the_states() {
         for name in names {
             let (a, b) = (ch(&fast, name), ch(&general, name));
             assert_eq!(a.len(), b.len());
+            if name.ends_with("encoder") {
+                // a count: the same, or one count apart where the angle sits on a boundary
+                let count = std::f64::consts::TAU / 5000.0;
+                let off = a.iter().zip(b).filter(|(x, y)| x != y).count();
+                assert!(a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1.000_001 * count), "{method:?} {name}");
+                assert!(off * 1000 <= a.len(), "{method:?} {name}: {off} samples differ");
+                continue;
+            }
             let mean = b.iter().sum::<f64>() / b.len() as f64;
             let ripple = b.iter().fold(0.0f64, |m, v| m.max((v - mean).abs()));
             let worst = a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));

@@ -373,13 +373,7 @@ impl<'a> Dynamics<'a> {
                 if sw.coef.iter().any(|&(j, _)| j >= nf) {
                     return None;
                 }
-                Some(LinearEvent {
-                    weights: &sw.coef,
-                    kappa_coef: sw.kappa_coef,
-                    offset: sw.offset,
-                    target,
-                    sign,
-                })
+                Some(LinearEvent { weights: &sw.coef, kappa_coef: sw.kappa_coef, offset: sw.offset, target, sign })
             }
             EventFn::Gap { .. } => None,
         }

@@ -265,9 +265,7 @@ impl Dynamics<'_> {
                 for f in faults {
                     if f.open(self.modes.seg[f.switch]) {
                         k -= match &f.profile {
-                            Some(p) => {
-                                p.segment_means()[(self.modes.seg[f.switch] as usize).min(p.splines.len() - 1)]
-                            }
+                            Some(p) => p.segment_means()[(self.modes.seg[f.switch] as usize).min(p.splines.len() - 1)],
                             None => f.drop_single,
                         };
                     }
@@ -450,8 +448,10 @@ mod tests {
             let (k, m) = (dy.mat.k.clone(), dy.dense.as_ref().map(|d| d.m.clone()));
             dy.assemble_stiffness();
             assert!(k.iter().zip(&dy.mat.k).all(|(a, b)| a.to_bits() == b.to_bits()), "step {step}");
-            assert_eq!(m.map(|m| m.iter().map(|x| x.to_bits()).collect::<Vec<_>>()),
-                dy.dense.as_ref().map(|d| d.m.iter().map(|x| x.to_bits()).collect::<Vec<_>>()));
+            assert_eq!(
+                m.map(|m| m.iter().map(|x| x.to_bits()).collect::<Vec<_>>()),
+                dy.dense.as_ref().map(|d| d.m.iter().map(|x| x.to_bits()).collect::<Vec<_>>())
+            );
         }
     }
 }

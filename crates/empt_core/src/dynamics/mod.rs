@@ -19,8 +19,8 @@ mod force;
 mod rhs;
 pub(crate) mod simd;
 
-pub use events::{Crossing, EventFn, LinearEvent};
 pub(crate) use events::floor;
+pub use events::{Crossing, EventFn, LinearEvent};
 
 use crate::system::{MachineDrive, System};
 use force::{AssembledElement, DenseForce, ForceMatrix, SlotTerms};

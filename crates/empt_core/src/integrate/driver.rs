@@ -275,6 +275,15 @@ pub fn simulate(
     let mut lin = vec![];
     let mut ys = session.state().to_vec();
     ys.resize(ys.len() + rec.lin_count(), 0.0);
+    // the layout of the rows of Recorder::record_rows, and a batch of them (at most BATCH
+    // samples: a few kB, whatever the step's length)
+    const BATCH: usize = 256;
+    let entries = rec.row_entries();
+    // whether those rows are laid out as the steppers' rows (Stepper::sample_rows)
+    let rows_native = entries.as_ref().is_some_and(|e| {
+        e.iter().copied().eq(direct.iter().copied().chain(sys.n_states..sys.n_states + rec.lin_count()))
+    });
+    let mut rows = Vec::with_capacity(BATCH * entries.as_ref().map_or(0, Vec::len));
     // outputs inside (t, t_new] of each accepted step, with the modes of that step
     let mut observe = |dy: &mut Dynamics, stepper: &dyn Stepper, t: f64, y: &[f64], h: f64, t_new: f64| {
         let k0 = t_out.len();
@@ -285,7 +294,39 @@ pub fn simulate(
         if k1 > k0 {
             rec.lin_weights(dy, &mut lin);
             let grid = super::Grid { y, t, h, ks: k0..k1, fs, idx: read.as_deref(), direct: &direct, lin: &lin };
-            stepper.sample_grid(&grid, &mut ys, &mut |tk, ys| rec.record(dy, tk, ys));
+            match &entries {
+                // every channel a direct read, the rows' layout the stepper's (the direct states,
+                // then the combinations): the stepper writes the rows, a batch at a time
+                Some(e) if rows_native => {
+                    for k in (k0..k1).step_by(BATCH) {
+                        let ks = k..(k + BATCH).min(k1);
+                        rows.clear();
+                        if !stepper.sample_rows(&super::Grid { ks: ks.clone(), ..grid }, &mut ys, &mut rows) {
+                            // (not this step: gathered from the samples)
+                            stepper.sample_grid(&super::Grid { ks: ks.clone(), ..grid }, &mut ys, &mut |_, ys| {
+                                rows.extend(e.iter().map(|&i| ys[i]));
+                            });
+                        }
+                        rec.record_rows(dy, ks, fs, &rows, e);
+                    }
+                }
+                // every channel a direct read: the samples' entries the channels read are
+                // gathered into rows, and recorded a batch at a time, channel by channel
+                Some(e) => {
+                    let mut k = k0;
+                    rows.clear();
+                    stepper.sample_grid(&grid, &mut ys, &mut |_, ys| {
+                        rows.extend(e.iter().map(|&i| ys[i]));
+                        if rows.len() == BATCH * e.len() {
+                            rec.record_rows(dy, k..k + BATCH, fs, &rows, e);
+                            k += BATCH;
+                            rows.clear();
+                        }
+                    });
+                    rec.record_rows(dy, k..k1, fs, &rows, e);
+                }
+                None => stepper.sample_grid(&grid, &mut ys, &mut |tk, ys| rec.record(dy, tk, ys)),
+            }
             t_out.extend((k0..k1).map(|k| k as f64 / fs));
         }
     };

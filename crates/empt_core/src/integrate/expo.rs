@@ -41,8 +41,8 @@ use super::{combination, lane_sum, largest_error, Grid, Projection, Stats, Stepp
 use crate::dynamics::{simd, Dynamics, Modes};
 use crate::error::EmptError;
 use nalgebra::{Complex, DMatrix};
-use std::cell::RefCell;
 use rustc_hash::FxHashMap as HashMap;
+use std::cell::RefCell;
 use std::rc::Rc;
 
 type C64 = Complex<f64>;
@@ -163,7 +163,16 @@ fn advance_kernel(dz: &mut [f64], er: &[f64], ei: &[f64], c1r: &[f64], c1i: &[f6
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn advance_avx2(dz: &mut [f64], er: &[f64], ei: &[f64], c1r: &[f64], c1i: &[f64], c2r: &[f64], c2i: &[f64], sp: f64) {
+unsafe fn advance_avx2(
+    dz: &mut [f64],
+    er: &[f64],
+    ei: &[f64],
+    c1r: &[f64],
+    c1i: &[f64],
+    c2r: &[f64],
+    c2i: &[f64],
+    sp: f64,
+) {
     advance_kernel(dz, er, ei, c1r, c1i, c2r, c2i, sp);
 }
 
@@ -183,12 +192,15 @@ unsafe fn advance_dot_avx2<const R: usize>(dz: &mut [f64], k: [&[f64]; 6], sp: f
         _mm256_setzero_pd, _mm256_storeu_pd,
     };
     let np = k[0].len();
-    assert!(np % 4 == 0 && dz.len() == 2 * np && k.iter().all(|v| v.len() == np) && rows.iter().all(|r| r.len() == 2 * np));
+    assert!(
+        np % 4 == 0 && dz.len() == 2 * np && k.iter().all(|v| v.len() == np) && rows.iter().all(|r| r.len() == 2 * np)
+    );
     let spv = _mm256_set1_pd(sp);
     let mut acc = [_mm256_setzero_pd(); R];
     let (zp, kp) = (dz.as_mut_ptr(), k.map(|v| v.as_ptr()));
     let rp = rows.map(|r| r.as_ptr());
-    for c in (0..np).step_by(4) {
+    for l in 0..np / 4 {
+        let c = 4 * l;
         // SAFETY: c + 4 <= np, and every array is np (dz and the rows 2 np) long (asserted)
         unsafe {
             let (zr, zi) = (_mm256_loadu_pd(zp.add(c)), _mm256_loadu_pd(zp.add(np + c)));
@@ -718,7 +730,17 @@ fn decompose(j: &DMatrix<f64>, dt_out: f64) -> Option<Decomp> {
             }
         }
     }
-    Some(Decomp { p: Dense::new(n, p_rows), pinv: Dense::new(n, pinv_rows), slots, grid, max_freq, rho, p_slot, rows: RefCell::default(), slot_rows: RefCell::default() })
+    Some(Decomp {
+        p: Dense::new(n, p_rows),
+        pinv: Dense::new(n, pinv_rows),
+        slots,
+        grid,
+        max_freq,
+        rho,
+        p_slot,
+        rows: RefCell::default(),
+        slot_rows: RefCell::default(),
+    })
 }
 
 impl Expo {
@@ -821,8 +843,12 @@ impl Expo {
     /// linear in time over the step: `z(s + dt) = e z(s) + dt phi1 (g0 + g' s) + dt^2 phi2 g'`,
     /// two complex multiply-adds per mode, in split arrays that vectorise.
     fn sample_some(&self, d: &Decomp, tau: f64, y: &[f64], idx: &[usize], out: &mut [f64]) {
+        self.sample_some_in(&mut self.samples.borrow_mut(), d, tau, y, idx, out);
+    }
+
+    /// [`Self::sample_some`] with the sample cache `c` borrowed by the caller.
+    fn sample_some_in(&self, c: &mut SampleCache, d: &Decomp, tau: f64, y: &[f64], idx: &[usize], out: &mut [f64]) {
         let ns = d.slots.len();
-        let mut c = self.samples.borrow_mut();
         if let Some(sp) = c.step_to(self.step_id, ns, tau, self.dt_out) {
             if c.advance_project(d, sp, y, idx, out) {
                 return;
@@ -969,8 +995,9 @@ impl Expo {
     /// (whose values at the step's start are `lin0`); an off-grid sample interpolates every
     /// state of `idx` and combines them.
     #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
     #[allow(clippy::too_many_arguments)]
-    unsafe fn grid_run<const R: usize, const LIN: bool>(
+    unsafe fn grid_run<const R: usize, const LIN: bool, const ROWS: bool>(
         &self,
         d: &Decomp,
         grid: &Grid<'_>,
@@ -979,6 +1006,7 @@ impl Expo {
         lin0: &[f64],
         ys: &mut [f64],
         sink: &mut dyn FnMut(f64, &[f64]),
+        out_rows: &mut Vec<f64>,
     ) {
         let ns = d.slots.len();
         let n2 = 2 * padded(ns);
@@ -987,13 +1015,24 @@ impl Expo {
         let rows: [&[f64]; R] =
             std::array::from_fn(|k| if k < nd { &d.p_slot[direct[k] * n2..][..n2] } else { &lin_rows[k - nd][..] });
         let (y, n) = (grid.y, grid.y.len());
+        let mut c = self.samples.borrow_mut();
         for (tk, theta) in grid.times() {
             let tau = theta * self.h_used;
-            let mut c = self.samples.borrow_mut();
             if let Some(sp) = c.step_to(self.step_id, ns, tau, self.dt_out) {
                 let SampleCache { dz, er, ei, c1r, c1i, c2r, c2i, .. } = &mut *c;
                 // SAFETY: the caller's
                 let v = unsafe { advance_dot_avx2(dz, [er, ei, c1r, c1i, c2r, c2i], sp, rows) };
+                if ROWS {
+                    // the row: the direct states, then the combinations
+                    out_rows.extend(std::array::from_fn::<f64, R, _>(|k| {
+                        if k < nd {
+                            y[direct[k]] + v[k]
+                        } else {
+                            lin0[k - nd] + v[k]
+                        }
+                    }));
+                    continue;
+                }
                 for (&i, vi) in direct.iter().zip(v) {
                     ys[i] = y[i] + vi;
                 }
@@ -1003,16 +1042,59 @@ impl Expo {
                     }
                 }
             } else {
-                drop(c);
-                self.sample_some(d, tau, y, idx, ys);
+                self.sample_some_in(&mut c, d, tau, y, idx, ys);
                 if LIN {
                     for (l, w) in grid.lin.iter().enumerate() {
                         ys[n + l] = combination(w, ys, 0);
                     }
                 }
+                if ROWS {
+                    out_rows.extend(direct.iter().copied().chain(n..n + grid.lin.len()).map(|i| ys[i]));
+                    continue;
+                }
             }
             sink(tk, ys);
         }
+    }
+
+    /// [`Stepper::sample_grid`] (`ROWS` false: each sample to `sink`) or
+    /// [`Stepper::sample_rows`] (`ROWS` true: into `rows`) by [`Self::grid_run`]: false, doing
+    /// nothing, off the modal steps, on a CPU without AVX2 and FMA or for more than ten rows.
+    ///
+    /// The step's samples in one call: the basis, the rows of the recorded states and the CPU's
+    /// features are looked up once, and each on-grid sample is one fused pass.
+    fn grid_fused<const ROWS: bool>(
+        &self,
+        grid: &Grid<'_>,
+        ys: &mut [f64],
+        sink: &mut dyn FnMut(f64, &[f64]),
+        rows: &mut Vec<f64>,
+    ) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if let (Some(d), Some(idx), Some(_)) =
+            (self.cur.as_ref().filter(|_| self.modal()), grid.idx, simd::Fma::detect())
+        {
+            // a combination (a force) is one row: its value is one dot product per sample
+            let lin_rows: Vec<Rc<Vec<f64>>> = grid.lin.iter().map(|w| self.slot_row(d, w)).collect();
+            let lin0: Vec<f64> = grid.lin.iter().map(|w| combination(w, grid.y, 0)).collect();
+            let a = (d, grid, idx, &lin_rows[..], &lin0[..]);
+            // SAFETY (each): the CPU has AVX2 and FMA (checked above)
+            macro_rules! run {
+                ($($r:literal)*) => {
+                    match (grid.direct.len() + grid.lin.len(), grid.lin.is_empty()) {
+                        $(
+                            ($r, true) => unsafe { self.grid_run::<$r, false, ROWS>(a.0, a.1, a.2, a.3, a.4, ys, sink, rows) },
+                            ($r, false) => unsafe { self.grid_run::<$r, true, ROWS>(a.0, a.1, a.2, a.3, a.4, ys, sink, rows) },
+                        )*
+                        _ => return false,
+                    }
+                };
+            }
+            run!(1 2 3 4 5 6 7 8 9 10);
+            return true;
+        }
+        let _ = (grid, ys, sink, rows);
+        false
     }
 
     /// The row `sum_j c_j P[j, :]` of combination `w` in the layout of `p_slot`, once per basis
@@ -1098,29 +1180,12 @@ impl Stepper for Expo {
         self.sample_some(d, th * self.h_used, y, idx, out);
     }
     fn sample_grid(&self, grid: &Grid<'_>, ys: &mut [f64], sink: &mut dyn FnMut(f64, &[f64])) {
-        // the step's samples in one call: the basis, the rows of the recorded states and the
-        // CPU's features are looked up once, and each on-grid sample is one fused pass
-        #[cfg(target_arch = "x86_64")]
-        if let (Some(d), Some(idx), Some(_)) = (self.cur.as_ref().filter(|_| self.modal()), grid.idx, simd::Fma::detect()) {
-            // a combination (a force) is one row: its value is one dot product per sample
-            let lin_rows: Vec<Rc<Vec<f64>>> = grid.lin.iter().map(|w| self.slot_row(d, w)).collect();
-            let lin0: Vec<f64> = grid.lin.iter().map(|w| combination(w, grid.y, 0)).collect();
-            let a = (d, grid, idx, &lin_rows[..], &lin0[..]);
-            // SAFETY (each): the CPU has AVX2 and FMA (checked above)
-            macro_rules! run {
-                ($($r:literal)*) => {
-                    match (grid.direct.len() + grid.lin.len(), grid.lin.is_empty()) {
-                        $(
-                            ($r, true) => return unsafe { self.grid_run::<$r, false>(a.0, a.1, a.2, a.3, a.4, ys, sink) },
-                            ($r, false) => return unsafe { self.grid_run::<$r, true>(a.0, a.1, a.2, a.3, a.4, ys, sink) },
-                        )*
-                        _ => {}
-                    }
-                };
-            }
-            run!(1 2 3 4 5 6 7 8 9 10);
+        if !self.grid_fused::<false>(grid, ys, sink, &mut vec![]) {
+            super::sample_each(self, grid, ys, sink);
         }
-        super::sample_each(self, grid, ys, sink);
+    }
+    fn sample_rows(&self, grid: &Grid<'_>, ys: &mut [f64], rows: &mut Vec<f64>) -> bool {
+        self.grid_fused::<true>(grid, ys, &mut |_, _| {}, rows)
     }
     fn project(&self, y: &[f64], wts: &[(usize, f64)]) -> Projection {
         let Some(d) = self.cur.as_ref().filter(|_| self.modal()) else {
@@ -1330,7 +1395,10 @@ mod tests {
                 };
                 let r = phis(&s, tau);
                 for (x, y) in [(r.0, c.0), (r.1, c.1), (r.2, c.2)] {
-                    assert!(x.im == 0.0 && (x.re - y.re).abs() <= 4.0 * f64::EPSILON * y.re.abs(), "{lam} {zt}: {x} vs {y}");
+                    assert!(
+                        x.im == 0.0 && (x.re - y.re).abs() <= 4.0 * f64::EPSILON * y.re.abs(),
+                        "{lam} {zt}: {x} vs {y}"
+                    );
                 }
             }
         }
@@ -1344,7 +1412,8 @@ mod tests {
         }
         let np = padded(21);
         let val = |i: usize, s: f64| ((i * 7919 + 13) % 1009) as f64 / 1009.0 * s - 0.5 * s;
-        let k: Vec<Vec<f64>> = (0..6).map(|j| (0..np).map(|i| val(i + 31 * j, if j < 2 { 1.0 } else { 1e-3 })).collect()).collect();
+        let k: Vec<Vec<f64>> =
+            (0..6).map(|j| (0..np).map(|i| val(i + 31 * j, if j < 2 { 1.0 } else { 1e-3 })).collect()).collect();
         let rows: Vec<Vec<f64>> = (0..4).map(|r| (0..2 * np).map(|i| val(i + 101 * r, 2.0)).collect()).collect();
         let dz0: Vec<f64> = (0..2 * np).map(|i| val(i + 7, 1e-2)).collect();
         let sp = 3.7e-4;

@@ -70,6 +70,14 @@ trait Stepper {
     fn sample_grid(&self, grid: &Grid<'_>, ys: &mut [f64], sink: &mut dyn FnMut(f64, &[f64])) {
         sample_each(self, grid, ys, sink);
     }
+    /// The samples of `grid` as rows appended to `rows`, each the states `grid.direct` then the
+    /// combinations `grid.lin` (`ys` scratch of [`Self::sample_grid`]'s length): true where the
+    /// method has this path, else false with nothing written. The values are those
+    /// [`Self::sample_grid`] hands over.
+    fn sample_rows(&self, grid: &Grid<'_>, ys: &mut [f64], rows: &mut Vec<f64>) -> bool {
+        let _ = (grid, ys, rows);
+        false
+    }
     /// Dense-output coefficients, over the last trial step, of the combination `sum_j w_j y_j`
     /// (for [`Self::eval_projected`]: an event function's root costs a few flops per probe).
     fn project(&self, y: &[f64], w: &[(usize, f64)]) -> Projection;

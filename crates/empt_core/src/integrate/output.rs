@@ -3,7 +3,7 @@
 
 use crate::dynamics::Dynamics;
 use crate::error::IntegrationError;
-use crate::signal::park::{dq_to_abc_at, SinCosTrack};
+use crate::signal::park::{dq_to_abc_at, dq_to_abc_track, SinCosTrack};
 use crate::system::{ElementKind, MachineDrive, System};
 use std::f64::consts::PI;
 
@@ -176,6 +176,8 @@ pub(super) struct Recorder<'s> {
     /// the channels as direct reads of the state, when every one is of a kind that has one
     /// (the common recording of phase currents, encoder and speeds): no dispatch per sample
     fast: Option<Vec<Fast>>,
+    /// the nominal angle and speed at each sample of a [`Self::record_rows`] call
+    nominal: Vec<(f64, f64)>,
 }
 
 /// A channel read straight from the state (a free DOF, a PMSM's fluxes), as
@@ -183,18 +185,56 @@ pub(super) struct Recorder<'s> {
 #[derive(Debug, Clone, Copy)]
 enum Fast {
     /// `kappa phi + q` (`scale` 1) or the encoder's count of it (`scale` the counts per radian)
-    Angle { dof: usize, kappa: f64, ppr: Option<f64> },
-    Speed { dof: usize, kappa: f64 },
+    Angle {
+        dof: usize,
+        kappa: f64,
+        ppr: Option<f64>,
+    },
+    Speed {
+        dof: usize,
+        kappa: f64,
+    },
     /// a PMSM's currents from its fluxes at `state`, `state + 1`: d, q or the three phases
     /// (at electrical angle `pp (kappa phi + q)`)
-    Current { which: u8, state: usize, flux: f64, ld: f64, lq: f64, dof: usize, kappa: f64, pp: f64 },
+    Current {
+        which: u8,
+        state: usize,
+        flux: f64,
+        ld: f64,
+        lq: f64,
+        dof: usize,
+        kappa: f64,
+        pp: f64,
+    },
     /// a plain element (no transmission error, no backlash, its stiffness from the modes, on
     /// free DOFs): force (`which` 0), deflection (1) or stiffness (2)
-    Element { e: usize, which: u8 },
+    Element {
+        e: usize,
+        which: u8,
+    },
     /// the same element's force or deflection as combination `l` of [`Recorder::lin_weights`]:
     /// one combination of the state over a step (its stiffness set by the modes), whose value a
     /// sample carries after the state (`y[n_states + l]`)
-    Lin { l: usize, e: usize, which: u8 },
+    Lin {
+        l: usize,
+        e: usize,
+        which: u8,
+    },
+}
+
+/// [`dq_to_abc_track`], in a build for AVX2 where the CPU has it (four lanes a vector; Rust
+/// does not contract into FMA, so both builds give the same bits).
+fn abc_rows<F: Fn(usize) -> (f64, f64, f64)>(track: &mut SinCosTrack, n: usize, dqe: F, out: &mut Vec<f64>) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        #[target_feature(enable = "avx2")]
+        unsafe fn avx2<F: Fn(usize) -> (f64, f64, f64)>(track: &mut SinCosTrack, n: usize, dqe: F, out: &mut Vec<f64>) {
+            dq_to_abc_track(track, n, dqe, out);
+        }
+        // SAFETY: the CPU has AVX2 (checked just above)
+        return unsafe { avx2(track, n, dqe, out) };
+    }
+    dq_to_abc_track(track, n, dqe, out);
 }
 
 impl Fast {
@@ -207,7 +247,11 @@ impl Fast {
             Ch::Speed(d) => Some(Fast::Speed { dof: free(d)?, kappa: sys.kappa[d] }),
             Ch::Encoder(m) => {
                 let mach = &sys.machines[m];
-                Some(Fast::Angle { dof: free(mach.dof)?, kappa: sys.kappa[mach.dof], ppr: Some(mach.encoder_ppr as f64) })
+                Some(Fast::Angle {
+                    dof: free(mach.dof)?,
+                    kappa: sys.kappa[mach.dof],
+                    ppr: Some(mach.encoder_ppr as f64),
+                })
             }
             Ch::Id(m) | Ch::Iq(m) | Ch::Iabc(m) => {
                 let mach = &sys.machines[m];
@@ -294,7 +338,7 @@ impl<'s> Recorder<'s> {
                 n_lin += 1;
             }
         }
-        Ok(Recorder { chans, out, need_accel, sys, ydot: vec![0.0; sys.n_states], tracks, fast })
+        Ok(Recorder { chans, out, need_accel, sys, ydot: vec![0.0; sys.n_states], tracks, fast, nominal: vec![] })
     }
 
     /// How many combinations [`Self::lin_weights`] gives.
@@ -431,6 +475,126 @@ impl<'s> Recorder<'s> {
         Some(idx)
     }
 
+    /// The entries of a sample (`ys`: the state, then the combinations of
+    /// [`Self::lin_weights`]) that the channels read, sorted, when every channel is a direct read
+    /// ([`Fast`]): the layout of a row of [`Self::record_rows`]. None otherwise.
+    pub(super) fn row_entries(&self) -> Option<Vec<usize>> {
+        let (nf, n) = (self.sys.n_free, self.sys.n_states);
+        let mut v = vec![];
+        for f in self.fast.as_ref()? {
+            match *f {
+                Fast::Angle { dof, .. } => v.push(dof),
+                Fast::Speed { dof, .. } => v.push(nf + dof),
+                Fast::Current { which, state, dof, .. } => {
+                    v.extend([state, state + 1]);
+                    if which == 2 {
+                        v.push(dof);
+                    }
+                }
+                Fast::Element { e, .. } => v.extend(self.sys.elements[e].row.iter().flat_map(|&(j, _)| [j, nf + j])),
+                Fast::Lin { l, .. } => v.push(n + l),
+            }
+        }
+        v.sort_unstable();
+        v.dedup();
+        if v.is_empty() {
+            // (channels that read no state, a stiffness: a row of one entry counts the samples)
+            v.push(0);
+        }
+        Some(v)
+    }
+
+    /// The samples `ks` (at `k / fs`) of one step with the modes of `dy`, as
+    /// [`Self::record`] would record them one by one: `rows` holds a row per sample, entry `c`
+    /// of a row the sample's entry `entries[c]` ([`Self::row_entries`]). Channel by channel,
+    /// each a loop over the samples with its dispatch and its columns looked up once: the same
+    /// operations on the same values as [`Self::record`], so the same results.
+    ///
+    /// # Panics
+    /// If a channel is not a direct read or `rows` is not `ks.len()` rows of `entries`.
+    pub(super) fn record_rows(
+        &mut self,
+        dy: &Dynamics,
+        ks: std::ops::Range<usize>,
+        fs: f64,
+        rows: &[f64],
+        entries: &[usize],
+    ) {
+        let w = entries.len();
+        assert!(rows.len() == ks.len() * w, "a row per sample");
+        let col = |i: usize| entries.binary_search(&i).expect("an entry the channels read");
+        let fast = self.fast.as_ref().expect("direct reads");
+        let nf = self.sys.n_free;
+        // the nominal angle and speed at each sample, once for every channel
+        let nominal = &mut self.nominal;
+        nominal.clear();
+        nominal.extend(ks.map(|k| {
+            let (phi, w, _) = self.sys.profile.state(k as f64 / fs);
+            (phi, w)
+        }));
+        let rows_all = rows;
+        for ((f, ch), track) in fast.iter().zip(self.out.iter_mut()).zip(self.tracks.iter_mut()) {
+            let data = &mut ch.data;
+            let rows = rows.chunks_exact(w).zip(nominal.iter());
+            match *f {
+                Fast::Angle { dof, kappa, ppr } => {
+                    let c = col(dof);
+                    match ppr {
+                        None => data.extend(rows.map(|(r, &(phi, _))| kappa * phi + r[c])),
+                        Some(ppr) => data.extend(rows.map(|(r, &(phi, _))| {
+                            let theta = kappa * phi + r[c];
+                            crate::dynamics::floor(theta * ppr / (2.0 * PI)) * 2.0 * PI / ppr
+                        })),
+                    }
+                }
+                Fast::Speed { dof, kappa } => {
+                    let c = col(nf + dof);
+                    data.extend(rows.map(|(r, &(_, w))| kappa * w + r[c]));
+                }
+                Fast::Current { which, state, flux, ld, lq, dof, kappa, pp } => {
+                    // PmsmParams::currents
+                    let (cd, cq) = (col(state), col(state + 1));
+                    match which {
+                        0 => data.extend(rows.map(|(r, _)| (r[cd] - flux) / ld)),
+                        1 => data.extend(rows.map(|(r, _)| r[cq] / lq)),
+                        _ => {
+                            let ca = col(dof);
+                            let dqe = |k: usize| {
+                                let r = &rows_all[k * w..(k + 1) * w];
+                                let theta = kappa * nominal[k].0 + r[ca];
+                                ((r[cd] - flux) / ld, r[cq] / lq, pp * theta)
+                            };
+                            abc_rows(track, nominal.len(), dqe, data);
+                        }
+                    }
+                }
+                Fast::Lin { l, .. } => {
+                    let c = col(self.sys.n_states + l);
+                    data.extend(rows.map(|(r, _)| r[c]));
+                }
+                Fast::Element { e, which } => {
+                    // Dynamics::deflection_in and element_force_with of a plain element
+                    let el = &self.sys.elements[e];
+                    let k = dy.stiffness()[e];
+                    let cols: Vec<(usize, usize, f64)> =
+                        el.row.iter().map(|&(j, c)| (col(j), col(nf + j), c)).collect();
+                    data.extend(rows.map(|(r, _)| {
+                        let (mut d, mut v) = (0.0, 0.0);
+                        for &(cj, cv, c) in &cols {
+                            d += c * r[cj];
+                            v += c * r[cv];
+                        }
+                        match which {
+                            0 => k * d + el.damping * v,
+                            1 => d,
+                            _ => k,
+                        }
+                    }));
+                }
+            }
+        }
+    }
+
     pub(super) fn record(&mut self, dy: &mut Dynamics, t: f64, y: &[f64]) {
         if let Some(fast) = &self.fast {
             let (phi, w, _) = self.sys.profile.state(t);
@@ -541,13 +705,11 @@ impl<'s> Recorder<'s> {
                     match ch {
                         Ch::Id(_) => data.push(ev.i_d),
                         Ch::Iq(_) => data.push(ev.i_q),
-                        Ch::Iabc(_) => {
-                            data.extend_from_slice(&dq_to_abc_at(
-                                ev.i_d,
-                                ev.i_q,
-                                self.tracks[ci].at(mach.params.pole_pairs * theta),
-                            ))
-                        }
+                        Ch::Iabc(_) => data.extend_from_slice(&dq_to_abc_at(
+                            ev.i_d,
+                            ev.i_q,
+                            self.tracks[ci].at(mach.params.pole_pairs * theta),
+                        )),
                         Ch::Vdq(_) => data.extend_from_slice(&[ev.v_d, ev.v_q]),
                         Ch::Vd(_) => data.push(ev.v_d),
                         Ch::Vq(_) => data.push(ev.v_q),

@@ -118,6 +118,38 @@ pub(crate) fn dq_to_abc_at(d: f64, q: f64, (sa, ca): (f64, f64)) -> [f64; 3] {
     [d * ca - q * sa, d * cb - q * sb, d * cc - q * sc]
 }
 
+/// The phase currents `[a, b, c]` of `n` samples appended to `out` (`dqe(k)`: the d and q
+/// currents and the electrical angle of sample `k`), the sine and cosine followed by `track`,
+/// [`LANES`] samples at a time: the same values to the bit as
+/// `dq_to_abc_at(d, q, track.at(theta))` sample by sample (see [`SinCosTrack::at_lanes`]).
+#[inline(always)]
+pub(crate) fn dq_to_abc_track<F: Fn(usize) -> (f64, f64, f64)>(
+    track: &mut SinCosTrack,
+    n: usize,
+    dqe: F,
+    out: &mut Vec<f64>,
+) {
+    out.reserve(3 * n);
+    let whole = n - n % LANES;
+    for i in (0..whole).step_by(LANES) {
+        let (mut d, mut q, mut phi) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
+        for l in 0..LANES {
+            (d[l], q[l], phi[l]) = dqe(i + l);
+        }
+        let (sa, ca) = track.at_lanes(phi);
+        let mut abc = [0.0; 3 * LANES];
+        for l in 0..LANES {
+            let [a, b, c] = dq_to_abc_at(d[l], q[l], (sa[l], ca[l]));
+            (abc[3 * l], abc[3 * l + 1], abc[3 * l + 2]) = (a, b, c);
+        }
+        out.extend_from_slice(&abc);
+    }
+    for i in whole..n {
+        let (d, q, phi) = dqe(i);
+        out.extend(dq_to_abc_at(d, q, track.at(phi)));
+    }
+}
+
 /// abc -> dq at the electrical angles `theta_e`, written into `d` and `q`.
 ///
 /// # Errors

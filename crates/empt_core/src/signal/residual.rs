@@ -1133,7 +1133,11 @@ mod tests {
             .map(|i| {
                 let t = i as f64 / n as f64;
                 let a = 1.0 + 7.4 * period * (t + 0.05 * (6.0 * t).sin());
-                if i % 7 < 2 { (a * 50.0).floor() / 50.0 } else { a }
+                if i % 7 < 2 {
+                    (a * 50.0).floor() / 50.0
+                } else {
+                    a
+                }
             })
             .scan(f64::NEG_INFINITY, |m, a| {
                 *m = a.max(*m);
