@@ -120,6 +120,39 @@ struct Decomp {
     rows: RefCell<RowCache>,
     /// the same of the recorded combinations ([`Grid::lin`]), in the layout of `p_slot`
     slot_rows: RefCell<RowCache>,
+    /// the slots' eigenvalues, real and imaginary parts (for [`Exps::at`])
+    lam_re: Vec<f64>,
+    lam_im: Vec<f64>,
+}
+
+/// `e^{lam_k tau}` of every slot `k`, computed four slots at a time ([`super::cexp`]), with
+/// its buffers.
+#[derive(Default)]
+struct Exps {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    re: Vec<f64>,
+    im: Vec<f64>,
+}
+
+impl Exps {
+    /// `e^{lam_k tau}` of the slots of `d` (slot `k` then is `self.e(k)`).
+    fn at(&mut self, d: &Decomp, tau: f64) -> &Self {
+        let Exps { x, y, re, im } = self;
+        x.clear();
+        x.extend(d.lam_re.iter().map(|l| l * tau));
+        y.clear();
+        y.extend(d.lam_im.iter().map(|l| l * tau));
+        re.resize(x.len(), 0.0);
+        im.resize(x.len(), 0.0);
+        super::cexp::exp_complex(x, y, re, im);
+        self
+    }
+
+    #[inline]
+    fn e(&self, k: usize) -> C64 {
+        C64::new(self.re[k], self.im[k])
+    }
 }
 
 /// The increments `dz = z - z0` of the complex modal coordinates from the step's start to the
@@ -338,6 +371,8 @@ pub(super) struct Expo {
     samples: RefCell<SampleCache>,
     /// modal coordinates of a sample
     scratch: RefCell<Vec<f64>>,
+    /// the exponentials of a step, a sample or a probe
+    exps: RefCell<Exps>,
     /// the key of an event function's row, built for a lookup
     key: RefCell<Vec<(usize, u64)>>,
     probes: RefCell<Probes>,
@@ -447,6 +482,17 @@ fn phis_from(inv: C64, tau: f64, e: C64) -> (C64, C64, C64) {
     let p1 = (e - 1.0) * inv;
     let p2 = (p1 - tau) * inv;
     (e, p1, p2)
+}
+
+/// [`phis`] given `e = e^{lam tau}` (computed with the other slots' by [`Exps::at`]).
+#[inline]
+fn phis_e(s: &Slot, tau: f64, e: C64) -> (C64, C64, C64) {
+    let z_abs = s.lam_abs * tau;
+    if z_abs < SERIES_BELOW {
+        phis_series(s.lam, tau, z_abs)
+    } else {
+        phis_from(s.inv, tau, e)
+    }
 }
 
 /// Both: the series below [`SERIES_BELOW`], else the closed forms on `e^{lam tau}`.
@@ -730,6 +776,7 @@ fn decompose(j: &DMatrix<f64>, dt_out: f64) -> Option<Decomp> {
             }
         }
     }
+    let (lam_re, lam_im) = (slots.iter().map(|s| s.lam.re).collect(), slots.iter().map(|s| s.lam.im).collect());
     Some(Decomp {
         p: Dense::new(n, p_rows),
         pinv: Dense::new(n, pinv_rows),
@@ -740,6 +787,8 @@ fn decompose(j: &DMatrix<f64>, dt_out: f64) -> Option<Decomp> {
         p_slot,
         rows: RefCell::default(),
         slot_rows: RefCell::default(),
+        lam_re,
+        lam_im,
     })
 }
 
@@ -787,6 +836,7 @@ impl Expo {
             tmp: vec![0.0; n],
             samples: RefCell::new(SampleCache::default()),
             scratch: RefCell::new(vec![0.0; n]),
+            exps: RefCell::default(),
             key: RefCell::new(vec![]),
             probes: RefCell::new(Probes { theta: [f64::NAN; 4], ..Default::default() }),
             ends: vec![],
@@ -831,8 +881,10 @@ impl Expo {
     /// The modal coordinates at `tau` in the last trial step into `w`.
     fn modal_at(&self, d: &Decomp, tau: f64, w: &mut [f64]) {
         let inv_h = 1.0 / self.h_used;
-        for s in &d.slots {
-            let (e, p1, p2) = phis(s, tau);
+        let mut exps = self.exps.borrow_mut();
+        let ex = exps.at(d, tau);
+        for (k, s) in d.slots.iter().enumerate() {
+            let (e, p1, p2) = phis_e(s, tau, ex.e(k));
             let z = e * d.get(s, &self.w0) + p1 * d.get(s, &self.g0) + p2 * inv_h * d.get(s, &self.dg);
             Decomp::set(s, z, w);
         }
@@ -859,10 +911,12 @@ impl Expo {
             // increment: dz(s + dt) = e dz(s) + (e - 1) z0 + c1 + c2 s)
             c.resize(ns);
             let inv_h = 1.0 / self.h_used;
+            let mut exps = self.exps.borrow_mut();
+            let ex = exps.at(d, tau);
             for (k, s) in d.slots.iter().enumerate() {
                 let (g0, z0) = (d.get(s, &self.g0), d.get(s, &self.w0));
                 let slope = d.get(s, &self.dg) * inv_h;
-                let (e, p1, p2) = phis(s, tau);
+                let (e, p1, p2) = phis_e(s, tau, ex.e(k));
                 let dz = (e - 1.0) * z0 + p1 * g0 + p2 * slope;
                 let (ge, ga, gb) = d.grid[k];
                 let (c1, c2) = ((ge - 1.0) * z0 + ga * g0 + gb * slope, ga * slope);
@@ -921,8 +975,9 @@ impl Expo {
         // predictor (exponential Euler) and its end coefficients
         let mut ends = std::mem::take(&mut self.ends);
         ends.clear();
-        for s in &d.slots {
-            let (e, p1, p2) = phis(s, h);
+        let ex = self.exps.get_mut().at(&d, h);
+        for (k, s) in d.slots.iter().enumerate() {
+            let (e, p1, p2) = phis_e(s, h, ex.e(k));
             let za = e * d.get(s, &self.w0) + p1 * d.get(s, &self.g0);
             Decomp::set(s, za, &mut self.wa);
             ends.push(p2);

@@ -34,6 +34,7 @@
 //! (see [`crate::dynamics`]); a stepper's dense output is parametrised by the step fraction
 //! `theta` in [0, 1]; the steppers talk to the driver through the [`Stepper`] trait only.
 
+mod cexp;
 pub mod driver;
 mod expo;
 mod galpha;
