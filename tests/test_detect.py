@@ -359,6 +359,21 @@ def testbed_records():
     return out
 
 
+def test_encoder_counts_under_a_speed_swing_give_the_exact_angles_indicator_at_any_phase():
+    # A slow speed swing moves the count rate past simple fractions of the sample rate (1.25
+    # counts per sample at 5000 counts, 0.256 at 1024), where the counts leave the sub-count
+    # phase of the angle open. Reference: FI of the same record with the exact angle.
+    # (With lines on the chord alone, the swings below gave up to 1.057 and 1.52 of it.)
+    for counts, swings in ((5000, (0.002, 0.01, 0.012, 0.03)), (1024, (0.02, 0.035))):
+        q = TAU / counts
+        for swing in swings:
+            cur, theta, fs, _, _ = make_record(n_revs=20, drift=swing)
+            exact = det.resonance_residual(cur, theta, fs, mesh_order=21, period_revs=1).fi
+            ratios = [det.resonance_residual(cur, np.floor(theta / q + off) * q, fs, mesh_order=21,
+                                             period_revs=1).fi / exact for off in (0.0, 0.3, 0.7)]
+            assert np.all(np.abs(np.array(ratios) - 1.0) < 0.01), (counts, swing, ratios)
+
+
 def test_encoder_counts_give_the_indicator_of_the_exact_angle_at_any_resolution_and_phase(testbed_records):
     # The encoder as the model reads it (floor of the angle in counts), at resolutions whose
     # counts per sample (2.5 at 5000 counts and 10 rev/s) are a simple fraction or drift slowly

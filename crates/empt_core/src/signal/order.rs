@@ -136,6 +136,12 @@ pub(crate) fn smooth_count_angle(angle: &[f64]) -> Result<std::borrow::Cow<'_, [
 /// independently of the counts' phase; the quantisation pattern, which beats between the
 /// count and sample rates, is not averaged but bounded.
 ///
+/// Where lines over a revolution miss the intervals (a speed swing, a run-up), the midpoints'
+/// least-squares cubic spline with knots every half revolution is subtracted first (intervals
+/// and angle alike) and added back at the end: the lines then hold over longer windows, which
+/// pins the sub-count phase where the count rate passes near a simple fraction of the sample
+/// rate (docs/detection.md, "Encoder counts").
+///
 /// The first and last `h` values lean on one-sided windows: the resonance-residual pipeline
 /// leaves them out of the analysed record.
 ///
@@ -231,6 +237,96 @@ fn interval_line(m: &[f64], delta: f64) -> (f64, f64, f64) {
     }
 }
 
+/// The least-squares cubic spline of `y` (samples at `i = 0..n`) on uniform knots `spacing`
+/// samples apart, at every sample (None if there are fewer than four samples per knot
+/// interval or the normal equations are not positive definite). The B-spline normal equations
+/// are banded (three off-diagonals): Cholesky on the band, O(n).
+fn lsq_cubic_spline(y: &[f64], spacing: f64) -> Option<Vec<f64>> {
+    let n = y.len();
+    let intervals = (((n - 1) as f64 / spacing).ceil() as usize).max(1);
+    let width = (n - 1) as f64 / intervals as f64;
+    if width < 4.0 {
+        return None;
+    }
+    let k = intervals + 3;
+    // the four uniform cubic B-splines nonzero at sample i: coefficients j..j+4
+    let basis = |i: usize| -> (usize, [f64; 4]) {
+        let u = i as f64 / width;
+        let j = (u.floor() as usize).min(intervals - 1);
+        let s = u - j as f64;
+        let s2 = s * s;
+        let s3 = s2 * s;
+        let a = 1.0 - s;
+        (
+            j,
+            [
+                a * a * a / 6.0,
+                (3.0 * s3 - 6.0 * s2 + 4.0) / 6.0,
+                (-3.0 * s3 + 3.0 * s2 + 3.0 * s + 1.0) / 6.0,
+                s3 / 6.0,
+            ],
+        )
+    };
+    // band[j][d] = G[j, j - d], d = 0..=3; rhs r
+    let mut band = vec![[0.0f64; 4]; k];
+    let mut r = vec![0.0; k];
+    for (i, &yi) in y.iter().enumerate() {
+        let (j, b) = basis(i);
+        for p in 0..4 {
+            r[j + p] += b[p] * yi;
+            for q in 0..=p {
+                band[j + p][p - q] += b[p] * b[q];
+            }
+        }
+    }
+    // Cholesky G = L L^T on the band: l[j][d] = L[j, j - d]
+    let mut l = vec![[0.0f64; 4]; k];
+    for j in 0..k {
+        for d in (1..=3usize.min(j)).rev() {
+            let c = j - d;
+            let mut v = band[j][d];
+            for m in 1..=(3 - d).min(c) {
+                v -= l[j][d + m] * l[c][m];
+            }
+            l[j][d] = v / l[c][0];
+        }
+        let mut v = band[j][0];
+        for d in 1..=3usize.min(j) {
+            v -= l[j][d] * l[j][d];
+        }
+        if !(v > 0.0) {
+            return None;
+        }
+        l[j][0] = v.sqrt();
+    }
+    // L z = r, then L^T c = z
+    let mut c = r;
+    for j in 0..k {
+        let mut v = c[j];
+        for d in 1..=3usize.min(j) {
+            v -= l[j][d] * c[j - d];
+        }
+        c[j] = v / l[j][0];
+    }
+    for j in (0..k).rev() {
+        let mut v = c[j];
+        for d in 1..=3 {
+            if j + d < k {
+                v -= l[j + d][d] * c[j + d];
+            }
+        }
+        c[j] = v / l[j][0];
+    }
+    Some(
+        (0..n)
+            .map(|i| {
+                let (j, b) = basis(i);
+                b.iter().zip(&c[j..j + 4]).map(|(b, c)| b * c).sum()
+            })
+            .collect(),
+    )
+}
+
 /// [`angle_from_encoder`] and the samples at each end to leave out (the shortest window's half-width).
 pub(crate) fn smooth_encoder(angle: &[f64], counts_per_rev: u32) -> Result<(Vec<f64>, usize), SignalError> {
     use rayon::prelude::*;
@@ -251,14 +347,15 @@ pub(crate) fn smooth_encoder(angle: &[f64], counts_per_rev: u32) -> Result<(Vec<
     let delta = TWO_PI / f64::from(counts_per_rev);
     // midpoints, as deviations from the chord (for precision; lines stay lines)
     let slope = span / (n - 1) as f64;
-    let mid: Vec<f64> = angle.iter().enumerate().map(|(i, a)| a - angle[0] - slope * i as f64 + 0.5 * delta).collect();
+    let mut mid: Vec<f64> =
+        angle.iter().enumerate().map(|(i, a)| a - angle[0] - slope * i as f64 + 0.5 * delta).collect();
     // The window: the longest of 1/32 .. 1 revolution (half-width) over which straight lines
     // still pass through every count interval (within 1 % of a count), probed at 17 places. A short window leaves the
     // sub-count phase undetermined when the counts per sample are near a simple fraction
     // (2.5005 for 5001 counts per revolution at 10 rev/s and 20 kHz: a 1/32-revolution window
     // left errors of 5e-4 rad, one revolution 5e-6 rad, the angle's own vibration); a long one
     // must stay near a line, which a run-up or a speed swing does not.
-    let consistent = |h: usize| {
+    let consistent = |mid: &[f64], h: usize| {
         let last = n - 1 - h;
         (0..=16).map(|k| h + (last - h) * k / 16).all(|c| {
             // the minimax line misses no interval by more than 1 % of a count (6e-6 rad at 5000
@@ -268,10 +365,32 @@ pub(crate) fn smooth_encoder(angle: &[f64], counts_per_rev: u32) -> Result<(Vec<
             hi - lo <= 1.01 * delta
         })
     };
-    let h = (0..=5)
-        .map(|k| ((per_rev / f64::from(1u32 << k)).round() as usize).max(8))
-        .find(|&h| 2 * h < n && consistent(h))
-        .unwrap_or(h_min);
+    let h_rev = (per_rev.round() as usize).max(8);
+    // Where the speed varies too much for lines over a revolution (a swing, a run-up), a smooth
+    // trend is taken out of the midpoints first: their least-squares cubic spline with knots
+    // every half revolution, which follows the speed's variation but not the quantisation
+    // pattern's sub-count detail. The intervals shift with it, and lines through them hold over
+    // longer windows, which pins the sub-count phase where the count rate passes near a
+    // simple fraction of the sample rate (a 1 % swing at 1.25 counts per sample: FI 1.057 of
+    // the exact angle's with lines on the chord alone).
+    let mut trend = None;
+    let chord_lines = 2 * h_rev < n && consistent(&mid, h_rev);
+    if 2 * h_rev < n && !chord_lines {
+        if let Some(tr) = lsq_cubic_spline(&mid, (per_rev / 2.0).max(8.0)) {
+            for (m, t) in mid.iter_mut().zip(&tr) {
+                *m -= t;
+            }
+            trend = Some(tr);
+        }
+    }
+    let h = if chord_lines {
+        h_rev
+    } else {
+        (0..=5)
+            .map(|k| ((per_rev / f64::from(1u32 << k)).round() as usize).max(8))
+            .find(|&h| 2 * h < n && consistent(&mid, h))
+            .unwrap_or(h_min)
+    };
     let step = (h / 2).max(1);
     let mut centres: Vec<usize> = (h..n - h).step_by(step).collect();
     if centres.last() != Some(&(n - 1 - h)) {
@@ -328,6 +447,11 @@ pub(crate) fn smooth_encoder(angle: &[f64], counts_per_rev: u32) -> Result<(Vec<
     }
     for (i, o) in out.iter_mut().enumerate() {
         *o += angle[0] + slope * i as f64;
+    }
+    if let Some(tr) = trend {
+        for (o, t) in out.iter_mut().zip(tr) {
+            *o += t;
+        }
     }
     // the ends are the first and last windows' lines, consistent with every interval there: only
     // the shortest window's worth of samples is left to the one-sided fits
@@ -970,5 +1094,58 @@ mod minimax_tests {
             let best = (-20000..=20000).map(|k| k as f64 * 1e-6).map(width).fold(f64::INFINITY, f64::min);
             assert!(width(b) <= best + 1e-12, "rate {rate}: {} against the scan's {best}", width(b));
         }
+    }
+}
+
+#[cfg(test)]
+mod spline_tests {
+    use super::lsq_cubic_spline;
+    use nalgebra::{DMatrix, DVector};
+
+    /// The uniform cubic B-spline basis of `lsq_cubic_spline`, as a dense design matrix.
+    fn design(n: usize, spacing: f64) -> DMatrix<f64> {
+        let intervals = (((n - 1) as f64 / spacing).ceil() as usize).max(1);
+        let width = (n - 1) as f64 / intervals as f64;
+        // B_j(u) for the cardinal cubic B-spline centred on knot j - 1 (support [j-3, j+1])
+        let b = |x: f64| {
+            let x = x.abs();
+            if x < 1.0 {
+                (4.0 - 6.0 * x * x + 3.0 * x * x * x) / 6.0
+            } else if x < 2.0 {
+                (2.0 - x).powi(3) / 6.0
+            } else {
+                0.0
+            }
+        };
+        DMatrix::from_fn(n, intervals + 3, |i, j| b(i as f64 / width - (j as f64 - 1.0)))
+    }
+
+    #[test]
+    fn a_cubic_is_reproduced_and_the_fit_is_the_dense_least_squares_one() {
+        let n = 3001;
+        // a cubic lies in the spline space: reproduced to rounding
+        let cubic: Vec<f64> = (0..n)
+            .map(|i| {
+                let x = i as f64 / 1000.0;
+                0.3 - 1.2 * x + 0.7 * x * x - 0.11 * x * x * x
+            })
+            .collect();
+        let fit = lsq_cubic_spline(&cubic, 250.0).unwrap();
+        let worst = fit.iter().zip(&cubic).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(worst < 1e-12, "{worst:e}");
+        // rough data: the same values as the dense least-squares solution (SVD) on the basis
+        let mut v = 0.123_f64;
+        let y: Vec<f64> = (0..n)
+            .map(|i| {
+                v = (v * 3.987 + 0.314).fract();
+                (i as f64 * 0.01).sin() + 0.3 * (v - 0.5) + (i % 7) as f64 * 0.01
+            })
+            .collect();
+        let fit = lsq_cubic_spline(&y, 250.0).unwrap();
+        let a = design(n, 250.0);
+        let c = a.clone().svd(true, true).solve(&DVector::from_vec(y.clone()), 1e-14).unwrap();
+        let dense = &a * c;
+        let worst = fit.iter().zip(dense.iter()).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(worst < 1e-11, "{worst:e}");
     }
 }
