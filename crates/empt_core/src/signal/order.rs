@@ -137,7 +137,7 @@ pub(crate) fn smooth_count_angle(angle: &[f64]) -> Result<std::borrow::Cow<'_, [
 /// count and sample rates, is not averaged but bounded.
 ///
 /// Where lines over a revolution miss the intervals (a speed swing, a run-up), the midpoints'
-/// least-squares cubic spline with knots every half revolution is subtracted first (intervals
+/// least-squares cubic spline with knots every revolution is subtracted first (intervals
 /// and angle alike) and added back at the end: the lines then hold over longer windows, which
 /// pins the sub-count phase where the count rate passes near a simple fraction of the sample
 /// rate (docs/detection.md, "Encoder counts").
@@ -368,7 +368,7 @@ pub(crate) fn smooth_encoder(angle: &[f64], counts_per_rev: u32) -> Result<(Vec<
     let h_rev = (per_rev.round() as usize).max(8);
     // Where the speed varies too much for lines over a revolution (a swing, a run-up), a smooth
     // trend is taken out of the midpoints first: their least-squares cubic spline with knots
-    // every half revolution, which follows the speed's variation but not the quantisation
+    // every revolution, which follows the speed's variation but not the quantisation
     // pattern's sub-count detail. The intervals shift with it, and lines through them hold over
     // longer windows, which pins the sub-count phase where the count rate passes near a
     // simple fraction of the sample rate (a 1 % swing at 1.25 counts per sample: FI 1.057 of
@@ -376,7 +376,7 @@ pub(crate) fn smooth_encoder(angle: &[f64], counts_per_rev: u32) -> Result<(Vec<
     let mut trend = None;
     let chord_lines = 2 * h_rev < n && consistent(&mid, h_rev);
     if 2 * h_rev < n && !chord_lines {
-        if let Some(tr) = lsq_cubic_spline(&mid, (per_rev / 2.0).max(8.0)) {
+        if let Some(tr) = lsq_cubic_spline(&mid, per_rev.max(8.0)) {
             for (m, t) in mid.iter_mut().zip(&tr) {
                 *m -= t;
             }
