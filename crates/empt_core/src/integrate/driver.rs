@@ -295,35 +295,20 @@ pub fn simulate(
             rec.lin_weights(dy, &mut lin);
             let grid = super::Grid { y, t, h, ks: k0..k1, fs, idx: read.as_deref(), direct: &direct, lin: &lin };
             match &entries {
-                // every channel a direct read, the rows' layout the stepper's (the direct states,
-                // then the combinations): the stepper writes the rows, a batch at a time
-                Some(e) if rows_native => {
+                // every channel a direct read: the samples' entries the channels read as rows,
+                // recorded a batch at a time, channel by channel; the stepper writes the rows
+                // where it can (their layout its own: the direct states, then the
+                // combinations), else they are gathered from the samples
+                Some(e) => {
                     for k in (k0..k1).step_by(BATCH) {
                         let ks = k..(k + BATCH).min(k1);
+                        let sub = super::Grid { ks: ks.clone(), ..grid };
                         rows.clear();
-                        if !stepper.sample_rows(&super::Grid { ks: ks.clone(), ..grid }, &mut ys, &mut rows) {
-                            // (not this step: gathered from the samples)
-                            stepper.sample_grid(&super::Grid { ks: ks.clone(), ..grid }, &mut ys, &mut |_, ys| {
-                                rows.extend(e.iter().map(|&i| ys[i]));
-                            });
+                        if !(rows_native && stepper.sample_rows(&sub, &mut ys, &mut rows)) {
+                            stepper.sample_grid(&sub, &mut ys, &mut |_, ys| rows.extend(e.iter().map(|&i| ys[i])));
                         }
                         rec.record_rows(dy, ks, fs, &rows, e);
                     }
-                }
-                // every channel a direct read: the samples' entries the channels read are
-                // gathered into rows, and recorded a batch at a time, channel by channel
-                Some(e) => {
-                    let mut k = k0;
-                    rows.clear();
-                    stepper.sample_grid(&grid, &mut ys, &mut |_, ys| {
-                        rows.extend(e.iter().map(|&i| ys[i]));
-                        if rows.len() == BATCH * e.len() {
-                            rec.record_rows(dy, k..k + BATCH, fs, &rows, e);
-                            k += BATCH;
-                            rows.clear();
-                        }
-                    });
-                    rec.record_rows(dy, k..k1, fs, &rows, e);
                 }
                 None => stepper.sample_grid(&grid, &mut ys, &mut |tk, ys| rec.record(dy, tk, ys)),
             }

@@ -479,24 +479,11 @@ impl<'s> Recorder<'s> {
     /// [`Self::lin_weights`]) that the channels read, sorted, when every channel is a direct read
     /// ([`Fast`]): the layout of a row of [`Self::record_rows`]. None otherwise.
     pub(super) fn row_entries(&self) -> Option<Vec<usize>> {
-        let (nf, n) = (self.sys.n_free, self.sys.n_states);
-        let mut v = vec![];
-        for f in self.fast.as_ref()? {
-            match *f {
-                Fast::Angle { dof, .. } => v.push(dof),
-                Fast::Speed { dof, .. } => v.push(nf + dof),
-                Fast::Current { which, state, dof, .. } => {
-                    v.extend([state, state + 1]);
-                    if which == 2 {
-                        v.push(dof);
-                    }
-                }
-                Fast::Element { e, .. } => v.extend(self.sys.elements[e].row.iter().flat_map(|&(j, _)| [j, nf + j])),
-                Fast::Lin { l, .. } => v.push(n + l),
-            }
-        }
-        v.sort_unstable();
-        v.dedup();
+        self.fast.as_ref()?;
+        // the direct reads (sorted, below the state's length), then the combinations
+        let n = self.sys.n_states;
+        let mut v = self.direct_states()?;
+        v.extend(n..n + self.lin_count());
         if v.is_empty() {
             // (channels that read no state, a stiffness: a row of one entry counts the samples)
             v.push(0);
