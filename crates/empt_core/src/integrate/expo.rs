@@ -495,18 +495,12 @@ fn phis_e(s: &Slot, tau: f64, e: C64) -> (C64, C64, C64) {
     }
 }
 
-/// Both: the series below [`SERIES_BELOW`], else the closed forms on `e^{lam tau}`.
+/// Both: the series below [`SERIES_BELOW`], else the closed forms on `e^{lam tau}` (of a real
+/// eigenvalue, a real exponential: no sine and cosine of zero).
 #[inline]
 fn phis(s: &Slot, tau: f64) -> (C64, C64, C64) {
-    let z_abs = s.lam_abs * tau;
-    if z_abs < SERIES_BELOW {
-        phis_series(s.lam, tau, z_abs)
-    } else if !s.pair {
-        // a real eigenvalue: a real exponential (no sine and cosine of zero)
-        phis_from(s.inv, tau, C64::new((s.lam.re * tau).exp(), 0.0))
-    } else {
-        phis_from(s.inv, tau, (s.lam * tau).exp())
-    }
+    let e = if s.pair { (s.lam * tau).exp() } else { C64::new((s.lam.re * tau).exp(), 0.0) };
+    phis_e(s, tau, e)
 }
 
 impl Decomp {
