@@ -307,7 +307,7 @@ pub fn simulate(
                         if !(rows_native && stepper.sample_rows(&sub, &mut ys, &mut rows)) {
                             stepper.sample_grid(&sub, &mut ys, &mut |_, ys| rows.extend(e.iter().map(|&i| ys[i])));
                         }
-                        rec.record_rows(dy, ks, fs, &rows, e);
+                        rec.record_rows(dy, ks.map(|k| k as f64 / fs), &rows, e);
                     }
                 }
                 None => stepper.sample_grid(&grid, &mut ys, &mut |tk, ys| rec.record(dy, tk, ys)),

@@ -491,34 +491,32 @@ impl<'s> Recorder<'s> {
         Some(v)
     }
 
-    /// The samples `ks` (at `k / fs`) of one step with the modes of `dy`, as
-    /// [`Self::record`] would record them one by one: `rows` holds a row per sample, entry `c`
-    /// of a row the sample's entry `entries[c]` ([`Self::row_entries`]). Channel by channel,
-    /// each a loop over the samples with its dispatch and its columns looked up once: the same
-    /// operations on the same values as [`Self::record`], so the same results.
+    /// The samples at `times` of one step with the modes of `dy`, every channel a direct read
+    /// ([`Fast`]): `rows` holds a row per sample, entry `c` of a row the sample's entry
+    /// `entries[c]` ([`Self::row_entries`]). Channel by channel, each a loop over the samples
+    /// with its dispatch and its columns looked up once.
     ///
     /// # Panics
-    /// If a channel is not a direct read or `rows` is not `ks.len()` rows of `entries`.
+    /// If a channel is not a direct read or `rows` is not a row of `entries` per time.
     pub(super) fn record_rows(
         &mut self,
         dy: &Dynamics,
-        ks: std::ops::Range<usize>,
-        fs: f64,
+        times: impl Iterator<Item = f64>,
         rows: &[f64],
         entries: &[usize],
     ) {
         let w = entries.len();
-        assert!(rows.len() == ks.len() * w, "a row per sample");
         let col = |i: usize| entries.binary_search(&i).expect("an entry the channels read");
         let fast = self.fast.as_ref().expect("direct reads");
         let nf = self.sys.n_free;
         // the nominal angle and speed at each sample, once for every channel
         let nominal = &mut self.nominal;
         nominal.clear();
-        nominal.extend(ks.map(|k| {
-            let (phi, w, _) = self.sys.profile.state(k as f64 / fs);
+        nominal.extend(times.map(|t| {
+            let (phi, w, _) = self.sys.profile.state(t);
             (phi, w)
         }));
+        assert!(rows.len() == nominal.len() * w, "a row per sample");
         let rows_all = rows;
         for ((f, ch), track) in fast.iter().zip(self.out.iter_mut()).zip(self.tracks.iter_mut()) {
             let data = &mut ch.data;
@@ -582,56 +580,21 @@ impl<'s> Recorder<'s> {
         }
     }
 
+    /// Record the sample at `t` of the state `y` (and, after it, the combinations of
+    /// [`Self::lin_weights`] where a sample carries them), with the modes of `dy`.
     pub(super) fn record(&mut self, dy: &mut Dynamics, t: f64, y: &[f64]) {
-        if let Some(fast) = &self.fast {
-            let (phi, w, _) = self.sys.profile.state(t);
-            let nf = self.sys.n_free;
-            for ((f, ch), track) in fast.iter().zip(self.out.iter_mut()).zip(self.tracks.iter_mut()) {
-                let data = &mut ch.data;
-                match *f {
-                    Fast::Angle { dof, kappa, ppr } => {
-                        let theta = kappa * phi + y[dof];
-                        data.push(match ppr {
-                            None => theta,
-                            Some(ppr) => crate::dynamics::floor(theta * ppr / (2.0 * PI)) * 2.0 * PI / ppr,
-                        });
-                    }
-                    Fast::Speed { dof, kappa } => data.push(kappa * w + y[nf + dof]),
-                    Fast::Current { which, state, flux, ld, lq, dof, kappa, pp } => {
-                        // PmsmParams::currents
-                        let (i_d, i_q) = ((y[state] - flux) / ld, y[state + 1] / lq);
-                        match which {
-                            0 => data.push(i_d),
-                            1 => data.push(i_q),
-                            _ => {
-                                let theta = kappa * phi + y[dof];
-                                let [a, b, c] = dq_to_abc_at(i_d, i_q, track.at(pp * theta));
-                                data.extend([a, b, c]);
-                            }
-                        }
-                    }
-                    Fast::Lin { l, .. } if y.len() > self.sys.n_states => {
-                        // the combination, evaluated with the state (Grid::lin)
-                        data.push(y[self.sys.n_states + l]);
-                    }
-                    Fast::Element { e, which } | Fast::Lin { e, which, .. } => {
-                        // Dynamics::deflection_in and element_force_with of a plain element
-                        let el = &self.sys.elements[e];
-                        let (mut d, mut v) = (0.0, 0.0);
-                        for &(j, c) in &el.row {
-                            d += c * y[j];
-                            v += c * y[nf + j];
-                        }
-                        let k = dy.stiffness()[e];
-                        data.push(match which {
-                            0 => k * d + el.damping * v,
-                            1 => d,
-                            _ => k,
-                        });
-                    }
-                }
-            }
-            return;
+        if self.fast.is_some() {
+            // one row of Self::record_rows: the entries read, a combination from the state
+            // where `y` does not carry it
+            let entries = self.row_entries().expect("direct reads");
+            let mut lin = vec![];
+            self.lin_weights(dy, &mut lin);
+            let n = self.sys.n_states;
+            let row: Vec<f64> = entries
+                .iter()
+                .map(|&i| if i < y.len() { y[i] } else { super::combination(&lin[i - n], y, 0) })
+                .collect();
+            return self.record_rows(dy, std::iter::once(t), &row, &entries);
         }
         let sys = self.sys;
         let nf = sys.n_free;
