@@ -20,11 +20,77 @@ fn state_key(y: &[f64]) -> u64 {
     y.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, v| (h ^ v.to_bits()).wrapping_mul(0x100_0000_01b3))
 }
 
+/// The switch angles, rates and next boundaries computed at one state (time and fingerprint),
+/// each entry NaN until asked for: the scan of a step's end, the mode setting there and the
+/// scan of the next step's start read the same state, and compute each once.
+#[derive(Debug, Clone)]
+pub(super) struct AngleSlot {
+    t: u64,
+    key: u64,
+    /// per switch: angle, rate, distance to the next boundary along the rate's sign, that
+    /// boundary's unreduced angle
+    at: Vec<[f64; 4]>,
+}
+
+impl AngleSlot {
+    pub(super) fn new(n_switches: usize) -> Self {
+        AngleSlot { t: f64::NAN.to_bits(), key: 0, at: vec![[f64::NAN; 4]; n_switches] }
+    }
+}
+
 impl Dynamics<'_> {
     /// Drop every switch-time prediction (the nominal acceleration jumped: a profile breakpoint).
     pub fn forget_predictions(&mut self) {
         self.t_near.iter_mut().for_each(|x| *x = f64::NAN);
         self.near_min = f64::NEG_INFINITY;
+    }
+
+    /// The slot of [`AngleSlot`]s holding the state `(t, y)` with fingerprint `key`; the other
+    /// slot is emptied for it when neither does.
+    fn angle_slot(&mut self, t: f64, key: u64) -> usize {
+        let tb = t.to_bits();
+        let i = match self.angles.iter().position(|a| a.t == tb && a.key == key) {
+            Some(i) => i,
+            None => {
+                let i = 1 - self.angles_last;
+                let a = &mut self.angles[i];
+                a.t = tb;
+                a.key = key;
+                a.at.iter_mut().for_each(|v| *v = [f64::NAN; 4]);
+                i
+            }
+        };
+        self.angles_last = i;
+        i
+    }
+
+    /// [`Self::switch_angle_at`] through the slot of its state.
+    #[inline]
+    fn angle_in(&mut self, slot: usize, s: usize, t: f64, phi: f64, w: f64, y: &[f64]) -> (f64, f64) {
+        let v = self.angles[slot].at[s];
+        if !v[0].is_nan() {
+            return (v[0], v[1]);
+        }
+        let (a, r) = self.switch_angle_at(s, t, phi, w, y);
+        let v = &mut self.angles[slot].at[s];
+        v[0] = a;
+        v[1] = r;
+        (a, r)
+    }
+
+    /// [`Self::next_boundary`] along the rate's sign, through the slot of the state whose
+    /// angle and rate (from [`Self::angle_in`]) are `a`, `r`.
+    #[inline]
+    fn boundary_in(&mut self, slot: usize, s: usize, a: f64, r: f64) -> (f64, f64) {
+        let v = self.angles[slot].at[s];
+        if !v[2].is_nan() {
+            return (v[2], v[3]);
+        }
+        let (dist, target) = self.next_boundary(s, a, r.signum());
+        let v = &mut self.angles[slot].at[s];
+        v[2] = dist;
+        v[3] = target;
+        (dist, target)
     }
 
     /// Unreduced switch angle and its rate.
@@ -76,6 +142,8 @@ impl Dynamics<'_> {
         // from the same angles (asked for next, at the same state)
         let mut next = f64::INFINITY;
         let (phi, w, _) = self.sys.profile.state(t);
+        let key = state_key(y);
+        let slot = self.angle_slot(t, key);
         // the least earliest time of the switches passed over below
         let mut skipped = f64::INFINITY;
         for s in 0..self.sys.switches.len() {
@@ -88,10 +156,10 @@ impl Dynamics<'_> {
                 skipped = skipped.min(self.t_near[s]);
                 continue;
             }
-            let (a, r) = self.switch_angle_at(s, t, phi, w, y);
+            let (a, r) = self.angle_in(slot, s, t, phi, w, y);
             // a switch whose earliest time is past the least prediction so far cannot be the next
             if r != 0.0 && !(self.t_near[s] >= next) {
-                next = next.min(t + self.next_boundary(s, a, r.signum()).0 / r.abs());
+                next = next.min(t + self.boundary_in(slot, s, a, r).0 / r.abs());
             }
             let nudge = r.signum() * ANGLE_TOL.max(r.abs() * EVENT_GROUP_TIME);
             let x = reduce(a + nudge);
@@ -110,9 +178,9 @@ impl Dynamics<'_> {
             // one passed over may still be the next
             for s in 0..self.sys.switches.len() {
                 if self.sys.switches[s].active && self.t_near[s] > t && self.t_near[s] < next {
-                    let (a, r) = self.switch_angle_at(s, t, phi, w, y);
+                    let (a, r) = self.angle_in(slot, s, t, phi, w, y);
                     if r != 0.0 {
-                        next = next.min(t + self.next_boundary(s, a, r.signum()).0 / r.abs());
+                        next = next.min(t + self.boundary_in(slot, s, a, r).0 / r.abs());
                     }
                 }
             }
@@ -142,7 +210,7 @@ impl Dynamics<'_> {
         changed |= contact_changed;
         self.changed_switches = switched;
         self.refresh_smooth(t, y);
-        self.next_switch = (t, state_key(y), next);
+        self.next_switch = (t, key, next);
         changed
     }
 
@@ -151,23 +219,25 @@ impl Dynamics<'_> {
     /// bounded by the modes' frequencies ends a step just past it, so that the step passes one
     /// boundary and the root finder has one function to search.
     #[must_use]
-    pub fn next_switch_time(&self, t: f64, y: &[f64]) -> f64 {
-        let (t_set, key, next) = self.next_switch;
-        if t_set.to_bits() == t.to_bits() && key == state_key(y) {
+    pub fn next_switch_time(&mut self, t: f64, y: &[f64]) -> f64 {
+        let (t_set, key_set, next) = self.next_switch;
+        let key = state_key(y);
+        if t_set.to_bits() == t.to_bits() && key_set == key {
             // set_modes at this state found it already
             return next;
         }
         let (phi, w, _) = self.sys.profile.state(t);
+        let slot = self.angle_slot(t, key);
         let mut best = f64::INFINITY;
         for s in 0..self.sys.switches.len() {
             if !self.sys.switches[s].active {
                 continue;
             }
-            let (a, r) = self.switch_angle_at(s, t, phi, w, y);
+            let (a, r) = self.angle_in(slot, s, t, phi, w, y);
             if r == 0.0 {
                 continue;
             }
-            let (dist, _) = self.next_boundary(s, a, r.signum());
+            let (dist, _) = self.boundary_in(slot, s, a, r);
             best = best.min(t + dist / r.abs());
         }
         best
@@ -257,6 +327,8 @@ impl Dynamics<'_> {
         let skip_all = self.near_min - t0 > horizon;
         let mut near_min = f64::INFINITY;
         let n_scan = if skip_all { 0 } else { self.sys.switches.len() };
+        // the slots of the step's two states, found at the first switch that reads them
+        let mut slots: Option<(usize, usize)> = None;
         for s in 0..n_scan {
             if !self.sys.switches[s].active {
                 continue;
@@ -265,9 +337,15 @@ impl Dynamics<'_> {
                 near_min = near_min.min(self.t_near[s]);
                 continue;
             }
-            let (a0, r0) = self.switch_angle_at(s, t0, p0, w0, y0);
+            let (slot0, slot1) = *slots.get_or_insert_with(|| {
+                let k0 = state_key(y0);
+                let k1 = state_key(y1);
+                let s0 = self.angle_slot(t0, k0);
+                (s0, self.angle_slot(t1, k1))
+            });
+            let (a0, r0) = self.angle_in(slot0, s, t0, p0, w0, y0);
             let sign = r0.signum();
-            let (dist, target) = self.next_boundary(s, a0, sign);
+            let (dist, target) = self.boundary_in(slot0, s, a0, r0);
             // the expected time of this switch at the present rate, with a margin of 5% for the
             // vibration on top of it and twice what the nominal acceleration gains over the
             // horizon (a run-up reaches the boundary by |a| dt^2 / 2r earlier): steps well
@@ -280,7 +358,7 @@ impl Dynamics<'_> {
             if self.t_near[s] - t0 > horizon {
                 continue; // as far as a cached prediction that would have been skipped
             }
-            let (a1, _) = self.switch_angle_at(s, t1, p1, w1, y1);
+            let (a1, _) = self.angle_in(slot1, s, t1, p1, w1, y1);
             let travel = (a1 - a0) * sign;
             let tol = ANGLE_TOL.max(r0.abs() * EVENT_GROUP_TIME);
             let (c, ev) = if travel > dist + tol {

@@ -77,6 +77,11 @@ pub struct Dynamics<'a> {
     passed: Vec<EventFn>,
     /// the time, state fingerprint and next switch time of the last `set_modes`
     next_switch: (f64, u64, f64),
+    /// the switch angles met at the last two states scanned (a step's end is the next step's
+    /// start, and `set_modes` reads the state the scan of its step ended on)
+    angles: [events::AngleSlot; 2],
+    /// which of `angles` was used last (the other is the one to reuse)
+    angles_last: usize,
     /// deflection rows flattened (element e: entries row_start[e]..row_start[e+1])
     row_start: Vec<usize>,
     row_dof: Vec<usize>,
@@ -123,6 +128,8 @@ impl<'a> Dynamics<'a> {
             near_min: f64::NEG_INFINITY,
             passed: Vec::new(),
             next_switch: (f64::NAN, 0, f64::INFINITY),
+            angles: [events::AngleSlot::new(sys.switches.len()), events::AngleSlot::new(sys.switches.len())],
+            angles_last: 0,
             row_start: std::iter::once(0)
                 .chain(sys.elements.iter().scan(0, |acc, e| {
                     *acc += e.row.len();

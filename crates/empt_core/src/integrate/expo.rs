@@ -1271,20 +1271,20 @@ impl Stepper for Expo {
         // the next event so close that every mode is smooth over the step (two meshes switching
         // a microsecond apart): six right-hand sides of DOPRI5 cost less than the exponentials
         // and the modal event search
-        let ahead = || dy.next_switch_time(t, y) - t;
+        let ahead = |dy: &mut Dynamics| dy.next_switch_time(t, y) - t;
         let mut short = false;
         if !self.given_up {
             self.changes += 1;
             let known = self.cache.get(&dy.modes).cloned();
             self.cur = match known {
                 Some(d) => {
-                    short = d.as_ref().is_some_and(|d| ahead() * 1.05 * d.rho < SHORT_BELOW);
+                    short = d.as_ref().is_some_and(|d| ahead(dy) * 1.05 * d.rho < SHORT_BELOW);
                     d
                 }
                 // a combination first met for a short step is not decomposed for it (two in
                 // three of the testbed's are met only between two close switches): its
                 // spectral radius is taken as RHO_MARGIN times the largest met so far
-                None if self.rho_seen > 0.0 && ahead() * 1.05 * RHO_MARGIN * self.rho_seen < SHORT_BELOW => {
+                None if self.rho_seen > 0.0 && ahead(dy) * 1.05 * RHO_MARGIN * self.rho_seen < SHORT_BELOW => {
                     short = true;
                     None
                 }
