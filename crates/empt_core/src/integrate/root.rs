@@ -182,16 +182,15 @@ fn newton(a: f64, b: f64, x0: f64, mut g: impl FnMut(f64) -> (f64, f64)) -> Opti
             return None;
         }
         let xn = (x - v / r).clamp(a, b);
-        let tol = root_tol(xn);
+        let tol = root_tol(x);
         if (xn - x).abs() <= tol {
-            // the far side of the tolerance bracket, as the Illinois search returns it: past the
-            // root by less than `tol` (over `tol` the function is linear to rounding, so its
-            // value and rate there decide it)
-            let (vn, rn) = g(xn);
-            return if vn >= 0.0 && vn < rn * tol {
-                Some(xn)
-            } else if vn < 0.0 && vn + rn * tol >= 0.0 && xn + tol <= b {
-                Some(xn + tol)
+            // the root is within `tol` of `x`, over which the function is linear to rounding:
+            // its value and rate at `x` decide the far side of the tolerance bracket, as the
+            // Illinois search returns it (past the root by less than `tol`), without a probe
+            return if v >= 0.0 && v < r * tol {
+                Some(x)
+            } else if v < 0.0 && v + r * tol >= 0.0 && x + tol <= b {
+                Some(x + tol)
             } else {
                 None
             };
