@@ -249,36 +249,18 @@ impl Dynamics<'_> {
         let sw = &self.sys.switches[s];
         let x = reduce(a);
         let nudge = ANGLE_TOL.max(r.abs() * EVENT_GROUP_TIME);
-        let bps = &sw.breakpoints;
-        if r >= 0.0 {
-            let mut best = f64::INFINITY;
-            for &b in bps {
-                // ahead along the motion in [0, 2 pi); a boundary just passed (within the
-                // nudge, also across the wrap at 0 = 2 pi) is a turn away
-                let mut dist = b - x;
-                if dist < 0.0 {
-                    dist += TWO_PI;
-                }
-                if dist <= nudge {
-                    dist += TWO_PI;
-                }
-                best = best.min(dist);
-            }
-            (best, a + best)
-        } else {
-            let mut best = f64::INFINITY;
-            for &b in bps {
-                let mut dist = x - b;
-                if dist < 0.0 {
-                    dist += TWO_PI;
-                }
-                if dist <= nudge {
-                    dist += TWO_PI;
-                }
-                best = best.min(dist);
-            }
-            (best, a - best)
+        // ahead along the motion in [0, 2 pi); a boundary just passed (within the nudge, also
+        // across the wrap at 0 = 2 pi) is a turn away (selects, not branches: the sides are
+        // unpredictable)
+        let fwd = r >= 0.0;
+        let mut best = f64::INFINITY;
+        for &b in &sw.breakpoints {
+            let d = if fwd { b - x } else { x - b };
+            let d = if d < 0.0 { d + TWO_PI } else { d };
+            let d = if d <= nudge { d + TWO_PI } else { d };
+            best = if d < best { d } else { best };
         }
+        (best, if fwd { a + best } else { a - best })
     }
 
     /// Classify where the event functions stand at the end of a trial step from (t0, y0) to
@@ -483,14 +465,29 @@ impl LinearEvent<'_> {
     #[inline]
     #[must_use]
     pub fn value(&self, profile: &crate::profile::SpeedProfile, t: f64, lin: f64) -> f64 {
-        ((self.kappa_coef * profile.angle(t) + self.offset + lin) - self.target) * self.sign
+        self.value_at(profile.angle(t), lin)
     }
 
     /// Its rate at `t` where the rate of `sum_j w_j y_j` is `lin_rate`.
     #[inline]
     #[must_use]
     pub fn rate(&self, profile: &crate::profile::SpeedProfile, t: f64, lin_rate: f64) -> f64 {
-        (self.kappa_coef * profile.speed(t) + lin_rate) * self.sign
+        self.rate_at(profile.speed(t), lin_rate)
+    }
+
+    /// [`Self::value`] where the nominal angle is `phi` (one profile lookup for every function
+    /// evaluated at the same time).
+    #[inline]
+    #[must_use]
+    pub fn value_at(&self, phi: f64, lin: f64) -> f64 {
+        ((self.kappa_coef * phi + self.offset + lin) - self.target) * self.sign
+    }
+
+    /// [`Self::rate`] where the nominal speed is `w`.
+    #[inline]
+    #[must_use]
+    pub fn rate_at(&self, w: f64, lin_rate: f64) -> f64 {
+        (self.kappa_coef * w + lin_rate) * self.sign
     }
 }
 

@@ -54,11 +54,12 @@ pub(super) fn earliest_root(
     let RootScratch { ys, located, at_root, rate } = scratch;
     // the functions the step passed: the driver's check of this step listed them
     located.clear();
+    let ((p0, w0, _), (p1, w1, _)) = (profile.state(t), profile.state(t + h));
     located.extend(dy.last_passed().iter().map(|ev| match dy.linear_event(ev) {
         Some(lin) => {
             let w = lin.weights;
-            let f = [lin.value(profile, t, combination(w, y, 0)), lin.value(profile, t + h, combination(w, y1, 0))];
-            let r = [lin.rate(profile, t, combination(w, y, nf)), lin.rate(profile, t + h, combination(w, y1, nf))];
+            let f = [lin.value_at(p0, combination(w, y, 0)), lin.value_at(p1, combination(w, y1, 0))];
+            let r = [lin.rate_at(w0, combination(w, y, nf)), lin.rate_at(w1, combination(w, y1, nf))];
             // the secant's root: the order to search them in
             let est = if f[1] > f[0] { t + h * (-f[0] / (f[1] - f[0])).clamp(0.0, 1.0) } else { t };
             Located { est, ev: *ev, ends: Some((f, r)) }
@@ -67,8 +68,10 @@ pub(super) fn earliest_root(
     }));
     located.sort_by(|a, b| a.est.total_cmp(&b.est));
     let mut t_root = t + h;
-    // the time at which `at_root` holds the interpolated state (NaN: none yet)
+    // the time at which `at_root` holds the interpolated state (NaN: none yet), and the
+    // nominal angle and speed there
     let mut at_root_t = f64::NAN;
+    let (mut p_root, mut w_root) = (f64::NAN, f64::NAN);
     for &Located { est, ev, ends } in located.iter() {
         let lin = ends.and_then(|_| dy.linear_event(&ev));
         if t_root < t + h {
@@ -80,12 +83,13 @@ pub(super) fn earliest_root(
                         at_root.resize(y.len(), 0.0);
                         stepper.interpolate(y, (t_root - t) / h, at_root);
                         at_root_t = t_root;
+                        (p_root, w_root, _) = profile.state(t_root);
                     }
-                    let v = lin.value(profile, t_root, combination(lin.weights, at_root, 0));
+                    let v = lin.value_at(p_root, combination(lin.weights, at_root, 0));
                     // one that reached its boundary less than the tolerance before the root
                     // found so far has that root as its own: the cut is past its root by less
                     // than the tolerance, as a search returns it
-                    let r = lin.rate(profile, t_root, combination(lin.weights, at_root, nf));
+                    let r = lin.rate_at(w_root, combination(lin.weights, at_root, nf));
                     if v >= 0.0 && r > 0.0 && v < r * root_tol(t_root) {
                         continue;
                     }
@@ -112,10 +116,8 @@ pub(super) fn earliest_root(
                 let pr = stepper.project(y, rate);
                 let g = |tau: f64| {
                     let th = (tau - t) / h;
-                    (
-                        lin.value(profile, tau, stepper.eval_projected(&p, th)),
-                        lin.rate(profile, tau, stepper.eval_projected(&pr, th)),
-                    )
+                    let (phi, w, _) = profile.state(tau);
+                    (lin.value_at(phi, stepper.eval_projected(&p, th)), lin.rate_at(w, stepper.eval_projected(&pr, th)))
                 };
                 let x0 = hermite_root(f0, f1, h * r0, h * r1, (est - t) / h).map_or(est, |s| t + h * s);
                 newton(t, t_root, x0, g).or_else(|| {
