@@ -123,6 +123,9 @@ struct Decomp {
     /// the slots' eigenvalues, real and imaginary parts (for [`Exps::at`])
     lam_re: Vec<f64>,
     lam_im: Vec<f64>,
+    /// lanes of four holding a pair: the pairs are the first slots, so the lanes from here on
+    /// are real modes, whose imaginary parts stay zero (the output samples skip them)
+    pair_lanes: usize,
 }
 
 /// `e^{lam_k tau}` of every slot `k`, computed four slots at a time ([`super::cexp`]), with
@@ -174,6 +177,9 @@ struct SampleCache {
     c1i: Vec<f64>,
     c2r: Vec<f64>,
     c2i: Vec<f64>,
+    /// the on-grid samples of a step waiting for the kernel: each one's `s` (the time in the
+    /// step of the sample before it) and its output time
+    pending: Vec<(f64, f64)>,
 }
 
 /// `dz(s + dt) = e dz(s) + c1 + c2 s` for every slot (`dz` real parts then imaginary parts).
@@ -216,10 +222,37 @@ fn padded(ns: usize) -> usize {
 
 /// [`advance_kernel`] on whole lanes (`k = [er, ei, c1r, c1i, c2r, c2i]`, each `np` long, `dz`
 /// `2 np`) fused with the dot products of the new increments with four rows (each `2 np`): the
-/// increments stay in registers between the two.
+/// increments stay in registers between the two. The lanes from `pair_lanes` on hold real modes
+/// (every imaginary part zero, in `k`, `dz` and the rows): only their real parts are advanced,
+/// with the same operations on them, so the same values.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn advance_dot_avx2<const R: usize>(dz: &mut [f64], k: [&[f64]; 6], sp: f64, rows: [&[f64]; R]) -> [f64; R] {
+unsafe fn advance_dot_avx2<const R: usize>(
+    dz: &mut [f64],
+    k: [&[f64]; 6],
+    sp: f64,
+    rows: [&[f64]; R],
+    pair_lanes: usize,
+) -> [f64; R] {
+    let mut out = [0.0; R];
+    // SAFETY: the caller's (AVX2 and FMA)
+    unsafe { advance_dot_many_avx2(dz, k, &[(sp, 0.0)], rows, pair_lanes, |_, v| out = v) };
+    out
+}
+
+/// [`advance_dot_avx2`] for consecutive samples, `steps` each the `s` of its advance (and a
+/// value handed on to `sink` with the dot products): the checks and the pointers are set up
+/// once for all of them.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn advance_dot_many_avx2<const R: usize, F: FnMut(f64, [f64; R])>(
+    dz: &mut [f64],
+    k: [&[f64]; 6],
+    steps: &[(f64, f64)],
+    rows: [&[f64]; R],
+    pair_lanes: usize,
+    mut sink: F,
+) {
     use std::arch::x86_64::{
         _mm256_add_pd, _mm256_fmadd_pd, _mm256_fmsub_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_set1_pd,
         _mm256_setzero_pd, _mm256_storeu_pd,
@@ -228,36 +261,53 @@ unsafe fn advance_dot_avx2<const R: usize>(dz: &mut [f64], k: [&[f64]; 6], sp: f
     assert!(
         np % 4 == 0 && dz.len() == 2 * np && k.iter().all(|v| v.len() == np) && rows.iter().all(|r| r.len() == 2 * np)
     );
-    let spv = _mm256_set1_pd(sp);
-    let mut acc = [_mm256_setzero_pd(); R];
+    let pair_lanes = pair_lanes.min(np / 4);
     let (zp, kp) = (dz.as_mut_ptr(), k.map(|v| v.as_ptr()));
     let rp = rows.map(|r| r.as_ptr());
-    for l in 0..np / 4 {
-        let c = 4 * l;
-        // SAFETY: c + 4 <= np, and every array is np (dz and the rows 2 np) long (asserted)
-        unsafe {
-            let (zr, zi) = (_mm256_loadu_pd(zp.add(c)), _mm256_loadu_pd(zp.add(np + c)));
-            let (er, ei) = (_mm256_loadu_pd(kp[0].add(c)), _mm256_loadu_pd(kp[1].add(c)));
-            let (c1r, c1i) = (_mm256_loadu_pd(kp[2].add(c)), _mm256_loadu_pd(kp[3].add(c)));
-            let (c2r, c2i) = (_mm256_loadu_pd(kp[4].add(c)), _mm256_loadu_pd(kp[5].add(c)));
-            let nr = _mm256_fmadd_pd(c2r, spv, _mm256_add_pd(_mm256_fmsub_pd(er, zr, _mm256_mul_pd(ei, zi)), c1r));
-            let ni = _mm256_fmadd_pd(c2i, spv, _mm256_add_pd(_mm256_fmadd_pd(er, zi, _mm256_mul_pd(ei, zr)), c1i));
-            _mm256_storeu_pd(zp.add(c), nr);
-            _mm256_storeu_pd(zp.add(np + c), ni);
-            for (a, r) in acc.iter_mut().zip(&rp) {
-                *a = _mm256_fmadd_pd(_mm256_loadu_pd(r.add(c)), nr, *a);
-                *a = _mm256_fmadd_pd(_mm256_loadu_pd(r.add(np + c)), ni, *a);
+    for &(sp, tag) in steps {
+        let spv = _mm256_set1_pd(sp);
+        let mut acc = [_mm256_setzero_pd(); R];
+        for l in 0..pair_lanes {
+            let c = 4 * l;
+            // SAFETY: c + 4 <= np, and every array is np (dz and the rows 2 np) long (asserted)
+            unsafe {
+                let (zr, zi) = (_mm256_loadu_pd(zp.add(c)), _mm256_loadu_pd(zp.add(np + c)));
+                let (er, ei) = (_mm256_loadu_pd(kp[0].add(c)), _mm256_loadu_pd(kp[1].add(c)));
+                let (c1r, c1i) = (_mm256_loadu_pd(kp[2].add(c)), _mm256_loadu_pd(kp[3].add(c)));
+                let (c2r, c2i) = (_mm256_loadu_pd(kp[4].add(c)), _mm256_loadu_pd(kp[5].add(c)));
+                let nr = _mm256_fmadd_pd(c2r, spv, _mm256_add_pd(_mm256_fmsub_pd(er, zr, _mm256_mul_pd(ei, zi)), c1r));
+                let ni = _mm256_fmadd_pd(c2i, spv, _mm256_add_pd(_mm256_fmadd_pd(er, zi, _mm256_mul_pd(ei, zr)), c1i));
+                _mm256_storeu_pd(zp.add(c), nr);
+                _mm256_storeu_pd(zp.add(np + c), ni);
+                for (a, r) in acc.iter_mut().zip(&rp) {
+                    *a = _mm256_fmadd_pd(_mm256_loadu_pd(r.add(c)), nr, *a);
+                    *a = _mm256_fmadd_pd(_mm256_loadu_pd(r.add(np + c)), ni, *a);
+                }
             }
         }
+        for l in pair_lanes..np / 4 {
+            let c = 4 * l;
+            // SAFETY: as above
+            unsafe {
+                // er zr - ei zi with ei zi = 0: the fused difference is the rounded product
+                let (zr, er) = (_mm256_loadu_pd(zp.add(c)), _mm256_loadu_pd(kp[0].add(c)));
+                let (c1r, c2r) = (_mm256_loadu_pd(kp[2].add(c)), _mm256_loadu_pd(kp[4].add(c)));
+                let nr = _mm256_fmadd_pd(c2r, spv, _mm256_add_pd(_mm256_mul_pd(er, zr), c1r));
+                _mm256_storeu_pd(zp.add(c), nr);
+                for (a, r) in acc.iter_mut().zip(&rp) {
+                    *a = _mm256_fmadd_pd(_mm256_loadu_pd(r.add(c)), nr, *a);
+                }
+            }
+        }
+        let mut out = [0.0; R];
+        for (o, a) in out.iter_mut().zip(&acc) {
+            let mut l = [0.0f64; 4];
+            // SAFETY: four lanes into four f64
+            unsafe { _mm256_storeu_pd(l.as_mut_ptr(), *a) };
+            *o = (l[0] + l[1]) + (l[2] + l[3]);
+        }
+        sink(tag, out);
     }
-    let mut out = [0.0; R];
-    for (o, a) in out.iter_mut().zip(&acc) {
-        let mut l = [0.0f64; 4];
-        // SAFETY: four lanes into four f64
-        unsafe { _mm256_storeu_pd(l.as_mut_ptr(), *a) };
-        *o = (l[0] + l[1]) + (l[2] + l[3]);
-    }
-    out
 }
 
 impl SampleCache {
@@ -324,7 +374,9 @@ impl SampleCache {
             let row = |k: usize| &d.p_slot[idx.get(k).copied().unwrap_or(last) * n2..][..n2];
             let SampleCache { dz, er, ei, c1r, c1i, c2r, c2i, .. } = self;
             // SAFETY: the CPU has AVX2 and FMA (checked just above)
-            let v = unsafe { advance_dot_avx2(dz, [er, ei, c1r, c1i, c2r, c2i], sp, [row(0), row(1), row(2), row(3)]) };
+            let v = unsafe {
+                advance_dot_avx2(dz, [er, ei, c1r, c1i, c2r, c2i], sp, [row(0), row(1), row(2), row(3)], d.pair_lanes)
+            };
             for (&i, vi) in idx.iter().zip(v) {
                 out[i] = y[i] + vi;
             }
@@ -727,6 +779,8 @@ fn decompose(j: &DMatrix<f64>, dt_out: f64) -> Option<Decomp> {
     if n_pos != n_neg || col != n {
         return None;
     }
+    // the pairs first (each slot keeps its columns of P)
+    slots.sort_by_key(|s| !s.pair);
     // J P = P B, to the residual limit
     let jp = &jb * &p;
     let mut res = 0.0;
@@ -771,6 +825,7 @@ fn decompose(j: &DMatrix<f64>, dt_out: f64) -> Option<Decomp> {
         }
     }
     let (lam_re, lam_im) = (slots.iter().map(|s| s.lam.re).collect(), slots.iter().map(|s| s.lam.im).collect());
+    let pair_lanes = slots.iter().filter(|s| s.pair).count().div_ceil(4);
     Some(Decomp {
         p: Dense::new(n, p_rows),
         pinv: Dense::new(n, pinv_rows),
@@ -783,6 +838,7 @@ fn decompose(j: &DMatrix<f64>, dt_out: f64) -> Option<Decomp> {
         slot_rows: RefCell::default(),
         lam_re,
         lam_im,
+        pair_lanes,
     })
 }
 
@@ -1065,12 +1121,19 @@ impl Expo {
             std::array::from_fn(|k| if k < nd { &d.p_slot[direct[k] * n2..][..n2] } else { &lin_rows[k - nd][..] });
         let (y, n) = (grid.y, grid.y.len());
         let mut c = self.samples.borrow_mut();
-        for (tk, theta) in grid.times() {
-            let tau = theta * self.h_used;
-            if let Some(sp) = c.step_to(self.step_id, ns, tau, self.dt_out) {
-                let SampleCache { dz, er, ei, c1r, c1i, c2r, c2i, .. } = &mut *c;
-                // SAFETY: the caller's
-                let v = unsafe { advance_dot_avx2(dz, [er, ei, c1r, c1i, c2r, c2i], sp, rows) };
+        let mut pending = std::mem::take(&mut c.pending);
+        pending.clear();
+        // the on-grid samples waiting in `pending` through the kernel, in order
+        let flush = |c: &mut SampleCache,
+                     pending: &mut Vec<(f64, f64)>,
+                     ys: &mut [f64],
+                     out_rows: &mut Vec<f64>,
+                     sink: &mut dyn FnMut(f64, &[f64])| {
+            if pending.is_empty() {
+                return;
+            }
+            let SampleCache { dz, er, ei, c1r, c1i, c2r, c2i, .. } = c;
+            let emit = |tk: f64, v: [f64; R]| {
                 if ROWS {
                     // the row: the direct states, then the combinations
                     out_rows.extend(std::array::from_fn::<f64, R, _>(|k| {
@@ -1080,7 +1143,7 @@ impl Expo {
                             lin0[k - nd] + v[k]
                         }
                     }));
-                    continue;
+                    return;
                 }
                 for (&i, vi) in direct.iter().zip(v) {
                     ys[i] = y[i] + vi;
@@ -1090,7 +1153,19 @@ impl Expo {
                         ys[n + l] = b + vi;
                     }
                 }
+                sink(tk, ys);
+            };
+            // SAFETY: the caller's
+            unsafe { advance_dot_many_avx2(dz, [er, ei, c1r, c1i, c2r, c2i], pending, rows, d.pair_lanes, emit) };
+            pending.clear();
+        };
+        for (tk, theta) in grid.times() {
+            let tau = theta * self.h_used;
+            if let Some(sp) = c.step_to(self.step_id, ns, tau, self.dt_out) {
+                pending.push((sp, tk));
             } else {
+                // (the samples before it first)
+                flush(&mut c, &mut pending, ys, out_rows, sink);
                 self.sample_some_in(&mut c, d, tau, y, idx, ys);
                 if LIN {
                     for (l, w) in grid.lin.iter().enumerate() {
@@ -1099,11 +1174,13 @@ impl Expo {
                 }
                 if ROWS {
                     out_rows.extend(direct.iter().copied().chain(n..n + grid.lin.len()).map(|i| ys[i]));
-                    continue;
+                } else {
+                    sink(tk, ys);
                 }
             }
-            sink(tk, ys);
         }
+        flush(&mut c, &mut pending, ys, out_rows, sink);
+        c.pending = pending;
     }
 
     /// [`Stepper::sample_grid`] (`ROWS` false: each sample to `sink`) or
@@ -1461,23 +1538,34 @@ mod tests {
         }
         let np = padded(21);
         let val = |i: usize, s: f64| ((i * 7919 + 13) % 1009) as f64 / 1009.0 * s - 0.5 * s;
-        let k: Vec<Vec<f64>> =
-            (0..6).map(|j| (0..np).map(|i| val(i + 31 * j, if j < 2 { 1.0 } else { 1e-3 })).collect()).collect();
-        let rows: Vec<Vec<f64>> = (0..4).map(|r| (0..2 * np).map(|i| val(i + 101 * r, 2.0)).collect()).collect();
-        let dz0: Vec<f64> = (0..2 * np).map(|i| val(i + 7, 1e-2)).collect();
-        let sp = 3.7e-4;
-        let (mut a, mut b) = (dz0.clone(), dz0.clone());
-        let kr = [&k[0][..], &k[1][..], &k[2][..], &k[3][..], &k[4][..], &k[5][..]];
-        // SAFETY: the CPU has AVX2 and FMA (checked above)
-        let v = unsafe { advance_dot_avx2(&mut a, kr, sp, [&rows[0][..], &rows[1][..], &rows[2][..], &rows[3][..]]) };
-        advance_kernel(&mut b, &k[0], &k[1], &k[2], &k[3], &k[4], &k[5], sp);
-        for (x, y) in a.iter().zip(&b) {
-            assert!((x - y).abs() <= 4.0 * f64::EPSILON * y.abs().max(1e-2), "{x} vs {y}");
-        }
-        for r in 0..4 {
-            let want: f64 = rows[r].iter().zip(&b).map(|(p, q)| p * q).sum();
-            let scale: f64 = rows[r].iter().zip(&b).map(|(p, q)| (p * q).abs()).sum();
-            assert!((v[r] - want).abs() <= 1e-14 * scale, "row {r}: {} vs {want}", v[r]);
+        // every lane a pair, then 12 pairs and 9 real modes (their imaginary parts zero)
+        for pair_lanes in [np / 4, 3] {
+            let real = |i: usize| i >= 4 * pair_lanes;
+            let mut k: Vec<Vec<f64>> =
+                (0..6).map(|j| (0..np).map(|i| val(i + 31 * j, if j < 2 { 1.0 } else { 1e-3 })).collect()).collect();
+            let mut rows: Vec<Vec<f64>> =
+                (0..4).map(|r| (0..2 * np).map(|i| val(i + 101 * r, 2.0)).collect()).collect();
+            let mut dz0: Vec<f64> = (0..2 * np).map(|i| val(i + 7, 1e-2)).collect();
+            for i in (0..np).filter(|&i| real(i)) {
+                (k[1][i], k[3][i], k[5][i], dz0[np + i]) = (0.0, 0.0, 0.0, 0.0);
+                rows.iter_mut().for_each(|r| r[np + i] = 0.0);
+            }
+            let sp = 3.7e-4;
+            let (mut a, mut b) = (dz0.clone(), dz0.clone());
+            let kr = [&k[0][..], &k[1][..], &k[2][..], &k[3][..], &k[4][..], &k[5][..]];
+            // SAFETY: the CPU has AVX2 and FMA (checked above)
+            let v = unsafe {
+                advance_dot_avx2(&mut a, kr, sp, [&rows[0][..], &rows[1][..], &rows[2][..], &rows[3][..]], pair_lanes)
+            };
+            advance_kernel(&mut b, &k[0], &k[1], &k[2], &k[3], &k[4], &k[5], sp);
+            for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+                assert!((x - y).abs() <= 4.0 * f64::EPSILON * y.abs().max(1e-2), "{pair_lanes} {i}: {x} vs {y}");
+            }
+            for r in 0..4 {
+                let want: f64 = rows[r].iter().zip(&b).map(|(p, q)| p * q).sum();
+                let scale: f64 = rows[r].iter().zip(&b).map(|(p, q)| (p * q).abs()).sum();
+                assert!((v[r] - want).abs() <= 1e-14 * scale, "row {r}: {} vs {want}", v[r]);
+            }
         }
     }
 }
