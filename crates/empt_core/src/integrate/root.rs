@@ -262,7 +262,28 @@ where
 
 #[cfg(test)]
 mod tests {
-    use super::hermite_root;
+    use super::{hermite_root, newton, root_tol};
+
+    #[test]
+    fn newton_returns_the_far_side_of_the_tolerance_bracket() {
+        // increasing functions with known roots: a line, a cubic, a sine (as a switch angle
+        // with vibration on it); from starts on either side
+        let cases: [(f64, fn(f64) -> (f64, f64)); 3] = [
+            (0.7, |x| (3.0 * (x - 0.7), 3.0)),
+            (0.25, |x| ((x - 0.25) * (1.0 + x * x), (1.0 + x * x) + 2.0 * x * (x - 0.25))),
+            (0.0, |x| (x + 0.2 * (x * 40.0).sin() / 40.0, 1.0 + 0.2 * (x * 40.0).cos())),
+        ];
+        for (root, g) in cases {
+            for x0 in [root - 1e-3, root - 1e-9, root, root + 1e-9, root + 1e-3] {
+                let r = newton(-1.0, 1.0, x0, g).expect("converges");
+                let tol = root_tol(r);
+                assert!(g(r).0 >= 0.0, "{root} from {x0}: f({r}) = {} < 0", g(r).0);
+                assert!((r - root).abs() <= 2.0 * tol, "{root} from {x0}: {r}");
+            }
+        }
+        // no root in the interval: none
+        assert!(newton(0.0, 1.0, 0.5, |x| (x + 2.0, 1.0)).is_none());
+    }
 
     #[test]
     fn the_hermite_start_is_the_root_of_the_cubic_through_the_ends() {
