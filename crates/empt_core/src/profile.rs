@@ -99,6 +99,7 @@ impl SpeedProfile {
 
     /// Nominal speed (rad/s).
     #[must_use]
+    #[inline]
     pub fn speed(&self, t: f64) -> f64 {
         self.state(t).1
     }
@@ -111,6 +112,7 @@ impl SpeedProfile {
 
     /// Nominal angle (rad), the exact integral of [`Self::speed`] from 0.
     #[must_use]
+    #[inline]
     pub fn angle(&self, t: f64) -> f64 {
         self.state(t).0
     }
