@@ -90,19 +90,9 @@ fn result_dict<'py>(py: Python<'py>, r: ResidualResult) -> PyResult<Bound<'py, P
 pub struct PyResonanceResidual {
     cfg: ResidualConfig,
     inner: std::sync::Mutex<sig::ResonanceResidual>,
-    /// the last run's copies of the current and the angle, reused: writing memory that is
-    /// already mapped costs a fraction of a fresh allocation's page faults
-    inputs: std::sync::Mutex<(Vec<f64>, Vec<f64>)>,
-}
-
-/// `src` into `buf`, reusing its memory when it is large enough.
-fn copy_into(buf: &mut Vec<f64>, src: &[f64]) {
-    if buf.capacity() < src.len() {
-        *buf = empt_core::resources::copied(src);
-    } else {
-        buf.clear();
-        buf.extend_from_slice(src);
-    }
+    /// the last run's copy of the angle, reused: writing memory that is already mapped costs a
+    /// fraction of a fresh allocation's page faults
+    angle: std::sync::Mutex<Vec<f64>>,
 }
 
 #[pymethods]
@@ -160,7 +150,7 @@ impl PyResonanceResidual {
         // the Python result maps the residual back to time lazily (residual_to_time)
         cfg.map_to_time = false;
         let planner = sig::ResonanceResidual::new(cfg.clone()).map_err(to_py)?;
-        Ok(Self { cfg, inner: std::sync::Mutex::new(planner), inputs: Default::default() })
+        Ok(Self { cfg, inner: std::sync::Mutex::new(planner), angle: Default::default() })
     }
 
     /// Run on `current` ((n, 3) phase currents or (n, 2) dq) and the mechanical `angle` (rad).
@@ -170,46 +160,42 @@ impl PyResonanceResidual {
         current: PyReadonlyArray2<'py, f64>,
         angle: PyReadonlyArray1<'py, f64>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        // a C-contiguous (n, 3) or (n, 2) array is copied as one block and read by rows (the
-        // pipeline's own copy: Python may run while it works); other layouts by columns
+        // The part that reads the current (the angle's smoothing and the Park transform) runs on
+        // numpy's memory while this thread holds the interpreter's lock, so no Python code can
+        // change it meanwhile; the rest runs without the lock on the pipeline's own copy of the
+        // angle. A C-contiguous (n, 3) or (n, 2) array is read by rows, other layouts by columns.
         let k = current.as_array().ncols();
-        // the copies go to the buffers of the last run (or, if another thread holds them, new ones)
-        let mut held = self.inputs.try_lock().ok();
-        let mut fresh = (Vec::new(), Vec::new());
-        let (rows_buf, angle_buf) = match held.as_deref_mut() {
-            Some((r, a)) => (r, a),
-            None => (&mut fresh.0, &mut fresh.1),
-        };
         // (`as_slice` also accepts a Fortran-ordered array, whose block holds the columns)
-        let by_rows = match current.as_slice() {
-            Ok(r) if current.as_array().is_standard_layout() && (k == 3 || k == 2) => {
-                copy_into(rows_buf, r);
-                true
-            }
-            _ => false,
+        let rows = match current.as_slice() {
+            Ok(r) if current.as_array().is_standard_layout() && (k == 3 || k == 2) => Some(r),
+            _ => None,
         };
-        let cols = if by_rows { Vec::new() } else { columns("current", &current, &[3, 2])? };
-        copy_into(
-            angle_buf,
-            angle.as_slice().map_err(|_| invalid("angle", f64::NAN, "a C-contiguous 1-D float64 array"))?,
-        );
-        let (rows, angle) = (&*rows_buf, &*angle_buf);
-        let (inner, cfg) = (&self.inner, &self.cfg);
-        let res = py.detach(move || {
-            let cur = match (by_rows, cols.as_slice()) {
-                (true, _) if k == 3 => Current::AbcRows(rows),
-                (true, _) => Current::DqRows(rows),
-                (false, [a, b, c]) => Current::Abc { a, b, c },
-                (false, [d, q]) => Current::Dq { d, q },
-                // `columns` admits only 2 or 3 columns; an empty record is a typed error anyway.
-                _ => Current::Dq { d: &[], q: &[] },
-            };
-            match inner.try_lock() {
-                Ok(mut planner) => planner.run(cur, &angle),
-                // busy (another thread) or poisoned (a panic there): run on a fresh planner
-                Err(_) => sig::ResonanceResidual::new(cfg.clone()).and_then(|mut p| p.run(cur, &angle)),
-            }
-        });
+        let cols = if rows.is_some() { Vec::new() } else { columns("current", &current, &[3, 2])? };
+        let cur = match (rows, cols.as_slice()) {
+            (Some(r), _) if k == 3 => Current::AbcRows(r),
+            (Some(r), _) => Current::DqRows(r),
+            (None, [a, b, c]) => Current::Abc { a, b, c },
+            (None, [d, q]) => Current::Dq { d, q },
+            // `columns` admits only 2 or 3 columns; an empty record is a typed error anyway.
+            _ => Current::Dq { d: &[], q: &[] },
+        };
+        let angle = angle.as_slice().map_err(|_| invalid("angle", f64::NAN, "a C-contiguous 1-D float64 array"))?;
+        // the planner and the angle's buffer of the last run; busy (another thread) or
+        // poisoned (a panic there): a fresh planner and buffer
+        let mut planner_held = self.inner.try_lock().ok();
+        let mut planner_fresh = None;
+        let planner: &mut sig::ResonanceResidual = match planner_held.as_deref_mut() {
+            Some(p) => p,
+            None => planner_fresh.insert(sig::ResonanceResidual::new(self.cfg.clone()).map_err(to_py)?),
+        };
+        let mut buf_held = self.angle.try_lock().ok();
+        let mut buf_fresh = Vec::new();
+        let buf = match buf_held.as_deref_mut() {
+            Some(b) => b,
+            None => &mut buf_fresh,
+        };
+        let prepared = planner.prepare(cur, angle).map_err(to_py)?.angle_in(buf);
+        let res = py.detach(move || planner.finish(prepared));
         result_dict(py, res.map_err(to_py)?)
     }
 }

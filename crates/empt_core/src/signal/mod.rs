@@ -24,7 +24,9 @@ pub mod stats;
 pub use matched::{MatchedFilter, MatchedResult};
 pub use order::{angle_from_encoder_counts, angle_from_tacho, synchronous_average, OrderGrid, OrderResampler};
 pub use park::{abc_to_dq, abc_to_dq_sample, dq_to_abc, dq_to_abc_sample};
-pub use residual::{Band, Component, Current, Line, ResidualConfig, ResidualParams, ResidualResult, ResonanceResidual};
+pub use residual::{
+    Band, Component, Current, Line, Prepared, ResidualConfig, ResidualParams, ResidualResult, ResonanceResidual,
+};
 pub use spectrum::AmplitudeSpectrum;
 
 use crate::error::SignalError;

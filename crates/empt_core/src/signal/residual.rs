@@ -446,6 +446,39 @@ impl ResidualResult {
     }
 }
 
+/// What [`ResonanceResidual::prepare`] takes from a record for [`ResonanceResidual::finish`].
+#[derive(Debug)]
+pub struct Prepared<'a> {
+    /// the smoothed angle (the record's own where it is used as given), trimmed
+    theta: std::borrow::Cow<'a, [f64]>,
+    trim: usize,
+    grid: crate::signal::OrderGrid,
+    f_nom: f64,
+    mesh_order: f64,
+    fault_order: Option<f64>,
+    band: (f64, f64),
+    comb: (f64, f64),
+    /// the current's component at the record's samples
+    x: Vec<f64>,
+}
+
+impl<'a> Prepared<'a> {
+    /// The same, with an angle that borrows the record copied into `buf` (its memory reused):
+    /// the record may then change or go.
+    #[must_use]
+    pub fn angle_in(self, buf: &mut Vec<f64>) -> Prepared<'_> {
+        let theta = match self.theta {
+            std::borrow::Cow::Borrowed(t) => {
+                buf.clear();
+                buf.extend_from_slice(t);
+                std::borrow::Cow::Borrowed(&buf[..])
+            }
+            std::borrow::Cow::Owned(t) => std::borrow::Cow::Owned(t),
+        };
+        Prepared { theta, ..self }
+    }
+}
+
 /// The pipeline: settings, FFT plans and work buffers.
 ///
 /// ```
@@ -506,7 +539,20 @@ impl ResonanceResidual {
     /// `WrongLength`, `NonFinite`, `NonMonotonic` (angle), `InvalidParameter` (band outside the
     /// usable range, too few revolutions, more mesh harmonics than the spectrum holds).
     pub fn run(&mut self, current: Current<'_>, angle: &[f64]) -> Result<ResidualResult, EmptError> {
-        let cfg = self.cfg.clone();
+        let p = self.prepare(current, angle)?;
+        self.finish(p)
+    }
+
+    /// The first part of [`Self::run`], the only one that reads `current`: the record's smoothed
+    /// angle, the analysis grid and the settings checked against them, and the current's
+    /// component at the record's samples. A caller that may read its inputs only for a while
+    /// (the Python binding reads numpy's memory while it holds the interpreter's lock) calls
+    /// this, makes the angle its own ([`Prepared::angle_in`]) and runs [`Self::finish`] after.
+    ///
+    /// # Errors
+    /// As [`Self::run`].
+    pub fn prepare<'a>(&mut self, current: Current<'_>, angle: &'a [f64]) -> Result<Prepared<'a>, EmptError> {
+        let cfg = &self.cfg;
         // An encoder angle is smoothed; its first and last `trim` samples (one-sided fits)
         // are left out of the record.
         let (theta, trim) = match cfg.encoder_counts_per_rev {
@@ -613,8 +659,6 @@ impl ResonanceResidual {
         }
 
         // Steps 1-2: dq component on the angle grid.
-        let m = grid.len();
-        self.y.resize(m, 0.0);
         // Phase currents are turned into dq at the samples' own angles, then resampled: a
         // component that is nearly constant is what the interpolator sees. Interpolating the
         // phases to the grid times and transforming at the grid angles instead multiplies every
@@ -653,6 +697,18 @@ impl ResonanceResidual {
                 }
             }
         }
+        Ok(Prepared { theta, trim, grid, f_nom, mesh_order, fault_order, band: (lo, hi), comb: (clo, chi), x })
+    }
+
+    /// The rest of [`Self::run`] on what [`Self::prepare`] took from the record.
+    ///
+    /// # Errors
+    /// As [`Self::run`].
+    pub fn finish(&mut self, p: Prepared<'_>) -> Result<ResidualResult, EmptError> {
+        let cfg = self.cfg.clone();
+        let Prepared { theta, trim, grid, f_nom, mesh_order, fault_order, band: (lo, hi), comb: (clo, chi), x } = p;
+        let m = grid.len();
+        self.y.resize(m, 0.0);
         self.resampler.resample_into(&x, &theta, cfg.fs, &grid, &mut self.y)?;
         let tsa_period_revs = cfg.period_revs.unwrap_or(1.0);
         let period_means = period_means(&x, &theta, tsa_period_revs * std::f64::consts::TAU);
