@@ -56,8 +56,13 @@ def main():
     print(f"ratio                          {t_pipe / t_fft:8.2f}  (goal <= 3; of the best times)")
     print(f"paired ratios                  {paired[0]:.2f} / {paired[len(paired) // 2]:.2f} / {paired[-1]:.2f}"
           "  (min / median / max of the interleaved runs)")
+    # the function keeps the plans of its last settings: its first call plans, the next reuse
+    t0 = time.perf_counter()
+    det.resonance_residual(cur, theta, fs, mesh_frequency_hz=210.0, band_hz=(401.0, 500.0))
+    t_first = time.perf_counter() - t0
     t_once = best(lambda: det.resonance_residual(cur, theta, fs, mesh_frequency_hz=210.0), 3)
-    print(f"resonance_residual (plans each call) {t_once * 1e3:8.2f} ms")
+    print(f"resonance_residual, first call      {t_first * 1e3:8.2f} ms (plans)")
+    print(f"resonance_residual, the calls after {t_once * 1e3:8.2f} ms (its last plans kept)")
 
 
 if __name__ == "__main__":

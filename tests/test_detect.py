@@ -178,6 +178,30 @@ def test_pipeline_object_reuse_gives_identical_results():
     np.testing.assert_array_equal(r1.residual, r2.residual)
 
 
+def test_the_function_reuses_its_plans_and_gives_the_objects_results():
+    """`resonance_residual` keeps the core pipelines of its last two settings: repeated calls,
+    calls from threads at once (a pipeline found busy runs that call on a fresh copy) and a
+    private `ResonanceResidual` give the same bits."""
+    import concurrent.futures
+
+    cur, theta, fs, _, _ = make_record(n_revs=10)
+    own = det.ResonanceResidual(fs, mesh_frequency_hz=210.0, fault_frequency_hz=10.0)(cur, theta)
+    first = det.resonance_residual(cur, theta, fs, mesh_frequency_hz=210.0, fault_frequency_hz=10.0)
+    kept = dict(det._SHARED)
+    again = det.resonance_residual(cur, theta, fs, mesh_frequency_hz=210.0, fault_frequency_hz=10.0)
+    assert kept and all(det._SHARED.get(k) is v for k, v in kept.items())  # planned once
+    with concurrent.futures.ThreadPoolExecutor(4) as ex:
+        many = list(ex.map(lambda _: det.resonance_residual(
+            cur, theta, fs, mesh_frequency_hz=210.0, fault_frequency_hz=10.0), range(8)))
+    for r in [first, again, *many]:
+        assert r.fi == own.fi and r.fi_tsa == own.fi_tsa and r.comb_p_value == own.comb_p_value
+        np.testing.assert_array_equal(r.residual, own.residual)
+    # other settings: at most two kept
+    for band in [(390.0, 500.0), (380.0, 500.0), (370.0, 500.0)]:
+        det.resonance_residual(cur, theta, fs, mesh_frequency_hz=210.0, band_hz=band)
+    assert len(det._SHARED) <= det._SHARED_MAX == 2
+
+
 def test_the_memory_layout_of_the_current_does_not_change_the_result():
     """C-ordered (n, 3) rows are read in one block, other layouts by columns: the same bits;
     the spectrum's axes (computed on first use) are k / n_revs and their Hz at the nominal

@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import threading
 import warnings
 from typing import NamedTuple, Optional, Sequence, Union
 
@@ -234,6 +235,15 @@ class ResidualResult:
         return plot_result(self, fig=fig, max_freq_hz=max_freq_hz)
 
 
+# The core pipelines :func:`resonance_residual` used last, by their settings (as scipy.fft keeps
+# its last plans): record after record with the same settings reuses the FFT plans and buffers.
+# Two at most (each holds buffers of its last record's size); a pipeline found busy by another
+# thread runs that call on a fresh copy (the core's rule), so sharing never makes a caller wait.
+_SHARED: dict = {}
+_SHARED_MAX = 2
+_SHARED_LOCK = threading.Lock()
+
+
 class ResonanceResidual:
     """The pipeline planned once (FFT plans and buffers kept) and run on many records.
 
@@ -268,6 +278,7 @@ class ResonanceResidual:
         period_revs: Optional[float] = None,
         comb_band_hz: Optional[Sequence[float]] = None,
         encoder_counts_per_rev: Union[None, int, str] = "auto",
+        _shared: bool = False,
     ):
         lo, hi = _pair(band_hz, "band_hz")
         if not (encoder_counts_per_rev is None or encoder_counts_per_rev == "auto"
@@ -324,8 +335,9 @@ class ResonanceResidual:
                 f"fault line) cannot be measured and is NaN", NyquistWarning, stacklevel=3)
         # planned pipelines by encoder resolution (None: the angle taken as it is); the plain one
         # is built now so that bad settings fail here
+        self._shared = _shared
         try:
-            self._pipes: dict = {None: _empt.ResonanceResidual(self._fs, **self._settings)}
+            self._pipes: dict = {None: self._core(None)}
         except OverflowError as exc:  # an integer beyond the core's type (pole_pairs: u32 ...)
             big = [k for k, v in self._settings.items() if isinstance(v, int) and v >= 2 ** 32]
             field = big[0] if big else "parameters"
@@ -338,8 +350,25 @@ class ResonanceResidual:
         encoder staircase (given, or detected with ``"auto"``)."""
         ppr = encoder_resolution(angle) if self._encoder == "auto" else self._encoder
         if ppr not in self._pipes:
-            self._pipes[ppr] = _empt.ResonanceResidual(self._fs, encoder_counts_per_rev=int(ppr), **self._settings)
+            self._pipes[ppr] = self._core(int(ppr))
         return self._pipes[ppr]
+
+    def _core(self, ppr: Optional[int]):
+        """A core pipeline for encoder resolution ``ppr``: this object's own, or (for
+        :func:`resonance_residual`) the one last used with the same settings."""
+        kw = dict(self._settings)
+        if ppr is not None:
+            kw["encoder_counts_per_rev"] = ppr
+        if not self._shared:
+            return _empt.ResonanceResidual(self._fs, **kw)
+        key = (self._fs, tuple((k, tuple(v) if isinstance(v, list) else v) for k, v in sorted(kw.items())))
+        with _SHARED_LOCK:
+            if key not in _SHARED:
+                pipe = _empt.ResonanceResidual(self._fs, **kw)
+                while len(_SHARED) >= _SHARED_MAX:
+                    _SHARED.pop(next(iter(_SHARED)))
+                _SHARED[key] = pipe
+            return _SHARED[key]
 
     def __call__(self, current, angle, *, start: Optional[float] = None) -> ResidualResult:
         """Run on ``current`` ((n, 3) phases or (n, 2) dq) and the mechanical ``angle`` (rad).
@@ -445,6 +474,12 @@ def resonance_residual(
     -------
     ResidualResult
 
+    Notes
+    -----
+    The FFT plans and buffers of the last two settings used are kept (as ``scipy.fft`` keeps its
+    plans), so calling this record after record with the same settings plans once;
+    :class:`ResonanceResidual` is the same pipeline as an object of its own.
+
     Raises
     ------
     SignalParameterError
@@ -473,6 +508,7 @@ def resonance_residual(
         period_revs=period_revs,
         comb_band_hz=comb_band_hz,
         encoder_counts_per_rev=encoder_counts_per_rev,
+        _shared=True,
     )
     return pipe(current, angle, start=start)
 
