@@ -196,10 +196,12 @@ def test_the_function_reuses_its_plans_and_gives_the_objects_results():
     for r in [first, again, *many]:
         assert r.fi == own.fi and r.fi_tsa == own.fi_tsa and r.comb_p_value == own.comb_p_value
         np.testing.assert_array_equal(r.residual, own.residual)
-    # other settings: at most two kept
-    for band in [(390.0, 500.0), (380.0, 500.0), (370.0, 500.0)]:
+    # other settings: at most two kept, the least recently used dropped
+    for band in [(390.0, 500.0), (380.0, 500.0), (390.0, 500.0), (370.0, 500.0)]:
         det.resonance_residual(cur, theta, fs, mesh_frequency_hz=210.0, band_hz=band)
     assert len(det._SHARED) <= det._SHARED_MAX == 2
+    kept_bands = [dict(k[1])["band_hz"] for k in det._SHARED]
+    assert kept_bands == [(390.0, 500.0), (370.0, 500.0)]
 
 
 def test_the_memory_layout_of_the_current_does_not_change_the_result():

@@ -363,12 +363,14 @@ class ResonanceResidual:
             return _empt.ResonanceResidual(self._fs, **kw)
         key = (self._fs, tuple((k, tuple(v) if isinstance(v, list) else v) for k, v in sorted(kw.items())))
         with _SHARED_LOCK:
-            if key not in _SHARED:
+            # least recently used first
+            pipe = _SHARED.pop(key, None)
+            if pipe is None:
                 pipe = _empt.ResonanceResidual(self._fs, **kw)
-                while len(_SHARED) >= _SHARED_MAX:
-                    _SHARED.pop(next(iter(_SHARED)))
-                _SHARED[key] = pipe
-            return _SHARED[key]
+            while len(_SHARED) >= _SHARED_MAX:
+                _SHARED.pop(next(iter(_SHARED)))
+            _SHARED[key] = pipe
+            return pipe
 
     def __call__(self, current, angle, *, start: Optional[float] = None) -> ResidualResult:
         """Run on ``current`` ((n, 3) phases or (n, 2) dq) and the mechanical ``angle`` (rad).
@@ -476,7 +478,7 @@ def resonance_residual(
 
     Notes
     -----
-    The FFT plans and buffers of the last two settings used are kept (as ``scipy.fft`` keeps its
+    The FFT plans and buffers of the two settings used last are kept (as ``scipy.fft`` keeps its
     plans), so calling this record after record with the same settings plans once;
     :class:`ResonanceResidual` is the same pipeline as an object of its own.
 
