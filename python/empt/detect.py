@@ -476,18 +476,18 @@ def resonance_residual(
     -------
     ResidualResult
 
-    Notes
-    -----
-    The FFT plans and buffers of the two settings used last are kept (as ``scipy.fft`` keeps its
-    plans), so calling this record after record with the same settings plans once;
-    :class:`ResonanceResidual` is the same pipeline as an object of its own.
-
     Raises
     ------
     SignalParameterError
         No (or two) mesh specifications, a band outside the usable range, bad settings.
     WrongLengthError, NonFiniteError, NonMonotonicError
         Bad input arrays.
+
+    Notes
+    -----
+    The FFT plans and buffers of the two settings used last are kept (as ``scipy.fft`` keeps its
+    plans), so calling this record after record with the same settings plans once;
+    :class:`ResonanceResidual` is the same pipeline as an object of its own.
     """
     pipe = ResonanceResidual(
         fs,

@@ -468,13 +468,6 @@ impl LinearEvent<'_> {
         self.value_at(profile.angle(t), lin)
     }
 
-    /// Its rate at `t` where the rate of `sum_j w_j y_j` is `lin_rate`.
-    #[inline]
-    #[must_use]
-    pub fn rate(&self, profile: &crate::profile::SpeedProfile, t: f64, lin_rate: f64) -> f64 {
-        self.rate_at(profile.speed(t), lin_rate)
-    }
-
     /// [`Self::value`] where the nominal angle is `phi` (one profile lookup for every function
     /// evaluated at the same time).
     #[inline]
@@ -483,7 +476,7 @@ impl LinearEvent<'_> {
         ((self.kappa_coef * phi + self.offset + lin) - self.target) * self.sign
     }
 
-    /// [`Self::rate`] where the nominal speed is `w`.
+    /// Its rate where the nominal speed is `w` and the rate of `sum_j w_j y_j` is `lin_rate`.
     #[inline]
     #[must_use]
     pub fn rate_at(&self, w: f64, lin_rate: f64) -> f64 {
