@@ -68,7 +68,20 @@ def reference_pipeline(x, theta, fs, p, mesh_order, band, harmonics_orders, n_me
     machine_bins = [int(round(o * n_revs)) for o in harmonics_orders]
     used = [i for i in range(1, n_mesh + 1)
             if not any(abs(int(round(i * mesh_order * n_revs)) - b) <= w for b in machine_bins)]
-    return np.ptp(r) / np.sum([mesh_amp[i - 1] for i in used]), np.array(mesh_amp), r, f_nom
+    return crest_to_trough(Xf, m) / np.sum([mesh_amp[i - 1] for i in used]), np.array(mesh_amp), r, f_nom
+
+
+def crest_to_trough(spectrum, m, up=16):
+    """Peak-to-peak of the band-limited signal of `spectrum` (an rfft of m points) as a function:
+    sampled `up` times finer (zero padding), each extreme moved to the vertex of its parabola."""
+    r = np.fft.irfft(spectrum, up * m) * up
+    out = 0.0
+    for sign in (1.0, -1.0):
+        i = int(np.argmax(sign * r))
+        a, b, c = sign * r[i - 1], sign * r[i], sign * r[(i + 1) % r.size]
+        d = 0.5 * (a - c) / (a - 2 * b + c)
+        out += b - 0.25 * (a - c) * d
+    return out
 
 
 def test_pipeline_matches_plain_numpy_implementation():
@@ -383,6 +396,26 @@ def testbed_records():
                   machine_harmonics=det.TESTBED_MACHINE_HARMONICS, period_revs=4.0)
         out[name] = (r["generator.i_abc"], r["generator.theta"], kw)
     return out
+
+
+def test_the_indicators_do_not_depend_on_samples_per_rev(testbed_records):
+    # Issue 13 item 2: within 1 % under any allowed grid. Reference: the default grid (p = 2048
+    # at 20 kHz and 10 rev/s). The coarse grids low-pass the record first and hold as few as 5
+    # samples per period of the band's top (FI from the samples alone moved by 7.8 % at 256);
+    # 384 and 4096 interpolate onto other points than the default. The crack's indicators move
+    # by 1e-6 or less on every grid. The healthy record's FI is the integration's floor
+    # (residual lines of 1e-13 A, 2e-7 to 4e-6 of the mesh lines depending on the grid): it
+    # stays a floor, far below the crack's.
+    fs = 20_000.0
+    cur, theta, kw = testbed_records["cracked"]
+    ref = det.resonance_residual(cur, theta, fs, **kw)
+    assert ref.params["samples_per_rev"] == 2048
+    for p in (256, 384, 512, 1024, 4096):
+        r = det.resonance_residual(cur, theta, fs, samples_per_rev=p, **kw)
+        for key in ("fi", "fi_tsa", "fi_existing"):
+            assert getattr(r, key) == pytest.approx(getattr(ref, key), rel=0.01), (p, key)
+        cur_h, theta_h, _ = testbed_records["healthy"]
+        assert det.resonance_residual(cur_h, theta_h, fs, samples_per_rev=p, **kw).fi < 1e-3 * ref.fi
 
 
 def test_encoder_counts_under_a_speed_swing_give_the_exact_angles_indicator_at_any_phase():

@@ -1,7 +1,7 @@
 //! The exponential method alone on the cracked testbed, for profilers (`perf`, `valgrind
 //! --tool=callgrind`): `cargo run --release -p empt_core --example expo_profile -- FS DURATION
 //! REPEATS` (defaults 50000 6 3; `EMPT_METHOD=dopri5` for DOPRI5, `EMPT_CHANNELS=a,b` for other
-//! channels). Prints the wall time, the
+//! channels, `EMPT_SPEC=model.json` for another model than the testbed). Prints the wall time, the
 //! steps and a checksum of the recorded values.
 use empt_core::integrate::{simulate, Method, SimOptions};
 use empt_core::model::System;
@@ -12,7 +12,11 @@ use serde_json::json;
 mod common;
 fn main() {
     let fault = json!({"gear": "annulus", "tooth": 0, "stiffness_drop": 2e7});
-    let spec = ModelSpec::from_json(&common::testbed_json(600.0, 12.1, Some(fault)).to_string()).unwrap();
+    let text = match std::env::var("EMPT_SPEC") {
+        Ok(path) => std::fs::read_to_string(path).unwrap(),
+        Err(_) => common::testbed_json(600.0, 12.1, Some(fault)).to_string(),
+    };
+    let spec = ModelSpec::from_json(&text).unwrap();
     let sys = System::build(&spec).unwrap();
     let args: Vec<String> = std::env::args().collect();
     let fs: f64 = args.get(1).map(|s| s.parse().unwrap()).unwrap_or(50_000.0);

@@ -23,16 +23,41 @@ fn tones(theta: &[f64], dc: f64, lines: &[(f64, f64, f64)]) -> Vec<f64> {
     theta.iter().map(|&t| dc + lines.iter().map(|&(o, a, ph)| a * (o * t + ph).cos()).sum::<f64>()).collect()
 }
 
-/// Peak-to-peak of `sum a cos(o theta + phi)` on the grid `theta_k = 2 pi k / p`, k < R p.
-fn pp_on_grid(lines: &[(f64, f64, f64)], p: usize, r: usize) -> f64 {
-    let (mut mn, mut mx) = (f64::INFINITY, f64::NEG_INFINITY);
-    for k in 0..p * r {
-        let t = TAU * k as f64 / p as f64;
-        let v: f64 = lines.iter().map(|&(o, a, ph)| a * (o * t + ph).cos()).sum();
-        mn = mn.min(v);
-        mx = mx.max(v);
+/// Peak-to-peak of `f(theta) = sum a cos(o theta + phi)` over `theta` in `[0, 2 pi r)`, as a
+/// function (the pipeline's FI is the residual's crest-to-trough, not its samples'): a scan at
+/// 256 points per period of the highest order, then Newton on `f' = 0` from every scanned
+/// local extreme within 1e-3 of the sum of amplitudes of the largest. (`_p`, the pipeline's
+/// grid, does not enter.)
+fn pp_on_grid(lines: &[(f64, f64, f64)], _p: usize, r: usize) -> f64 {
+    let o_max = lines.iter().map(|l| l.0).fold(0.0, f64::max);
+    let amp: f64 = lines.iter().map(|l| l.1).sum();
+    let n = (256.0 * o_max * r as f64).ceil() as usize;
+    let h = TAU * r as f64 / n as f64;
+    let f = |t: f64, d: u32| -> f64 {
+        lines
+            .iter()
+            .map(|&(o, a, ph)| {
+                let x = o * t + ph;
+                a * o.powi(d as i32) * [x.cos(), -x.sin(), -x.cos()][d as usize]
+            })
+            .sum()
+    };
+    let v: Vec<f64> = (0..n).map(|k| f(h * k as f64, 0)).collect();
+    let mut ext = [f64::NEG_INFINITY, f64::NEG_INFINITY];
+    for (e, sign) in [(0usize, 1.0), (1, -1.0)] {
+        let top = v.iter().map(|x| sign * x).fold(f64::NEG_INFINITY, f64::max);
+        for k in 0..n {
+            let (a, b, c) = (sign * v[(k + n - 1) % n], sign * v[k], sign * v[(k + 1) % n]);
+            if b >= a && b >= c && b >= top - 1e-3 * amp {
+                let mut t = h * k as f64;
+                for _ in 0..30 {
+                    t -= f(t, 1) / f(t, 2);
+                }
+                ext[e] = ext[e].max(b).max(sign * f(t, 0));
+            }
+        }
     }
-    mx - mn
+    ext[0] + ext[1]
 }
 
 fn run(cfg: &ResidualConfig, q: &[f64], theta: &[f64]) -> empt_core::signal::ResidualResult {
@@ -79,6 +104,45 @@ fn band_edges_on_bins_are_stable() {
     for f in &fis {
         assert!((f - f0).abs() < 0.01 * f0, "{fis:?}");
     }
+}
+
+/// FI is the residual's crest-to-trough as a function of angle, so it does not depend on the
+/// grid it is computed on: lines at orders 40.5-50 (peaks between grid points on every grid)
+/// give the closed-form value on grids of 140 to 8192 samples per revolution, where the
+/// samples alone fall short by up to 6.4 %; a grid whose anti-alias taper would reach the
+/// denominator's mesh harmonics is refused, naming them.
+#[test]
+fn fi_does_not_depend_on_the_grid() {
+    let fs = 40_000.0;
+    let r = 20;
+    let theta = ramp(10.0, fs, r * 4000 + 1);
+    let mesh = [(21.0, 0.2, 0.0), (42.0, 0.05, 0.4)];
+    let inband = [(40.5, 0.003, 0.3), (44.0, 0.004, 0.1), (49.75, 0.002, 1.1)];
+    let all: Vec<_> = mesh.iter().chain(&inband).copied().collect();
+    let q = tones(&theta, -3.5, &all);
+    let want = pp_on_grid(&inband, 0, r) / 0.25;
+    let mut short_by: f64 = 0.0;
+    for p in [140, 160, 256, 333, 512, 1000, 4096, 8192] {
+        let mut cfg = ResidualConfig::new(fs, Line::Order(21.0));
+        cfg.n_mesh_harmonics = 2;
+        cfg.samples_per_rev = Some(p);
+        let res = run(&cfg, &q, &theta);
+        assert_eq!(res.params.samples_per_rev, p);
+        assert!((res.fi - want).abs() < 1e-6 * want, "p {p}: FI {} vs {want}", res.fi);
+        // what the samples alone give
+        let (mn, mx) = res.residual.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+        short_by = short_by.max(1.0 - (mx - mn) / 0.25 / want);
+    }
+    assert!(short_by > 0.05, "the samples alone are short by {short_by}");
+    // the third mesh harmonic (order 63) under the taper of a 160-sample grid (orders < 57.6)
+    let mut cfg = ResidualConfig::new(fs, Line::Order(21.0));
+    cfg.samples_per_rev = Some(160);
+    let d = vec![0.0; q.len()];
+    let e = ResonanceResidual::new(cfg).unwrap().run(Current::Dq { d: &d, q: &q }, &theta).unwrap_err();
+    assert!(
+        matches!(e, EmptError::Signal(SignalError::InvalidParameter { ref field, .. }) if field == "n_mesh_harmonics"),
+        "{e}"
+    );
 }
 
 // ------------------------------------------------------------- item 2: whole periods

@@ -63,6 +63,7 @@ use crate::signal::stats::f_sf;
 use crate::signal::{check_finite, check_len, check_positive, check_rows, invalid};
 use realfft::num_complex::Complex64;
 use realfft::RealFftPlanner;
+use std::f64::consts::PI;
 
 /// Which current signal is analysed.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -657,6 +658,22 @@ impl ResonanceResidual {
                 .into());
             }
         }
+        // the mesh harmonics of (5.18)'s sum must reach the grid unfiltered: a coarse user grid's
+        // anti-alias taper would scale the denominator down (a 3 % drop of the third harmonic
+        // on 160 samples per revolution)
+        let usable_order = grid.usable_order(cfg.fs);
+        let top = cfg.n_mesh_harmonics as f64 * mesh_order;
+        if cfg.n_mesh_harmonics > 0 && top >= usable_order {
+            let fits = (usable_order / mesh_order * (1.0 - 1e-12)).floor();
+            let mut allowed = format!(
+                "<= {fits} (mesh harmonics below order {usable_order:.4}, what the angle grid of {} samples per revolution and the time grid pass untouched at every speed)",
+                grid.samples_per_rev
+            );
+            if grid.anti_alias_order.is_some() {
+                allowed.push_str(&format!("; or samples_per_rev >= {}", (top / (0.8 * 0.45)).ceil() as usize + 1));
+            }
+            return Err(invalid("n_mesh_harmonics", cfg.n_mesh_harmonics as f64, allowed).into());
+        }
 
         // Steps 1-2: dq component on the angle grid.
         // Phase currents are turned into dq at the samples' own angles, then resampled: a
@@ -787,9 +804,11 @@ impl ResonanceResidual {
         // Step 6: inverse FFT (its 1/m applied to the band's bins before it).
         let inv = 1.0 / m as f64;
         self.filt[blo..=bhi].iter_mut().for_each(|v| *v *= inv);
+        // the band's bins for a finer evaluation of the peak-to-peak (the inverse overwrites them)
+        let band_copy = self.filt[blo..=bhi].to_vec();
         let mut residual = crate::resources::zeroed(m);
         fft.inverse(&mut self.filt, &mut residual).map_err(|e| invalid("ifft", m as f64, format!("realfft: {e}")))?;
-        let peak_to_peak = peak_to_peak_of(&residual);
+        let peak_to_peak = band_peak_to_peak(&residual, &band_copy, band_bins, &mut self.planner)?;
         let fi = ratio(peak_to_peak);
 
         // Existing indicator and sidebands.
@@ -877,17 +896,19 @@ impl ResonanceResidual {
                     zero_window(&mut spec, k, wt);
                 }
             }
-            band_pass(&mut spec, tb.band(lo / f_nom, hi / f_nom));
+            let tband = tb.band(lo / f_nom, hi / f_nom);
+            band_pass(&mut spec, tband);
             spec[0].im = 0.0;
             if l % 2 == 0 {
                 spec[nbt - 1].im = 0.0;
             }
+            let inv = 1.0 / l as f64;
+            let band_copy: Vec<Complex64> = spec[tband.0..=tband.1].iter().map(|v| v * inv).collect();
             let mut r = vec![0.0; l];
             c2r.process_with_scratch(&mut spec, &mut r, &mut scratch)
                 .map_err(|e| invalid("ifft", l as f64, format!("realfft: {e}")))?;
-            let inv = 1.0 / l as f64;
             r.iter_mut().for_each(|v| *v *= inv);
-            let ppt = peak_to_peak_of(&r);
+            let ppt = band_peak_to_peak(&r, &band_copy, tband, &mut self.planner)?;
             (if den > 0.0 { ppt / den } else { f64::NAN }, ppt, r)
         };
 
@@ -1053,9 +1074,142 @@ fn band_pass(spec: &mut [Complex64], (lo, hi): (usize, usize)) {
     }
 }
 
-fn peak_to_peak_of(x: &[f64]) -> f64 {
-    let (mn, mx) = x.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
-    mx - mn
+/// Samples per period of a band's highest bin below which [`band_peak_to_peak`] looks for the
+/// extremes on a finer grid. On 32 samples per period the sampled crest of a sinusoid is within
+/// `1 - cos(pi / 32) = 4.8e-3` of its amplitude (the reach within which every lobe is looked
+/// at), and the vertex of the parabola through it and its neighbours within 3.5e-5.
+const PEAK_SAMPLES_PER_PERIOD: usize = 32;
+
+/// Margin (of the signal's largest magnitude) by which a lobe's parabola may fall short of the
+/// largest and still be refined: twice the parabola's error on 32 samples per period.
+const PARABOLA_MARGIN: f64 = 1e-4;
+
+/// At most this many lobes per extreme are refined on the polynomial (the largest parabolas);
+/// lobes further down are within [`PARABOLA_MARGIN`] of the crest.
+const PEAK_CANDIDATES: usize = 64;
+
+/// Peak-to-peak of a band-limited periodic signal as a function of angle, not of its samples:
+/// `x` is the signal on `m = x.len()` equally spaced points of its period and `band` its
+/// one-sided bins `lo..=hi` (scaled so that the unnormalised inverse of them gives `x`; zero
+/// elsewhere). On a grid of at least [`PEAK_SAMPLES_PER_PERIOD`] samples per period of bin `hi`
+/// (the samples themselves, or the same trigonometric polynomial on a finer grid), the lobes
+/// whose samples come within the sampling's reach of the largest are taken to their parabola's
+/// vertex, and those within [`PARABOLA_MARGIN`] of the largest vertex to the polynomial's own
+/// crest by Newton's method. On the samples alone, a residual at orders 40-50 on a grid of 256
+/// samples per revolution reads up to 18 % short of its crest-to-trough.
+fn band_peak_to_peak(
+    x: &[f64],
+    band: &[Complex64],
+    (lo, hi): (usize, usize),
+    planner: &mut RealFftPlanner<f64>,
+) -> Result<f64, SignalError> {
+    let m = x.len();
+    if m < 3 || hi == 0 || band.len() != hi + 1 - lo {
+        let (mn, mx) = x.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+        return Ok(mx - mn);
+    }
+    // one-sided weights: a conjugate pair counts twice, the Nyquist bin once
+    let weight = |k: usize| if k == 0 || (m.is_multiple_of(2) && k == m / 2) { 1.0 } else { 2.0 };
+    let coef: Vec<Complex64> = band.iter().enumerate().map(|(j, c)| c * weight(lo + j)).collect();
+    let fine;
+    let (y, len) = if m >= PEAK_SAMPLES_PER_PERIOD * hi {
+        (x, m)
+    } else {
+        let m_up = (PEAK_SAMPLES_PER_PERIOD * hi).next_power_of_two();
+        let mut spec = vec![Complex64::new(0.0, 0.0); m_up / 2 + 1];
+        // the inverse doubles every bin but 0: halve the coefficients' weights back
+        for (j, c) in coef.iter().enumerate() {
+            spec[lo + j] = if lo + j == 0 { *c } else { c * 0.5 };
+        }
+        spec[0].im = 0.0;
+        let c2r = planner.plan_fft_inverse(m_up);
+        let mut v = vec![0.0; m_up];
+        c2r.process(&mut spec, &mut v).map_err(|e| invalid("ifft", m_up as f64, format!("realfft: {e}")))?;
+        fine = v;
+        (&fine[..], m_up)
+    };
+    // f(s) = sum_k Re(coef_k e^{i w_k s}), w_k = 2 pi k / len, s in samples of `y`, and its
+    // first two derivatives
+    let eval = |s: f64| -> (f64, f64, f64) {
+        let dw = 2.0 * PI / len as f64;
+        let step = Complex64::from_polar(1.0, dw * s);
+        let mut e = Complex64::from_polar(1.0, dw * s * lo as f64);
+        let (mut f, mut f1, mut f2) = (0.0, 0.0, 0.0);
+        for (j, c) in coef.iter().enumerate() {
+            let w = dw * (lo + j) as f64;
+            let z = c * e;
+            f += z.re;
+            f1 -= w * z.im;
+            f2 -= w * w * z.re;
+            e *= step;
+            if j % 64 == 63 {
+                // keep the rotation on the unit circle to rounding
+                e = Complex64::from_polar(1.0, dw * s * (lo + j + 1) as f64);
+            }
+        }
+        (f, f1, f2)
+    };
+    let (mn, mx) = y.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+    let scale = mx.abs().max(mn.abs());
+    let reach = (1.0 - (PI / PEAK_SAMPLES_PER_PERIOD as f64).cos()) * scale;
+    let n = y.len();
+    // the sampled local extremes within reach of the largest (sign 1: maxima, -1: minima), each
+    // at its parabola's vertex, in one pass
+    let vertex = |i: usize, sign: f64| -> Option<f64> {
+        let (a, b, c) = (sign * y[(i + n - 1) % n], sign * y[i], sign * y[(i + 1) % n]);
+        if b < a || b < c {
+            return None;
+        }
+        let curv = a - 2.0 * b + c;
+        Some(if curv < 0.0 {
+            let d = (0.5 * (a - c) / curv).clamp(-0.5, 0.5);
+            b - 0.25 * (a - c) * d
+        } else {
+            b
+        })
+    };
+    let (mut cand_max, mut cand_min): (Vec<(f64, usize)>, Vec<(f64, usize)>) = (Vec::new(), Vec::new());
+    for (i, &v) in y.iter().enumerate() {
+        if v >= mx - reach {
+            if let Some(p) = vertex(i, 1.0) {
+                cand_max.push((p, i));
+            }
+        }
+        if v <= mn + reach {
+            if let Some(p) = vertex(i, -1.0) {
+                cand_min.push((p, i));
+            }
+        }
+    }
+    // those whose vertex is within the parabola's error of the largest, refined on the
+    // polynomial
+    let crest = |sign: f64, top: f64, mut cand: Vec<(f64, usize)>| -> f64 {
+        let best_parabola = cand.iter().map(|c| c.0).fold(top, f64::max);
+        cand.retain(|c| c.0 >= best_parabola - PARABOLA_MARGIN * scale);
+        cand.sort_by(|a, b| b.0.total_cmp(&a.0));
+        cand.truncate(PEAK_CANDIDATES);
+        let mut best = top;
+        for &(vp, i) in &cand {
+            let mut s = i as f64;
+            let mut ok = false;
+            for _ in 0..8 {
+                let (_, f1, f2) = eval(s);
+                if sign * f2 >= 0.0 || f2.is_nan() {
+                    break; // not a crest of this sign here
+                }
+                let ds = (-f1 / f2).clamp(-1.0, 1.0);
+                s += ds;
+                if ds.abs() < 1e-9 {
+                    ok = true;
+                    break;
+                }
+            }
+            let v = if ok && (s - i as f64).abs() <= 1.0 { sign * eval(s).0 } else { vp };
+            best = best.max(v);
+        }
+        best
+    };
+    Ok(crest(1.0, mx, cand_max) + crest(-1.0, -mn, cand_min))
 }
 
 /// Lines grouped by bin; bins holding two or more.
