@@ -1149,7 +1149,13 @@ fn band_peak_to_peak(
         }
         (f, f1, f2)
     };
-    let (mn, mx) = y.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+    use rayon::prelude::*;
+    // (a long residual: both passes below on every core, in chunks)
+    const CHUNK: usize = 1 << 16;
+    let (mn, mx) = y
+        .par_chunks(CHUNK)
+        .map(|c| c.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v))))
+        .reduce(|| (f64::INFINITY, f64::NEG_INFINITY), |a, b| (a.0.min(b.0), a.1.max(b.1)));
     let scale = mx.abs().max(mn.abs());
     let reach = (1.0 - (PI / PEAK_SAMPLES_PER_PERIOD as f64).cos()) * scale;
     let n = y.len();
@@ -1168,19 +1174,34 @@ fn band_peak_to_peak(
             b
         })
     };
-    let (mut cand_max, mut cand_min): (Vec<(f64, usize)>, Vec<(f64, usize)>) = (Vec::new(), Vec::new());
-    for (i, &v) in y.iter().enumerate() {
-        if v >= mx - reach {
-            if let Some(p) = vertex(i, 1.0) {
-                cand_max.push((p, i));
+    let (cand_max, cand_min): (Vec<(f64, usize)>, Vec<(f64, usize)>) = y
+        .par_chunks(CHUNK)
+        .enumerate()
+        .map(|(k, c)| {
+            let (mut hi, mut lo) = (Vec::new(), Vec::new());
+            for (j, &v) in c.iter().enumerate() {
+                let i = k * CHUNK + j;
+                if v >= mx - reach {
+                    if let Some(p) = vertex(i, 1.0) {
+                        hi.push((p, i));
+                    }
+                }
+                if v <= mn + reach {
+                    if let Some(p) = vertex(i, -1.0) {
+                        lo.push((p, i));
+                    }
+                }
             }
-        }
-        if v <= mn + reach {
-            if let Some(p) = vertex(i, -1.0) {
-                cand_min.push((p, i));
-            }
-        }
-    }
+            (hi, lo)
+        })
+        .reduce(
+            || (Vec::new(), Vec::new()),
+            |mut a, b| {
+                a.0.extend(b.0);
+                a.1.extend(b.1);
+                a
+            },
+        );
     // those whose vertex is within the parabola's error of the largest, refined on the
     // polynomial
     let crest = |sign: f64, top: f64, mut cand: Vec<(f64, usize)>| -> f64 {
