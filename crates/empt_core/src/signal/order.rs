@@ -400,34 +400,66 @@ pub(crate) fn smooth_encoder(angle: &[f64], counts_per_rev: u32) -> Result<(Vec<
     // Knot values: a path through the consistent lines that bends only where it must. Forward,
     // a knot keeps the previous knot's line (value and slope) while that line is consistent
     // with its window; else the nearest consistent value at the same slope, or, if there is
-    // none, the nearest at the window's own minimax slope. Then backward from the last knot
-    // the same way, so that knots pinned late also fix the ones before them.
+    // none, the nearest at the window's own minimax slope (the knot is pinned). Then backward
+    // from the last knot the same way. Between a knot the forward pass pinned and the next one
+    // the backward pass pinned, both passes only continue lines through sets the counts leave
+    // open (the count rate at a simple fraction of the sample rate, one count per sample at
+    // worst): there the knots move from the forward line to the backward one with weights
+    // linear in the knot's place, instead of taking the backward line up to where it meets the
+    // forward pass's pin (a step of up to a tenth of a count there, at one count per sample).
     let k_n = centres.len();
     let win = |k: usize| &mid[centres[k] - h..=centres[k] + h];
-    let step_to = |k: usize, a_pred: f64, b_pred: f64| -> (f64, f64) {
+    let step_to = |k: usize, a_pred: f64, b_pred: f64| -> (f64, f64, bool) {
         let (lo, hi) = offsets_at(win(k), b_pred, delta);
         // a count boundary met on a sample may read either count: allow rounding
         if lo <= hi + 1e-9 * delta {
-            (a_pred.clamp(lo.min(hi), hi.max(lo)), b_pred)
+            let a = a_pred.clamp(lo.min(hi), hi.max(lo));
+            (a, b_pred, a != a_pred)
         } else {
             let (b, lo, hi) = lines[k];
-            (a_pred.clamp(lo, hi), b)
+            (a_pred.clamp(lo, hi), b, true)
         }
     };
-    let mut a = vec![0.0; k_n];
-    let mut slope_k = vec![0.0; k_n];
+    let (mut af, mut bf, mut pin_f) = (vec![0.0; k_n], vec![0.0; k_n], vec![false; k_n]);
     let (mut av, mut bv) = (0.5 * (lines[0].1 + lines[0].2), lines[0].0);
-    a[0] = av;
-    slope_k[0] = bv;
+    af[0] = av;
+    bf[0] = bv;
+    pin_f[0] = true;
     for k in 1..k_n {
-        (av, bv) = step_to(k, av + bv * (centres[k] - centres[k - 1]) as f64, bv);
-        a[k] = av;
-        slope_k[k] = bv;
+        let pinned;
+        (av, bv, pinned) = step_to(k, av + bv * (centres[k] - centres[k - 1]) as f64, bv);
+        (af[k], bf[k], pin_f[k]) = (av, bv, pinned);
     }
+    let (mut ab, mut bb, mut pin_b) = (af.clone(), bf.clone(), vec![false; k_n]);
+    pin_b[k_n - 1] = true;
     for k in (0..k_n - 1).rev() {
-        (av, bv) = step_to(k, av - bv * (centres[k + 1] - centres[k]) as f64, bv);
-        a[k] = av;
-        slope_k[k] = bv;
+        let pinned;
+        (av, bv, pinned) = step_to(k, av - bv * (centres[k + 1] - centres[k]) as f64, bv);
+        (ab[k], bb[k], pin_b[k]) = (av, bv, pinned);
+    }
+    let mut a = ab.clone();
+    let mut slope_k = bb.clone();
+    let mut last_pin_f = 0;
+    let mut next_pin_b = vec![k_n - 1; k_n];
+    for k in (0..k_n - 1).rev() {
+        next_pin_b[k] = if pin_b[k] { k } else { next_pin_b[k + 1] };
+    }
+    for k in 0..k_n {
+        if pin_f[k] {
+            last_pin_f = k;
+        }
+        let (l, r) = (last_pin_f, next_pin_b[k]);
+        if r <= l || k == r {
+            continue; // pinned by the backward pass here, or no open stretch
+        }
+        let w = (centres[k] - centres[l]) as f64 / (centres[r] - centres[l]) as f64;
+        let b = (1.0 - w) * bf[k] + w * bb[k];
+        let v = (1.0 - w) * af[k] + w * ab[k];
+        let (lo, hi) = offsets_at(win(k), b, delta);
+        if lo <= hi + 1e-9 * delta {
+            a[k] = v.clamp(lo.min(hi), hi.max(lo));
+            slope_k[k] = b;
+        }
     }
     let lines: Vec<(f64, f64, f64)> = slope_k.iter().map(|&b| (b, 0.0, 0.0)).collect();
     let mut out = vec![0.0; n];
