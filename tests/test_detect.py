@@ -431,15 +431,16 @@ def test_encoder_counts_under_a_speed_swing_give_the_exact_angles_indicator_at_a
             ratios = [det.resonance_residual(cur, np.floor(theta / q + off) * q, fs, mesh_order=21,
                                              period_revs=1).fi / exact for off in (0.0, 0.3, 0.7)]
             assert np.all(np.abs(np.array(ratios) - 1.0) < 0.01), (counts, swing, ratios)
-    # one count per sample (5000 counts at 50 kHz), the hardest rate: measured up to 1.019
-    # (up to 1.40 with lines on the chord alone)
+    # one count per sample (5000 counts at 50 kHz), where a swing passes the count rate through
+    # 1 twice: measured up to 1.0037 (1.019 with an unweighted trend, up to 1.40 with lines on
+    # the chord alone)
     q = TAU / 5000
     for swing in (0.005, 0.01):
         cur, theta, fs, _, _ = make_record(n_revs=20, drift=swing, fs=50_000.0)
         exact = det.resonance_residual(cur, theta, fs, mesh_order=21, period_revs=1).fi
         ratios = [det.resonance_residual(cur, np.floor(theta / q + off) * q, fs, mesh_order=21,
                                          period_revs=1).fi / exact for off in (0.1, 0.45, 0.8)]
-        assert np.all(np.abs(np.array(ratios) - 1.0) < 0.025), (swing, ratios)
+        assert np.all(np.abs(np.array(ratios) - 1.0) < 0.01), (swing, ratios)
 
 
 def test_encoder_counts_give_the_indicator_of_the_exact_angle_at_any_resolution_and_phase(testbed_records):

@@ -237,22 +237,21 @@ fn interval_line(m: &[f64], delta: f64) -> (f64, f64, f64) {
     }
 }
 
-/// The least-squares cubic spline of `y` (samples at `i = 0..n`) on uniform knots `spacing`
-/// samples apart, at every sample (None if there are fewer than four samples per knot
-/// interval or the normal equations are not positive definite). The B-spline normal equations
-/// are banded (three off-diagonals): Cholesky on the band, O(n).
-fn lsq_cubic_spline(y: &[f64], spacing: f64) -> Option<Vec<f64>> {
-    let n = y.len();
-    let intervals = (((n - 1) as f64 / spacing).ceil() as usize).max(1);
-    let width = (n - 1) as f64 / intervals as f64;
-    if width < 4.0 {
+/// The weighted least-squares cubic spline of the points `(x_i, y_i)` (weights `w_i`, `x`
+/// increasing from `x_0`) on uniform knots about `spacing` apart, at the `x_i` (None when an
+/// interval holds no point or the normal equations are not positive definite).
+fn weighted_cubic_spline(x: &[f64], y: &[f64], w: &[f64], spacing: f64) -> Option<Vec<f64>> {
+    let n = x.len();
+    if n < 4 {
         return None;
     }
+    let (x0, x1) = (x[0], x[n - 1]);
+    let intervals = (((x1 - x0) / spacing).ceil() as usize).max(1);
+    let width = (x1 - x0) / intervals as f64;
     let k = intervals + 3;
-    // the four uniform cubic B-splines nonzero at sample i: coefficients j..j+4
-    let basis = |i: usize| -> (usize, [f64; 4]) {
-        let u = i as f64 / width;
-        let j = (u.floor() as usize).min(intervals - 1);
+    let basis = |xi: f64| -> (usize, [f64; 4]) {
+        let u = (xi - x0) / width;
+        let j = (u.floor().max(0.0) as usize).min(intervals - 1);
         let s = u - j as f64;
         let s2 = s * s;
         let s3 = s2 * s;
@@ -267,19 +266,57 @@ fn lsq_cubic_spline(y: &[f64], spacing: f64) -> Option<Vec<f64>> {
             ],
         )
     };
-    // band[j][d] = G[j, j - d], d = 0..=3; rhs r
     let mut band = vec![[0.0f64; 4]; k];
     let mut r = vec![0.0; k];
-    for (i, &yi) in y.iter().enumerate() {
-        let (j, b) = basis(i);
+    for i in 0..n {
+        let (j, b) = basis(x[i]);
         for p in 0..4 {
-            r[j + p] += b[p] * yi;
+            r[j + p] += w[i] * b[p] * y[i];
             for q in 0..=p {
-                band[j + p][p - q] += b[p] * b[q];
+                band[j + p][p - q] += w[i] * b[p] * b[q];
             }
         }
     }
-    // Cholesky G = L L^T on the band: l[j][d] = L[j, j - d]
+    let c = band_cholesky_solve(&band, r)?;
+    Some(
+        x.iter()
+            .map(|&xi| {
+                let (j, b) = basis(xi);
+                b.iter().zip(&c[j..j + 4]).map(|(b, c)| b * c).sum()
+            })
+            .collect(),
+    )
+}
+
+/// Weights for the trend of the midpoints `m` (half-width `h` windows every `h/2` samples):
+/// `1 / (s + 0.02)^2`, `s` the slack in counts that a window's minimax line leaves inside
+/// its intervals, `1 - (spread of the window about that line) / delta`, clamped to [0, 1].
+fn slack_weights(m: &[f64], h: usize, delta: f64) -> Vec<f64> {
+    let n = m.len();
+    let stride = (h / 2).max(1);
+    let centres: Vec<usize> = (h..n - h).step_by(stride).collect();
+    let per: Vec<f64> = centres
+        .iter()
+        .map(|&c| {
+            let win = &m[c - h..=c + h];
+            let (lo, hi) = envelope(win, minimax_slope(win));
+            let s = (1.0 - (hi - lo) / delta).clamp(0.0, 1.0);
+            1.0 / ((s + 0.02) * (s + 0.02))
+        })
+        .collect();
+    // each sample takes the weight of the nearest window centre
+    (0..n)
+        .map(|i| {
+            let k = ((i.saturating_sub(h) + stride / 2) / stride).min(per.len() - 1);
+            per[k]
+        })
+        .collect()
+}
+
+/// Solve `G c = r` for the symmetric positive definite band `G` (`band[j][d] = G[j, j - d]`,
+/// three off-diagonals) by Cholesky on the band (None if `G` is not positive definite).
+fn band_cholesky_solve(band: &[[f64; 4]], r: Vec<f64>) -> Option<Vec<f64>> {
+    let k = band.len();
     let mut l = vec![[0.0f64; 4]; k];
     for j in 0..k {
         for d in (1..=3usize.min(j)).rev() {
@@ -299,7 +336,6 @@ fn lsq_cubic_spline(y: &[f64], spacing: f64) -> Option<Vec<f64>> {
         }
         l[j][0] = v.sqrt();
     }
-    // L z = r, then L^T c = z
     let mut c = r;
     for j in 0..k {
         let mut v = c[j];
@@ -317,14 +353,7 @@ fn lsq_cubic_spline(y: &[f64], spacing: f64) -> Option<Vec<f64>> {
         }
         c[j] = v / l[j][0];
     }
-    Some(
-        (0..n)
-            .map(|i| {
-                let (j, b) = basis(i);
-                b.iter().zip(&c[j..j + 4]).map(|(b, c)| b * c).sum()
-            })
-            .collect(),
-    )
+    Some(c)
 }
 
 /// [`angle_from_encoder`] and the samples at each end to leave out (the shortest window's half-width).
@@ -367,8 +396,8 @@ pub(crate) fn smooth_encoder(angle: &[f64], counts_per_rev: u32) -> Result<(Vec<
     };
     let h_rev = (per_rev.round() as usize).max(8);
     // Where the speed varies too much for lines over a revolution (a swing, a run-up), a smooth
-    // trend is taken out of the midpoints first: their least-squares cubic spline with knots
-    // every revolution, which follows the speed's variation but not the quantisation
+    // trend is taken out of the midpoints first: their weighted least-squares cubic spline
+    // with knots every revolution, which follows the speed's variation but not the quantisation
     // pattern's sub-count detail. The intervals shift with it, and lines through them hold over
     // longer windows, which pins the sub-count phase where the count rate passes near a
     // simple fraction of the sample rate (a 1 % swing at 1.25 counts per sample: FI 1.057 of
@@ -376,7 +405,17 @@ pub(crate) fn smooth_encoder(angle: &[f64], counts_per_rev: u32) -> Result<(Vec<
     let mut trend = None;
     let chord_lines = 2 * h_rev < n && consistent(&mid, h_rev);
     if 2 * h_rev < n && !chord_lines {
-        if let Some(tr) = lsq_cubic_spline(&mid, per_rev.max(8.0)) {
+        // Each midpoint weighs by how tightly the counts around it pin a line: the slack a
+        // 1/32-revolution window's minimax line leaves inside its intervals, in counts (near
+        // zero where the count boundaries fall at many phases; 1/q of a count where the count
+        // rate rests near p/q counts per sample, where the midpoints' quantisation error has a
+        // local mean of up to that much). Unweighted, the trend followed that mean across
+        // such stretches: an error of 0.03 count near 1/4 count per sample (1024 counts, 2.4 %
+        // swing), FI 1.014 of the exact angle's.
+        let weights = slack_weights(&mid, h_min, delta);
+        let x: Vec<f64> = (0..n).map(|i| i as f64).collect();
+        let fit = weighted_cubic_spline(&x, &mid, &weights, per_rev.max(8.0));
+        if let Some(tr) = fit {
             for (m, t) in mid.iter_mut().zip(&tr) {
                 *m -= t;
             }
@@ -1131,10 +1170,16 @@ mod minimax_tests {
 
 #[cfg(test)]
 mod spline_tests {
-    use super::lsq_cubic_spline;
+    use super::weighted_cubic_spline;
     use nalgebra::{DMatrix, DVector};
 
-    /// The uniform cubic B-spline basis of `lsq_cubic_spline`, as a dense design matrix.
+    fn lsq_cubic_spline(y: &[f64], spacing: f64) -> Option<Vec<f64>> {
+        let x: Vec<f64> = (0..y.len()).map(|i| i as f64).collect();
+        weighted_cubic_spline(&x, y, &vec![1.0; y.len()], spacing)
+    }
+
+    /// The uniform cubic B-spline basis of `weighted_cubic_spline` at `x = 0..n`, as a dense
+    /// design matrix.
     fn design(n: usize, spacing: f64) -> DMatrix<f64> {
         let intervals = (((n - 1) as f64 / spacing).ceil() as usize).max(1);
         let width = (n - 1) as f64 / intervals as f64;
@@ -1179,5 +1224,16 @@ mod spline_tests {
         let dense = &a * c;
         let worst = fit.iter().zip(dense.iter()).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
         assert!(worst < 1e-11, "{worst:e}");
+        // weighted: the dense weighted least-squares solution (rows scaled by sqrt(w))
+        let w: Vec<f64> = (0..n).map(|i| if (i / 400) % 3 == 1 { 1e-3 } else { 1.0 + (i % 5) as f64 }).collect();
+        let x: Vec<f64> = (0..n).map(|i| i as f64).collect();
+        let fit = weighted_cubic_spline(&x, &y, &w, 250.0).unwrap();
+        let sw = DVector::from_iterator(n, w.iter().map(|v| v.sqrt()));
+        let aw = DMatrix::from_fn(n, a.ncols(), |i, j| a[(i, j)] * sw[i]);
+        let yw = DVector::from_iterator(n, y.iter().zip(sw.iter()).map(|(y, s)| y * s));
+        let c = aw.svd(true, true).solve(&yw, 1e-14).unwrap();
+        let dense = &a * c;
+        let worst = fit.iter().zip(dense.iter()).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(worst < 1e-10, "{worst:e}");
     }
 }
