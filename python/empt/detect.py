@@ -110,7 +110,9 @@ class ResidualResult:
         Existing-method indicator: amplitude of the ``f_GF`` line in the dq spectrum over the same
         sum; ``None`` without a fault frequency.
     residual : ndarray
-        ``r`` on the angle grid ``angle`` (rad); ``residual_time`` on the time samples ``time``.
+        ``r`` on the angle grid ``angle`` (rad); ``residual_time`` on the time samples ``time``
+        (both made on first access, from ``band_spectrum``: the band's bins of the filtered
+        spectrum, ``params["band_bins"]``).
     spectrum : Spectrum
         ``(freq_hz, amplitude)`` of the analysed component before zeroing; ``orders`` its axis in
         shaft orders; ``filtered_spectrum`` after zeroing and band-pass.
@@ -151,7 +153,10 @@ class ResidualResult:
         self._amplitude = raw["amplitude"]
         self._filtered_amplitude = raw["filtered_amplitude"]
         self._orders = None
-        self.residual = raw["residual"]
+        # the residual on the grid is made from the band's bins on first access (an inverse
+        # FFT of the grid length that an indicator-only caller does not pay for)
+        self._residual = raw["residual"] if raw["residual"].size else None
+        self._band_spectrum = raw.get("band_spectrum")
         self.theta0 = float(raw["theta0"])
         self._angle_in = angle_in
         self._time = None
@@ -191,6 +196,14 @@ class ResidualResult:
     def filtered_spectrum(self) -> Spectrum:
         """``(freq_hz, amplitude)`` after zeroing and band-pass."""
         return Spectrum(self.orders * self.params["nominal_speed_hz"], self._filtered_amplitude)
+
+    @property
+    def residual(self) -> np.ndarray:
+        """The band-passed residual on the angle grid (:attr:`angle`; computed on first use)."""
+        if self._residual is None:
+            p = self.params
+            self._residual = _empt.band_residual(self._band_spectrum, p["band_bins"][0], p["n_revs"] * p["samples_per_rev"])
+        return self._residual
 
     @property
     def angle(self) -> np.ndarray:

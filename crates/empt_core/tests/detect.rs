@@ -145,6 +145,42 @@ fn fi_does_not_depend_on_the_grid() {
     );
 }
 
+/// Without the full-length residual (`keep_residual = false`, as the Python layer and the sweep
+/// run it) the crest-to-trough is read off the residual at every `d`-th grid point (an inverse
+/// FFT of length `m / d`): the same closed-form value as above, the same FI as the full
+/// residual's to rounding, and `residual_from_band` of the band's bins gives the full residual
+/// to the bit.
+#[test]
+fn fi_without_the_full_residual_is_the_same() {
+    use empt_core::signal::residual::residual_from_band;
+    let fs = 40_000.0;
+    let r = 20;
+    let theta = ramp(10.0, fs, r * 4000 + 1);
+    let mesh = [(21.0, 0.2, 0.0), (42.0, 0.05, 0.4)];
+    let inband = [(40.5, 0.003, 0.3), (44.0, 0.004, 0.1), (49.75, 0.002, 1.1)];
+    let all: Vec<_> = mesh.iter().chain(&inband).copied().collect();
+    let q = tones(&theta, -3.5, &all);
+    let want = pp_on_grid(&inband, 0, r) / 0.25;
+    // grid lengths 2800 (no decimation: fewer than 32 samples per period of order 50), 10240,
+    // 81920 (every 2nd point), 163840 (every 5th)
+    for p in [140, 512, 4096, 8192] {
+        let mut cfg = ResidualConfig::new(fs, Line::Order(21.0));
+        cfg.n_mesh_harmonics = 2;
+        cfg.samples_per_rev = Some(p);
+        let full = run(&cfg, &q, &theta);
+        cfg.keep_residual = false;
+        cfg.map_to_time = false;
+        let lean = run(&cfg, &q, &theta);
+        assert!(lean.residual.is_empty());
+        assert!((lean.fi - want).abs() < 1e-6 * want, "p {p}: FI {} vs {want}", lean.fi);
+        assert!((lean.fi - full.fi).abs() < 1e-12 * full.fi, "p {p}: {} vs {}", lean.fi, full.fi);
+        assert_eq!(lean.fi_tsa, full.fi_tsa);
+        let m = full.params.n_revs * full.params.samples_per_rev;
+        let rebuilt = residual_from_band(&lean.band_spectrum, lean.params.band_bins.0, m).unwrap();
+        assert_eq!(rebuilt, full.residual, "p {p}");
+    }
+}
+
 // ------------------------------------------------------------- item 2: whole periods
 
 #[test]

@@ -73,6 +73,7 @@ fn result_dict<'py>(py: Python<'py>, r: ResidualResult) -> PyResult<Bound<'py, P
     d.set_item("amplitude", r.amplitude.into_pyarray(py))?;
     d.set_item("filtered_amplitude", r.filtered_amplitude.into_pyarray(py))?;
     d.set_item("residual", r.residual.into_pyarray(py))?;
+    d.set_item("band_spectrum", r.band_spectrum.into_pyarray(py))?;
     d.set_item("mesh_amplitudes", r.mesh_amplitudes.into_pyarray(py))?;
     d.set_item("sidebands", r.sidebands.into_pyarray(py))?;
     d.set_item("band_sidebands", r.band_sidebands.into_pyarray(py))?;
@@ -149,6 +150,8 @@ impl PyResonanceResidual {
         cfg.encoder_counts_per_rev = encoder_counts_per_rev;
         // the Python result maps the residual back to time lazily (residual_to_time)
         cfg.map_to_time = false;
+        // and makes the full-length residual on first access, from the band's bins (band_residual)
+        cfg.keep_residual = false;
         let planner = sig::ResonanceResidual::new(cfg.clone()).map_err(to_py)?;
         Ok(Self { cfg, inner: std::sync::Mutex::new(planner), angle: Default::default() })
     }
@@ -198,6 +201,20 @@ impl PyResonanceResidual {
         let res = py.detach(move || planner.finish(prepared));
         result_dict(py, res.map_err(to_py)?)
     }
+}
+
+/// The residual on the angle grid (length `m = n_revs x samples_per_rev`) from the band's bins
+/// `lo..` of the filtered spectrum (a result's `band_spectrum`): the pipeline's inverse FFT.
+#[pyfunction]
+fn band_residual<'py>(
+    py: Python<'py>,
+    band: PyReadonlyArray1<'py, num_complex::Complex64>,
+    lo: usize,
+    m: usize,
+) -> PyResult<Arr<'py>> {
+    let b = band.as_array().to_vec();
+    let r = py.detach(|| sig::residual::residual_from_band(&b, lo, m)).map_err(sig_err)?;
+    Ok(r.into_pyarray(py))
 }
 
 /// The angle-domain residual `r` (on the grid `theta0 + k 2pi/samples_per_rev`, periodic over
@@ -437,6 +454,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyResonanceResidual>()?;
     m.add_function(wrap_pyfunction!(abc_to_dq, m)?)?;
     m.add_function(wrap_pyfunction!(residual_to_time, m)?)?;
+    m.add_function(wrap_pyfunction!(band_residual, m)?)?;
     m.add_function(wrap_pyfunction!(dq_to_abc, m)?)?;
     m.add_function(wrap_pyfunction!(amplitude_spectrum, m)?)?;
     m.add_function(wrap_pyfunction!(order_resample, m)?)?;

@@ -137,10 +137,11 @@ pub(crate) fn smooth_count_angle(angle: &[f64]) -> Result<std::borrow::Cow<'_, [
 /// count and sample rates, is not averaged but bounded.
 ///
 /// Where lines over a revolution miss the intervals (a speed swing, a run-up), the midpoints'
-/// least-squares cubic spline with knots every revolution is subtracted first (intervals
-/// and angle alike) and added back at the end: the lines then hold over longer windows, which
-/// pins the sub-count phase where the count rate passes near a simple fraction of the sample
-/// rate (docs/detection.md, "Encoder counts").
+/// weighted least-squares cubic spline with knots every revolution (each midpoint weighted by
+/// how tightly the counts around it pin a line) is subtracted first (intervals and angle
+/// alike) and added back at the end: the lines then hold over longer windows, which pins the
+/// sub-count phase where the count rate passes near a simple fraction of the sample rate
+/// (docs/detection.md, "Encoder counts").
 ///
 /// The first and last `h` values lean on one-sided windows: the resonance-residual pipeline
 /// leaves them out of the analysed record.

@@ -173,6 +173,13 @@ pub struct ResidualConfig {
     /// Also map the residual back to the time samples (default true; the Python layer maps
     /// lazily, on first access, with [`crate::signal::order::angle_to_time`]).
     pub map_to_time: bool,
+    /// Return the full-length residual in [`ResidualResult::residual`] (default true). When
+    /// false (and `map_to_time` is false) it is left empty, to be made on demand from
+    /// [`ResidualResult::band_spectrum`] by [`residual_from_band`], and the crest-to-trough is
+    /// found on an exact copy of the residual at every `d`-th grid point (`d` the largest
+    /// divisor of the grid length up to 8 that keeps 32 samples per period of the band's top
+    /// bin): the same trigonometric polynomial, a shorter inverse FFT.
+    pub keep_residual: bool,
 }
 
 /// Most lines of one kind (mesh harmonics, listed machine harmonics) and widest zeroing window
@@ -207,6 +214,7 @@ impl ResidualConfig {
             nominal_speed_hz: None,
             n_sidebands: 3,
             map_to_time: true,
+            keep_residual: true,
         }
     }
 
@@ -382,6 +390,11 @@ pub struct ResidualResult {
     pub angle: Vec<f64>,
     #[serde(skip)]
     pub residual: Vec<f64>,
+    /// The band's bins `band_bins.0..=band_bins.1` of the filtered spectrum, scaled so that the
+    /// unnormalised inverse real FFT of length `n_revs x samples_per_rev` gives
+    /// [`Self::residual`] ([`residual_from_band`]).
+    #[serde(skip)]
+    pub band_spectrum: Vec<Complex64>,
     /// Residual at the time samples covered by the grid, and their times (s, from the first
     /// sample of the input record).
     #[serde(skip)]
@@ -508,6 +521,10 @@ pub struct ResonanceResidual {
     /// the grid-length transforms of the last two grid lengths (a sweep alternating two record
     /// lengths re-plans neither), most recent last
     ffts: Vec<SplitRealFft>,
+    /// without `keep_residual`: the decimated residual's transform, spectrum and samples
+    crest_fft: Option<SplitRealFft>,
+    crest_spec: Vec<Complex64>,
+    crest_x: Vec<f64>,
 }
 
 impl ResonanceResidual {
@@ -526,6 +543,9 @@ impl ResonanceResidual {
             spec: Vec::new(),
             filt: Vec::new(),
             ffts: Vec::new(),
+            crest_fft: None,
+            crest_spec: Vec::new(),
+            crest_x: Vec::new(),
         })
     }
 
@@ -806,9 +826,30 @@ impl ResonanceResidual {
         self.filt[blo..=bhi].iter_mut().for_each(|v| *v *= inv);
         // the band's bins for a finer evaluation of the peak-to-peak (the inverse overwrites them)
         let band_copy = self.filt[blo..=bhi].to_vec();
-        let mut residual = crate::resources::zeroed(m);
-        fft.inverse(&mut self.filt, &mut residual).map_err(|e| invalid("ifft", m as f64, format!("realfft: {e}")))?;
-        let peak_to_peak = band_peak_to_peak(&residual, &band_copy, band_bins, &mut self.planner)?;
+        let full = cfg.keep_residual || cfg.map_to_time;
+        let d = if full { 1 } else { crest_decimation(m, bhi) };
+        let (residual, peak_to_peak) = if d == 1 {
+            let mut residual = crate::resources::zeroed(m);
+            fft.inverse(&mut self.filt, &mut residual)
+                .map_err(|e| invalid("ifft", m as f64, format!("realfft: {e}")))?;
+            let pp = band_peak_to_peak(&residual, &band_copy, band_bins, &mut self.planner)?;
+            (if full { residual } else { Vec::new() }, pp)
+        } else {
+            // the residual at grid points d k: the same bins under an inverse of length m / d
+            // (e^{2 pi i b (d k) / m} = e^{2 pi i b k / (m/d)}, every bin below (m/d)/2)
+            let l = m / d;
+            if self.crest_fft.as_ref().map(SplitRealFft::len) != Some(l) {
+                self.crest_fft = Some(SplitRealFft::new(&mut self.planner, l));
+            }
+            self.crest_spec.clear();
+            self.crest_spec.resize(l / 2 + 1, Complex64::new(0.0, 0.0));
+            self.crest_spec[blo..=bhi].copy_from_slice(&band_copy);
+            self.crest_x.resize(l, 0.0);
+            let f = self.crest_fft.as_mut().expect("planned just above");
+            f.inverse(&mut self.crest_spec, &mut self.crest_x)
+                .map_err(|e| invalid("ifft", l as f64, format!("realfft: {e}")))?;
+            (Vec::new(), band_peak_to_peak(&self.crest_x, &band_copy, band_bins, &mut self.planner)?)
+        };
         let fi = ratio(peak_to_peak);
 
         // Existing indicator and sidebands.
@@ -955,6 +996,7 @@ impl ResonanceResidual {
             theta0: grid.theta0,
             angle: angle_grid,
             residual,
+            band_spectrum: band_copy,
             time,
             residual_time,
             fi,
@@ -1072,6 +1114,44 @@ fn band_pass(spec: &mut [Complex64], (lo, hi): (usize, usize)) {
             *s = Complex64::new(0.0, 0.0);
         }
     }
+}
+
+/// The largest `d <= 8` dividing the grid length `m` whose decimated grid `m / d` keeps
+/// [`PEAK_SAMPLES_PER_PERIOD`] samples per period of the band's top bin `hi` (so that
+/// [`band_peak_to_peak`] reads the crest off its samples as it would off the full grid); 1 if
+/// none does.
+fn crest_decimation(m: usize, hi: usize) -> usize {
+    (2..=8).rev().find(|&d| m.is_multiple_of(d) && m / d >= PEAK_SAMPLES_PER_PERIOD * hi.max(1)).unwrap_or(1)
+}
+
+/// The residual (length `m`, the grid length `n_revs x samples_per_rev`) from the band's bins
+/// `lo..` of the filtered spectrum, as [`ResidualResult::band_spectrum`] holds them: the
+/// unnormalised inverse real FFT, zero outside the band. The same transform as the pipeline's
+/// (its result is [`ResidualResult::residual`] to the bit).
+///
+/// # Errors
+/// `InvalidParameter` if the band does not fit below the grid's Nyquist bin.
+pub fn residual_from_band(band: &[Complex64], lo: usize, m: usize) -> Result<Vec<f64>, SignalError> {
+    let nb = m / 2 + 1;
+    if m < 2 || lo + band.len() > nb {
+        return Err(invalid(
+            "band",
+            (lo + band.len()) as f64,
+            format!("bins below the Nyquist bin {} of a grid of {m}", nb - 1),
+        ));
+    }
+    let mut spec = vec![Complex64::new(0.0, 0.0); nb];
+    spec[lo..lo + band.len()].copy_from_slice(band);
+    spec[0].im = 0.0;
+    if m % 2 == 0 {
+        spec[nb - 1].im = 0.0;
+    }
+    let mut out = crate::resources::zeroed(m);
+    let mut planner = RealFftPlanner::new();
+    SplitRealFft::new(&mut planner, m)
+        .inverse(&mut spec, &mut out)
+        .map_err(|e| invalid("ifft", m as f64, format!("realfft: {e}")))?;
+    Ok(out)
 }
 
 /// Samples per period of a band's highest bin below which [`band_peak_to_peak`] looks for the
@@ -1352,7 +1432,18 @@ fn comb_statistic(
 
 #[cfg(test)]
 mod tests {
-    use super::period_means;
+    use super::{crest_decimation, period_means};
+
+    /// The decimations `fi_without_the_full_residual_is_the_same` (tests/detect.rs) runs
+    /// through, and the detection benchmark's (209 revolutions x 5120, band top at bin 10450).
+    #[test]
+    fn crest_decimation_keeps_32_samples_per_period_of_the_band_top() {
+        assert_eq!(crest_decimation(2800, 1000), 1);
+        assert_eq!(crest_decimation(81920, 1000), 2);
+        assert_eq!(crest_decimation(163840, 1000), 5);
+        assert_eq!(crest_decimation(1_070_080, 10_450), 2);
+        assert_eq!(crest_decimation(1 << 20, 1000), 8);
+    }
 
     /// Against the means written out sample by sample: an angle whose speed swings by 30 %, with
     /// flat runs (an encoder sampled faster than it counts), over 7.4 periods.

@@ -730,9 +730,10 @@ impl Kernel {
         cfg.n_sidebands = det.n_sidebands;
         cfg.zero_width = det.zero_width;
         cfg.map_to_time = false;
-        // an encoder's count staircase is smoothed before resampling, as `resonance_residual`
-        // does with "auto": resampling the raw staircase buries the mesh lines (FI 10-50 on a
-        // healthy testbed at 20 kHz against 1e-6 smoothed)
+        cfg.keep_residual = false; // a sweep keeps the indicators, not the residual
+                                   // an encoder's count staircase is smoothed before resampling, as `resonance_residual`
+                                   // does with "auto": resampling the raw staircase buries the mesh lines (FI 10-50 on a
+                                   // healthy testbed at 20 kHz against 1e-6 smoothed)
         if meas.angle == AngleSignal::Encoder {
             cfg.encoder_counts_per_rev = Some(machine.encoder_ppr);
         }
