@@ -106,13 +106,10 @@ fn band_edges_on_bins_are_stable() {
     }
 }
 
-/// FI is the residual's crest-to-trough as a function of angle, so it does not depend on the
-/// grid it is computed on: lines at orders 40.5-50 (peaks between grid points on every grid)
-/// give the closed-form value on grids of 140 to 8192 samples per revolution, where the
-/// samples alone fall short by up to 6.4 %; a grid whose anti-alias taper would reach the
-/// denominator's mesh harmonics is refused, naming them.
-#[test]
-fn fi_does_not_depend_on_the_grid() {
+/// 20 revolutions at 10 rev/s and 40 kHz: mesh lines at orders 21 and 42 (amplitudes summing
+/// to 0.25) and lines at orders 40.5-50 whose peaks fall between grid points on every grid; with
+/// the closed-form FI of the in-band lines.
+fn crest_record() -> (f64, Vec<f64>, Vec<f64>, f64) {
     let fs = 40_000.0;
     let r = 20;
     let theta = ramp(10.0, fs, r * 4000 + 1);
@@ -121,6 +118,17 @@ fn fi_does_not_depend_on_the_grid() {
     let all: Vec<_> = mesh.iter().chain(&inband).copied().collect();
     let q = tones(&theta, -3.5, &all);
     let want = pp_on_grid(&inband, 0, r) / 0.25;
+    (fs, theta, q, want)
+}
+
+/// FI is the residual's crest-to-trough as a function of angle, so it does not depend on the
+/// grid it is computed on: lines at orders 40.5-50 (peaks between grid points on every grid)
+/// give the closed-form value on grids of 140 to 8192 samples per revolution, where the
+/// samples alone fall short by up to 6.4 %; a grid whose anti-alias taper would reach the
+/// denominator's mesh harmonics is refused, naming them.
+#[test]
+fn fi_does_not_depend_on_the_grid() {
+    let (fs, theta, q, want) = crest_record();
     let mut short_by: f64 = 0.0;
     for p in [140, 160, 256, 333, 512, 1000, 4096, 8192] {
         let mut cfg = ResidualConfig::new(fs, Line::Order(21.0));
@@ -153,14 +161,7 @@ fn fi_does_not_depend_on_the_grid() {
 #[test]
 fn fi_without_the_full_residual_is_the_same() {
     use empt_core::signal::residual::residual_from_band;
-    let fs = 40_000.0;
-    let r = 20;
-    let theta = ramp(10.0, fs, r * 4000 + 1);
-    let mesh = [(21.0, 0.2, 0.0), (42.0, 0.05, 0.4)];
-    let inband = [(40.5, 0.003, 0.3), (44.0, 0.004, 0.1), (49.75, 0.002, 1.1)];
-    let all: Vec<_> = mesh.iter().chain(&inband).copied().collect();
-    let q = tones(&theta, -3.5, &all);
-    let want = pp_on_grid(&inband, 0, r) / 0.25;
+    let (fs, theta, q, want) = crest_record();
     // grid lengths 2800 (no decimation: fewer than 32 samples per period of order 50), 10240,
     // 81920 (every 2nd point), 163840 (every 5th)
     for p in [140, 512, 4096, 8192] {
