@@ -468,3 +468,16 @@ def test_encoder_counts_give_the_indicator_of_the_exact_angle_at_any_resolution_
     # the same at every resolution and phase (measured spread 2 %), still 3e4 below the crack
     assert healthy[:, 0].max() / healthy[:, 0].min() < 1.05, healthy
     assert healthy[:, 1].max() / healthy[:, 1].min() < 1.05, healthy
+
+
+def test_band_residual_is_the_inverse_of_the_band_and_refuses_what_does_not_fit():
+    # Closed form: bins X_1 = 0.5, X_3 = 0.25j of a grid of 16 give cos(2 pi k/16) - 0.5 sin(6 pi k/16)
+    from empt import _empt
+
+    k = np.arange(16)
+    r = _empt.band_residual(np.array([0.5, 0, 0.25j]), 1, 16)
+    np.testing.assert_allclose(r, np.cos(TAU * k / 16) - 0.5 * np.sin(3 * TAU * k / 16), atol=1e-15)
+    with pytest.raises(ValueError, match="band"):
+        _empt.band_residual(np.ones(3, complex), 7, 16)  # bins 7..9 beyond the Nyquist bin 8
+    with pytest.raises(MemoryError):
+        _empt.band_residual(np.ones(3, complex), 0, 1 << 60)

@@ -1130,7 +1130,8 @@ fn crest_decimation(m: usize, hi: usize) -> usize {
 /// (its result is [`ResidualResult::residual`] to the bit).
 ///
 /// # Errors
-/// `InvalidParameter` if the band does not fit below the grid's Nyquist bin.
+/// `InvalidParameter` if the band does not fit below the grid's Nyquist bin, `TooLarge` if the
+/// grid does not fit in memory.
 pub fn residual_from_band(band: &[Complex64], lo: usize, m: usize) -> Result<Vec<f64>, SignalError> {
     let nb = m / 2 + 1;
     if m < 2 || lo + band.len() > nb {
@@ -1140,6 +1141,13 @@ pub fn residual_from_band(band: &[Complex64], lo: usize, m: usize) -> Result<Vec
             format!("bins below the Nyquist bin {} of a grid of {m}", nb - 1),
         ));
     }
+    // the residual, the spectrum and the transform's halves and scratch: about four grid lengths
+    crate::resources::check_memory(
+        &format!("a residual of {m} grid points"),
+        4.0 * crate::resources::f64_bytes(m as f64),
+        "a shorter grid (n_revs x samples_per_rev)",
+    )
+    .map_err(SignalError::TooLarge)?;
     let mut spec = vec![Complex64::new(0.0, 0.0); nb];
     spec[lo..lo + band.len()].copy_from_slice(band);
     spec[0].im = 0.0;
