@@ -481,3 +481,15 @@ def test_band_residual_is_the_inverse_of_the_band_and_refuses_what_does_not_fit(
         _empt.band_residual(np.ones(3, complex), 7, 16)  # bins 7..9 beyond the Nyquist bin 8
     with pytest.raises(MemoryError):
         _empt.band_residual(np.ones(3, complex), 0, 1 << 60)
+
+
+def test_the_residual_made_on_first_access_is_the_inverse_of_the_band_spectrum():
+    # Second method: numpy's irfft of the result's band bins placed on the grid's half spectrum
+    cur, theta, fs, _, _ = make_record(n_revs=20)
+    r = det.resonance_residual(cur, theta, fs, mesh_order=21, period_revs=1)
+    m = r.params["n_revs"] * r.params["samples_per_rev"]
+    lo, hi = r.params["band_bins"]
+    spec = np.zeros(m // 2 + 1, complex)
+    spec[lo:hi + 1] = r.band_spectrum * m  # band_spectrum carries the inverse's 1/m
+    np.testing.assert_allclose(r.residual, np.fft.irfft(spec, n=m), atol=1e-12 * np.abs(r.residual).max())
+    assert r.residual.size == m

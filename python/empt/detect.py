@@ -198,6 +198,12 @@ class ResidualResult:
         return Spectrum(self.orders * self.params["nominal_speed_hz"], self._filtered_amplitude)
 
     @property
+    def band_spectrum(self) -> np.ndarray:
+        """The band's bins ``params["band_bins"]`` of the filtered spectrum (complex), scaled so
+        that the unnormalised inverse real FFT of the grid's length gives :attr:`residual`."""
+        return self._band_spectrum
+
+    @property
     def residual(self) -> np.ndarray:
         """The band-passed residual on the angle grid (:attr:`angle`; computed on first use)."""
         if self._residual is None:
