@@ -238,21 +238,22 @@ fn interval_line(m: &[f64], delta: f64) -> (f64, f64, f64) {
     }
 }
 
-/// The weighted least-squares cubic spline of the points `(x_i, y_i)` (weights `w_i`, `x`
-/// increasing from `x_0`) on uniform knots about `spacing` apart, at the `x_i` (None when an
-/// interval holds no point or the normal equations are not positive definite).
-fn weighted_cubic_spline(x: &[f64], y: &[f64], w: &[f64], spacing: f64) -> Option<Vec<f64>> {
-    let n = x.len();
-    if n < 4 {
+/// The weighted least-squares cubic spline of `y` (samples at `i = 0..n`, weights `w`) on
+/// uniform knots about `spacing` samples apart, at every sample (None if there are fewer than
+/// four samples per knot interval or the normal equations are not positive definite). The
+/// B-spline normal equations are banded (three off-diagonals): Cholesky on the band, O(n).
+fn weighted_cubic_spline(y: &[f64], w: &[f64], spacing: f64) -> Option<Vec<f64>> {
+    let n = y.len();
+    let intervals = (((n.max(1) - 1) as f64 / spacing).ceil() as usize).max(1);
+    let width = (n.max(1) - 1) as f64 / intervals as f64;
+    if width < 4.0 {
         return None;
     }
-    let (x0, x1) = (x[0], x[n - 1]);
-    let intervals = (((x1 - x0) / spacing).ceil() as usize).max(1);
-    let width = (x1 - x0) / intervals as f64;
     let k = intervals + 3;
-    let basis = |xi: f64| -> (usize, [f64; 4]) {
-        let u = (xi - x0) / width;
-        let j = (u.floor().max(0.0) as usize).min(intervals - 1);
+    // the four uniform cubic B-splines nonzero at sample i: coefficients j..j+4
+    let basis = |i: usize| -> (usize, [f64; 4]) {
+        let u = i as f64 / width;
+        let j = (u.floor() as usize).min(intervals - 1);
         let s = u - j as f64;
         let s2 = s * s;
         let s3 = s2 * s;
@@ -267,10 +268,11 @@ fn weighted_cubic_spline(x: &[f64], y: &[f64], w: &[f64], spacing: f64) -> Optio
             ],
         )
     };
+    // band[j][d] = G[j, j - d], d = 0..=3; rhs r
     let mut band = vec![[0.0f64; 4]; k];
     let mut r = vec![0.0; k];
     for i in 0..n {
-        let (j, b) = basis(x[i]);
+        let (j, b) = basis(i);
         for p in 0..4 {
             r[j + p] += w[i] * b[p] * y[i];
             for q in 0..=p {
@@ -280,9 +282,9 @@ fn weighted_cubic_spline(x: &[f64], y: &[f64], w: &[f64], spacing: f64) -> Optio
     }
     let c = band_cholesky_solve(&band, r)?;
     Some(
-        x.iter()
-            .map(|&xi| {
-                let (j, b) = basis(xi);
+        (0..n)
+            .map(|i| {
+                let (j, b) = basis(i);
                 b.iter().zip(&c[j..j + 4]).map(|(b, c)| b * c).sum()
             })
             .collect(),
@@ -318,6 +320,7 @@ fn slack_weights(m: &[f64], h: usize, delta: f64) -> Vec<f64> {
 /// three off-diagonals) by Cholesky on the band (None if `G` is not positive definite).
 fn band_cholesky_solve(band: &[[f64; 4]], r: Vec<f64>) -> Option<Vec<f64>> {
     let k = band.len();
+    // G = L L^T on the band: l[j][d] = L[j, j - d]
     let mut l = vec![[0.0f64; 4]; k];
     for j in 0..k {
         for d in (1..=3usize.min(j)).rev() {
@@ -337,6 +340,7 @@ fn band_cholesky_solve(band: &[[f64; 4]], r: Vec<f64>) -> Option<Vec<f64>> {
         }
         l[j][0] = v.sqrt();
     }
+    // L z = r, then L^T c = z
     let mut c = r;
     for j in 0..k {
         let mut v = c[j];
@@ -414,9 +418,7 @@ pub(crate) fn smooth_encoder(angle: &[f64], counts_per_rev: u32) -> Result<(Vec<
         // such stretches: an error of 0.03 count near 1/4 count per sample (1024 counts, 2.4 %
         // swing), FI 1.014 of the exact angle's.
         let weights = slack_weights(&mid, h_min, delta);
-        let x: Vec<f64> = (0..n).map(|i| i as f64).collect();
-        let fit = weighted_cubic_spline(&x, &mid, &weights, per_rev.max(8.0));
-        if let Some(tr) = fit {
+        if let Some(tr) = weighted_cubic_spline(&mid, &weights, per_rev.max(8.0)) {
             for (m, t) in mid.iter_mut().zip(&tr) {
                 *m -= t;
             }
@@ -1175,8 +1177,7 @@ mod spline_tests {
     use nalgebra::{DMatrix, DVector};
 
     fn lsq_cubic_spline(y: &[f64], spacing: f64) -> Option<Vec<f64>> {
-        let x: Vec<f64> = (0..y.len()).map(|i| i as f64).collect();
-        weighted_cubic_spline(&x, y, &vec![1.0; y.len()], spacing)
+        weighted_cubic_spline(y, &vec![1.0; y.len()], spacing)
     }
 
     /// The uniform cubic B-spline basis of `weighted_cubic_spline` at `x = 0..n`, as a dense
@@ -1227,8 +1228,7 @@ mod spline_tests {
         assert!(worst < 1e-11, "{worst:e}");
         // weighted: the dense weighted least-squares solution (rows scaled by sqrt(w))
         let w: Vec<f64> = (0..n).map(|i| if (i / 400) % 3 == 1 { 1e-3 } else { 1.0 + (i % 5) as f64 }).collect();
-        let x: Vec<f64> = (0..n).map(|i| i as f64).collect();
-        let fit = weighted_cubic_spline(&x, &y, &w, 250.0).unwrap();
+        let fit = weighted_cubic_spline(&y, &w, 250.0).unwrap();
         let sw = DVector::from_iterator(n, w.iter().map(|v| v.sqrt()));
         let aw = DMatrix::from_fn(n, a.ncols(), |i, j| a[(i, j)] * sw[i]);
         let yw = DVector::from_iterator(n, y.iter().zip(sw.iter()).map(|(y, s)| y * s));
