@@ -1,7 +1,7 @@
 """Benchmark (not a test): the exponential method against the explicit methods on the other
 benchmark models, side by side in one run.
 
-- the chains of ``benches.peers.chain_model`` (2, 4 and 8 planetary stages, 50 kHz
+- the chains of ``benches.peers.chain_model`` (2, 4, 8 and 16 planetary stages, 50 kHz
   ``generator.i_abc``, rtol 1e-3): the cost of a long run (ms per simulated second, from runs of
   0.5 s and 1.5 s) and the bases the exponential method makes;
 - the gear-rattle rig (backlash, pulsating engine torque; 0.5 s at 20 kHz): wall time and steps.
@@ -36,7 +36,7 @@ def best(m, duration, fs, method, rtol, channels, repeat):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--pairs", type=int, nargs="+", default=[1, 2, 4])
+    ap.add_argument("--pairs", type=int, nargs="+", default=[1, 2, 4, 8])
     a = ap.parse_args()
     print("| chain | tsit5 ms per simulated s | exponential ms per simulated s | exponential bases | exponential 0.5 s run (ms) |")
     print("|---|---|---|---|---|")

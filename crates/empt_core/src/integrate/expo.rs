@@ -434,6 +434,20 @@ pub(super) struct Expo {
     rejected: u64,
     decompositions: u64,
     changes: u64,
+    /// the modal remainder at the start of the last accepted step and that step's length, on
+    /// the basis `g_prev_basis` (for the second-order error estimate: [`Expo::curvature_error`])
+    g_prev: Vec<f64>,
+    h_prev: f64,
+    g_prev_basis: Option<Rc<Decomp>>,
+    /// the modal error estimate of the trial step (scratch)
+    e_w: Vec<f64>,
+    /// `f` and the modal remainder at the trial step's end, computed with the curvature
+    /// estimate (`end_ready`): the next step's start when the step is accepted on this basis
+    f_new: Vec<f64>,
+    g_new: Vec<f64>,
+    end_ready: bool,
+    /// `w0`, `g0` and `f0` are those of the present step's start
+    start_ready: bool,
 }
 
 /// A square matrix kept row-major (for its rows) and, for its products on CPUs with AVX2 and
@@ -894,6 +908,14 @@ impl Expo {
             rejected: 0,
             decompositions: 0,
             changes: 0,
+            g_prev: vec![0.0; n],
+            h_prev: 0.0,
+            g_prev_basis: None,
+            e_w: vec![0.0; n],
+            f_new: vec![0.0; n],
+            g_new: vec![0.0; n],
+            end_ready: false,
+            start_ready: false,
         }
     }
 
@@ -1016,12 +1038,16 @@ impl Expo {
     fn try_modal(&mut self, dy: &mut Dynamics, t: f64, y: &[f64], h: f64, limited: bool) -> bool {
         let d = self.cur.clone().expect("a modal step has a basis");
         let n = self.n;
-        if !self.f0_valid {
-            dy.rhs(t, y, &mut self.f0);
-            self.f0_valid = true;
+        self.end_ready = false;
+        if !self.start_ready {
+            if !self.f0_valid {
+                dy.rhs(t, y, &mut self.f0);
+                self.f0_valid = true;
+            }
+            d.pinv.mul(y, &mut self.w0);
+            d.remainder(&self.f0, &self.w0, &mut self.g0);
+            self.start_ready = true;
         }
-        d.pinv.mul(y, &mut self.w0);
-        d.remainder(&self.f0, &self.w0, &mut self.g0);
         // predictor (exponential Euler) and its end coefficients
         let mut ends = std::mem::take(&mut self.ends);
         ends.clear();
@@ -1058,9 +1084,13 @@ impl Expo {
         for i in 0..n {
             self.ynew[i] += y[i];
         }
+        // the error of the step itself where the remainder's curvature is known (the last step
+        // was on this basis), else the exponential Euler estimate
+        let second = self.curvature_error(dy, &d, t, h);
         for i in 0..n {
             let sc = self.rtol * (self.rel[i] * y[i].abs().max(self.ynew[i].abs()) + self.abs[i]);
-            self.tmp[i] = (self.ynew[i] - self.ya[i]) / sc;
+            let e = if second { self.tmp[i] } else { self.ynew[i] - self.ya[i] };
+            self.tmp[i] = e / sc;
         }
         let err = (lane_sum(&self.tmp, |v| v * v) / n as f64).sqrt();
         self.h_used = h;
@@ -1071,9 +1101,10 @@ impl Expo {
             self.last_rejected = true;
             return false;
         }
-        // the estimate is of the first-order method: exponent 1/2
+        // the exponential Euler estimate is of a first-order method (exponent 1/2), the
+        // curvature estimate of the step's own, second-order, error (exponent 1/3)
         let e = err.max(1e-10);
-        let fac = (0.9 * e.powf(-0.5)).clamp(0.2, 5.0);
+        let fac = (0.9 * e.powf(if second { -1.0 / 3.0 } else { -0.5 })).clamp(0.2, 5.0);
         if err <= 1.0 {
             if !limited || fac < 1.0 {
                 let fac = if self.last_rejected { fac.min(1.0) } else { fac };
@@ -1087,6 +1118,56 @@ impl Expo {
             self.h = h * fac.min(1.0);
             false
         }
+    }
+
+    /// The local error of the trial step from `t` of length `h` on the basis `d`, into `tmp`
+    /// (physical coordinates); `false` (nothing written) where the last accepted step was not
+    /// on this basis.
+    ///
+    /// ETD2RK takes the remainder as linear in time over the step, through its value at the
+    /// start and at the exponential Euler predictor `a`. Its local error has two parts:
+    /// - the linear interpolant's, `F''/2 s (s - h)`, through the modal kernel:
+    ///   `int_0^h e^{lam (h - s)} s (s - h) ds = h^3 (2 phi3 - phi2)(lam h)` (`-h^3 / 6` at
+    ///   `lam = 0`; of order `h^2 / |lam|` for a fast mode, which filters the remainder).
+    ///   `F''` per mode is the change of the remainder's slope from the last step (its two
+    ///   starts) to this one (its start and its end), over the distance of their midpoints;
+    /// - the predictor's, `h phi2 (F(a) - F(y(h)))`, with `F(y(h))` taken at the step's end.
+    ///
+    /// The remainder at the end is the next step's start (kept in `f_new`, `g_new`), so on a
+    /// run of accepted steps on one basis the estimate costs no right-hand side. Where the
+    /// remainder is linear in time and state (constant forcing, a linear model) the estimate
+    /// is zero, as the step's error is.
+    fn curvature_error(&mut self, dy: &mut Dynamics, d: &Rc<Decomp>, t: f64, h: f64) -> bool {
+        if !self.g_prev_basis.as_ref().is_some_and(|b| Rc::ptr_eq(b, d)) || self.h_prev <= 0.0 {
+            return false;
+        }
+        dy.rhs(t + h, &self.ynew, &mut self.f_new);
+        d.remainder(&self.f_new, &self.w1, &mut self.g_new);
+        self.end_ready = true;
+        let hp = self.h_prev;
+        let c = 1.0 / (h + hp);
+        let (h2, inv_h) = (h * h, 1.0 / h);
+        for (k, s) in d.slots.iter().enumerate() {
+            let g0 = d.get(s, &self.g0);
+            let g_end = d.get(s, &self.g_new);
+            let ga = g0 + d.get(s, &self.dg);
+            let slope = (g_end - g0) * inv_h;
+            let slope_prev = (g0 - d.get(s, &self.g_prev)) / hp;
+            // F'' / 2
+            let half_f2 = (slope - slope_prev) * c;
+            let p2 = self.ends[k];
+            let z = s.lam * h;
+            // h^3 phi3(z): its series where (p2 - h^2 / 2) / lam cancels
+            let p3 = if s.lam_abs * h < 0.05 {
+                (((z / 720.0 + 1.0 / 120.0) * z + 1.0 / 24.0) * z + 1.0 / 6.0) * (h2 * h)
+            } else {
+                (p2 - 0.5 * h2) * s.inv
+            };
+            let q = p3 * 2.0 - p2 * h;
+            Decomp::set(s, q * half_f2 + p2 * inv_h * (ga - g_end), &mut self.e_w);
+        }
+        d.p.mul(&self.e_w, &mut self.tmp);
+        true
     }
 
     /// [`Stepper::sample_grid`] of `R` recorded states on the basis `d`: an on-grid sample is
@@ -1330,8 +1411,23 @@ impl Stepper for Expo {
     }
     fn accept(&mut self) {
         if self.modal() {
-            self.f0_valid = false;
+            self.g_prev.copy_from_slice(&self.g0);
+            self.h_prev = self.h_used;
+            self.g_prev_basis = self.cur.clone();
+            if self.end_ready {
+                // the step's end is the next one's start (a reset forgets it)
+                std::mem::swap(&mut self.f0, &mut self.f_new);
+                std::mem::swap(&mut self.g0, &mut self.g_new);
+                self.w0.copy_from_slice(&self.w1);
+                self.f0_valid = true;
+                self.start_ready = true;
+            } else {
+                self.f0_valid = false;
+                self.start_ready = false;
+            }
+            self.end_ready = false;
         } else {
+            self.start_ready = false;
             self.rk.accept();
             if self.short {
                 // the next step is the basis's again, from its own step size
@@ -1342,6 +1438,9 @@ impl Stepper for Expo {
     }
     fn reset(&mut self, dy: &mut Dynamics, t: f64, y: &[f64]) {
         self.f0_valid = false;
+        self.start_ready = false;
+        self.end_ready = false;
+        self.g_prev_basis = None;
         // (a short step that ended at an event keeps the basis's step size)
         let was_modal = self.modal() || self.short;
         self.short = false;
