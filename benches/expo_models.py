@@ -4,9 +4,10 @@ benchmark models, side by side in one run.
 - the chains of ``benches.peers.chain_model`` (2, 4, 8 and 16 planetary stages, 50 kHz
   ``generator.i_abc``, rtol 1e-3): the cost of a long run (ms per simulated second, from runs of
   0.5 s and 1.5 s) and the bases the exponential method makes;
-- the gear-rattle rig (backlash, pulsating engine torque; 0.5 s at 20 kHz): wall time and steps.
+- the gear-rattle rig (backlash, pulsating engine torque; 0.5 s at 20 kHz): wall time, steps and
+  the error against DOPRI5 at rtol 1e-11, so the two methods compare at equal error.
 
-Run: python benches/expo_models.py [--repeat 3] [--pairs 1 2 4]
+Run: python benches/expo_models.py [--repeat 3] [--pairs 1 2 4 8]
 """
 from __future__ import annotations
 
@@ -50,13 +51,23 @@ def main():
         print(f"| {2 * pairs} stages | {cost['tsit5'][0]:.1f} | {cost['exponential'][0]:.1f} | "
               f"{cost['exponential'][2]} | {cost['exponential'][1]:.0f} |", flush=True)
     print()
-    print("| rattle rig, 0.5 s at 20 kHz | wall (s) | steps |")
-    print("|---|---|---|")
+    # the rattle rig at equal error: each method's error against DOPRI5 at rtol 1e-11 (the
+    # wheel speed's and the mesh force's largest deviation over their peak-to-peak)
     rig = rattle_rig()
+    names = ["gears.wheel.speed", "gears.mesh.force"]
+    ref = empt.simulate(rig, 0.5, 20_000.0, method="dopri5", rtol=1e-11, channels=names, settle=0.0)
+
+    def err(res, name):
+        r = ref[name]
+        return float(np.max(np.abs(res[name] - r)) / np.ptp(r))
+
+    print("| rattle rig, 0.5 s at 20 kHz | wall (ms) | steps | wheel-speed error | mesh-force error |")
+    print("|---|---|---|---|---|")
     for method in ("dopri5", "exponential"):
-        for rtol in (1e-3, 1e-6):
-            t, r = best(rig, 0.5, 20_000.0, method, rtol, None, a.repeat)
-            print(f"| {method} rtol {rtol:g} | {t:.3f} | {r.stats['steps']} |", flush=True)
+        for rtol in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7):
+            t, r = best(rig, 0.5, 20_000.0, method, rtol, names, a.repeat)
+            print(f"| {method} rtol {rtol:g} | {t * 1e3:.1f} | {r.stats['steps']} | {err(r, names[0]):.1e} | "
+                  f"{err(r, names[1]):.1e} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -94,7 +94,9 @@ def simulate(
     channels : list of str, optional
         Output channels (``model.summary()["channels"]`` lists them); default the core's set.
     rtol : float, optional
-        Relative tolerance of the adaptive method.
+        Relative tolerance of the adaptive method: a bound on each step's local error, so the
+        error of the record can be larger (for ``"exponential"`` on a run-up, about 20x at
+        rtol 1e-6; ``docs/benchmarks.md``).
     progress : bool or callable, optional
         ``True`` draws a text progress bar on stderr; a callable gets the completed fraction
         (raise ``KeyboardInterrupt`` in it to cancel).

@@ -15,7 +15,9 @@
 //!   y_{n+1} = a + h phi2(hJ) (F(t_n + h, a) - F(t_n, y_n))            ETD2RK, order 2
 //! ```
 //!
-//! with `y_{n+1} - a` as the error estimate. The dense output is the same formula at any `tau`
+//! The error estimate is the step's own local error where the last step was on the same basis
+//! (the remainder's curvature through the modal kernel, and the predictor's part:
+//! [`Expo::curvature_error`]), else `y_{n+1} - a`, the first-order method's. The dense output is the same formula at any `tau`
 //! in `[0, h]` with the remainder linear in time between its two samples: exact, like the step
 //! itself, for a linear model with constant forcing. A sample costs a few complex multiplies per
 //! mode (the exponentials follow the output grid by one multiply each) and one row of `P` per
