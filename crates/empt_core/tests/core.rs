@@ -453,3 +453,56 @@ fn assembled_forces_match_element_stiffness_matrix() {
         }
     }
 }
+
+/// The next switch time is searched earliest first: a switch whose earliest time (the scan's
+/// lower bound on its crossing) is past the least prediction found is not evaluated. Along a
+/// run of the cracked testbed, at states the mode setting saw and at states it did not, the
+/// search gives the least prediction over every active switch (each switch's angle and rate,
+/// its distance to the next breakpoint along the rate, computed here from the breakpoints).
+#[test]
+fn the_pruned_next_switch_search_gives_the_least_prediction_over_every_switch() {
+    use empt_core::dynamics::Dynamics;
+    use empt_core::integrate::Session;
+    let sys = common::build(&common::testbed_json(600.0, 12.1, Some(common::annulus_crack())));
+    let opts = SimOptions { duration: 0.05, fs: 1000.0, settle: 0.0, ..Default::default() };
+    let mut session = Session::new(sys.clone(), &opts).unwrap();
+    let mut dy = Dynamics::new(&sys);
+    let least = |dy: &Dynamics, t: f64, y: &[f64]| -> f64 {
+        let mut best = f64::INFINITY;
+        for (s, sw) in sys.switches.iter().enumerate().filter(|(_, sw)| sw.active) {
+            let (a, r) = dy.switch_angle(s, t, y);
+            if r == 0.0 {
+                continue;
+            }
+            let x = a.rem_euclid(2.0 * PI);
+            let d = sw
+                .breakpoints
+                .iter()
+                .map(|&b| (if r > 0.0 { b - x } else { x - b }).rem_euclid(2.0 * PI))
+                .filter(|&d| d > 1e-6)
+                .fold(f64::INFINITY, f64::min);
+            best = best.min(t + d / r.abs());
+        }
+        best
+    };
+    let (mut t0, mut y0) = (session.time(), session.state().to_vec());
+    dy.set_modes(t0, &y0);
+    let mut pruned = 0;
+    for k in 1..=400 {
+        let t1 = k as f64 * 1e-4;
+        session.advance_to(t1).unwrap();
+        let y1 = session.state().to_vec();
+        dy.check_step(t0, &y0, t1, &y1);
+        dy.set_modes(t1, &y1);
+        // (a state the mode setting did not see: the search itself)
+        let mut y2 = y1.clone();
+        y2[0] *= 1.0 + 1e-15;
+        for y in [&y1, &y2] {
+            let (got, want) = (dy.next_switch_time(t1, y), least(&dy, t1, y));
+            assert!((got - want).abs() <= 1e-9 * (want - t1), "t = {t1}: {got} against {want}");
+        }
+        pruned += sys.switches.iter().enumerate().filter(|(s, sw)| sw.active && dy.earliest(*s) > t1).count();
+        (t0, y0) = (t1, y1);
+    }
+    assert!(pruned > 400, "the scan left earliest times ahead of the states: {pruned}");
+}

@@ -20,6 +20,27 @@ fn state_key(y: &[f64]) -> u64 {
     y.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, v| (h ^ v.to_bits()).wrapping_mul(0x100_0000_01b3))
 }
 
+/// A switch by its earliest time, ordered so that `BinaryHeap` pops the least first.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Earliest(f64, usize);
+
+impl PartialEq for Earliest {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == std::cmp::Ordering::Equal
+    }
+}
+impl Eq for Earliest {}
+impl PartialOrd for Earliest {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Earliest {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        other.0.total_cmp(&self.0).then(other.1.cmp(&self.1))
+    }
+}
+
 /// The switch angles, rates and next boundaries computed at one state (time and fingerprint),
 /// each entry NaN until asked for: the scan of a step's end, the mode setting there and the
 /// scan of the next step's start read the same state, and compute each once.
@@ -176,14 +197,15 @@ impl Dynamics<'_> {
         }
         if skipped < next {
             // one passed over may still be the next
+            let mut cand = std::mem::take(&mut self.candidates);
+            cand.clear();
             for s in 0..self.sys.switches.len() {
                 if self.sys.switches[s].active && self.t_near[s] > t && self.t_near[s] < next {
-                    let (a, r) = self.angle_in(slot, s, t, phi, w, y);
-                    if r != 0.0 {
-                        next = next.min(t + self.boundary_in(slot, s, a, r).0 / r.abs());
-                    }
+                    cand.push(Earliest(self.t_near[s], s));
                 }
             }
+            next = self.earliest_prediction(slot, t, phi, w, y, &mut cand, next);
+            self.candidates = cand;
         }
         for e in 0..self.sys.elements.len() {
             let b = self.sys.elements[e].half_backlash;
@@ -214,6 +236,13 @@ impl Dynamics<'_> {
         changed
     }
 
+    /// The earliest time switch `s` may reach its next boundary, as the last scan bounded it
+    /// (NaN: not known).
+    #[must_use]
+    pub fn earliest(&self, s: usize) -> f64 {
+        self.t_near[s]
+    }
+
     /// When the next switch boundary is reached at the present rates (`t + distance / rate`,
     /// the least over the active switches; infinite without one): a stepper whose steps are not
     /// bounded by the modes' frequencies ends a step just past it, so that the step passes one
@@ -229,8 +258,16 @@ impl Dynamics<'_> {
         let (phi, w, _) = self.sys.profile.state(t);
         let slot = self.angle_slot(t, key);
         let mut best = f64::INFINITY;
+        // a switch short of its boundary until `t_near` is searched only if that is before the
+        // least prediction found (as in `set_modes`)
+        let mut cand = std::mem::take(&mut self.candidates);
+        cand.clear();
         for s in 0..self.sys.switches.len() {
             if !self.sys.switches[s].active {
+                continue;
+            }
+            if self.t_near[s] > t {
+                cand.push(Earliest(self.t_near[s], s));
                 continue;
             }
             let (a, r) = self.angle_in(slot, s, t, phi, w, y);
@@ -240,7 +277,41 @@ impl Dynamics<'_> {
             let (dist, _) = self.boundary_in(slot, s, a, r);
             best = best.min(t + dist / r.abs());
         }
+        best = self.earliest_prediction(slot, t, phi, w, y, &mut cand, best);
+        self.candidates = cand;
         best
+    }
+
+    /// The least of `next` and the predicted boundary times (at the present rates) of the
+    /// switches `cand` (each with its earliest time `t_near`), searched earliest first until the
+    /// earliest left is not before the least found: a switch cannot reach its boundary before
+    /// its earliest time, so those left cannot be the next. Empties `cand` only as far as it
+    /// searched.
+    #[allow(clippy::too_many_arguments)]
+    fn earliest_prediction(
+        &mut self,
+        slot: usize,
+        t: f64,
+        phi: f64,
+        w: f64,
+        y: &[f64],
+        cand: &mut Vec<Earliest>,
+        mut next: f64,
+    ) -> f64 {
+        // a min-heap on the earliest times (built in linear time; few are popped)
+        let mut heap = std::collections::BinaryHeap::from(std::mem::take(cand));
+        while let Some(&Earliest(tn, s)) = heap.peek() {
+            if !(tn < next) {
+                break;
+            }
+            heap.pop();
+            let (a, r) = self.angle_in(slot, s, t, phi, w, y);
+            if r != 0.0 {
+                next = next.min(t + self.boundary_in(slot, s, a, r).0 / r.abs());
+            }
+        }
+        *cand = heap.into_vec();
+        next
     }
 
     /// Distance (along the motion) from a switch angle to its next boundary, and that boundary's

@@ -350,8 +350,12 @@ impl Dynamics<'_> {
 
     /// Refresh the stiffness of the smooth-law elements at the state (t, y).
     pub fn refresh_smooth(&mut self, t: f64, y: &[f64]) {
+        if self.smooth.is_empty() {
+            return;
+        }
         let (phi, w, _) = self.sys.profile.state(t);
-        for e in 0..self.sys.elements.len() {
+        for i in 0..self.smooth.len() {
+            let e = self.smooth[i];
             if let Some(k) = self.smooth_stiffness(e, t, phi, w, y) {
                 self.kel[e] = k;
             }

@@ -105,6 +105,10 @@ pub struct Dynamics<'a> {
     dense: Option<DenseForce>,
     /// elements with a transmission error or backlash: evaluated one by one
     general: Vec<usize>,
+    /// the elements with a smooth stiffness law (refreshed from the state at each event)
+    smooth: Vec<usize>,
+    /// the switches whose next-boundary time a search has to compute (scratch)
+    candidates: Vec<events::Earliest>,
     /// 1 / inertia of every free DOF
     inv_inertia: Vec<f64>,
     pub n_rhs: u64,
@@ -166,6 +170,10 @@ impl<'a> Dynamics<'a> {
             changed_switches: vec![],
             dense: None,
             general: vec![],
+            smooth: (0..sys.elements.len())
+                .filter(|&i| matches!(sys.elements[i].law, crate::system::StiffnessLaw::Smooth { .. }))
+                .collect(),
+            candidates: vec![],
             inv_inertia: sys.dofs.iter().take(sys.n_free).map(|d| 1.0 / d.inertia).collect(),
             n_rhs: 0,
         };
