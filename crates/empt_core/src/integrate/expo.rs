@@ -17,12 +17,13 @@
 //!
 //! The error estimate is the step's own local error where the last step was on the same basis
 //! (the remainder's curvature through the modal kernel, and the predictor's part:
-//! [`Expo::curvature_error`]), else `y_{n+1} - a`, the first-order method's. The dense output is the same formula at any `tau`
-//! in `[0, h]` with the remainder linear in time between its two samples: exact, like the step
-//! itself, for a linear model with constant forcing. A sample costs a few complex multiplies per
-//! mode (the exponentials follow the output grid by one multiply each) and one row of `P` per
-//! recorded state, whatever the frequencies in the model; the step is bounded by the events and
-//! the remainder's smoothness, not by the kHz modes an explicit method must resolve.
+//! [`Expo::curvature_error`]), else `y_{n+1} - a`, the first-order method's. The dense output
+//! is the same formula at any `tau` in `[0, h]` with the remainder linear in time between its
+//! two samples: exact, like the step itself, for a linear model with constant forcing. A sample
+//! costs a few complex multiplies per mode (the exponentials follow the output grid by one
+//! multiply each) and one row of `P` per recorded state, whatever the frequencies in the model;
+//! the step is bounded by the events and the remainder's smoothness, not by the kHz modes an
+//! explicit method must resolve.
 //!
 //! Each combination's decomposition is cached (at most [`CACHE_MAX`]). One that cannot be
 //! trusted (a defective or ill-conditioned eigenbasis: a free gear inside its backlash gap
