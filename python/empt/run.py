@@ -95,7 +95,7 @@ def simulate(
         Output channels (``model.summary()["channels"]`` lists them); default the core's set.
     rtol : float, optional
         Relative tolerance of the adaptive method: a bound on each step's local error, so the
-        error of the record can be larger (for ``"exponential"`` on a run-up, about 20x at
+        error of the record can be larger (for ``"exponential"`` on a run-up, about 4x at
         rtol 1e-6; ``docs/benchmarks.md``).
     progress : bool or callable, optional
         ``True`` draws a text progress bar on stderr; a callable gets the completed fraction

@@ -103,15 +103,16 @@ fn agrees_with_dopri5_on_a_run_up() {
     let sys = common::build(&v);
     let names = ["stage2.ring_planet1.force", "generator.i_abc"];
     let reference = run(&sys, Method::Dopri5, 0.25, 20000.0, 1e-10, &names);
-    // the error control bounds each step's local error by rtol, so the global error is larger
-    // (about 20x at 1e-6 here): converging to the reference as rtol goes from 1e-6 to 1e-8
-    let expo6 = run(&sys, Method::Exponential, 0.25, 20000.0, 1e-6, &names);
-    let expo = run(&sys, Method::Exponential, 0.25, 20000.0, 1e-8, &names);
+    let expo = run(&sys, Method::Exponential, 0.25, 20000.0, 1e-6, &names);
+    // and converging to it: rtol 1e-8 is 5x closer at least
+    let expo8 = run(&sys, Method::Exponential, 0.25, 20000.0, 1e-8, &names);
     for name in names {
         let e = rel_err(ch(&expo, name), ch(&reference, name));
+        let e8 = rel_err(ch(&expo8, name), ch(&reference, name));
+        // (printed with --nocapture: the numbers docs/benchmarks.md gives)
+        eprintln!("run-up, {name}: {e:.2e} of its peak-to-peak at rtol 1e-6, {e8:.2e} at 1e-8");
         assert!(e < 1e-5, "{name}: {e:.2e} of its peak-to-peak");
-        let e6 = rel_err(ch(&expo6, name), ch(&reference, name));
-        assert!(e < e6 / 5.0, "{name}: {e6:.2e} at rtol 1e-6, {e:.2e} at 1e-8");
+        assert!(e8 < e / 5.0, "{name}: {e:.2e} at rtol 1e-6, {e8:.2e} at 1e-8");
     }
 }
 

@@ -81,6 +81,13 @@ const SHORT_BELOW: f64 = 0.1;
 const RHO_MARGIN: f64 = 1.25;
 /// `|lambda tau|` below which a mode's phi functions are summed as series.
 const SERIES_BELOW: f64 = 0.1;
+/// The weight of the curvature estimate ([`Expo::curvature_error`]) against `rtol`. It bounds
+/// a step's own local error, so a record's error grows as `rtol^(2/3)` and exceeds `rtol` at
+/// tight tolerances (with weight 1: 36x rtol on the run-up of `tests/expo.rs` at 1e-6); taken
+/// 20x, a record at a given `rtol` is about as accurate as DOPRI5's (the rattle rig,
+/// `benches/expo_models.py`; 4x rtol on the run-up at 1e-6). The work for a given error does
+/// not depend on it.
+const CURVATURE_WEIGHT: f64 = 20.0;
 
 /// One modal coordinate: a real eigenvalue (column `col` of `P`) or a conjugate pair (columns
 /// `col`, `col + 1` = real and imaginary part of the eigenvector of `lam`, `Im lam > 0`; the
@@ -1092,7 +1099,7 @@ impl Expo {
         let second = self.curvature_error(dy, &d, t, h);
         for i in 0..n {
             let sc = self.rtol * (self.rel[i] * y[i].abs().max(self.ynew[i].abs()) + self.abs[i]);
-            let e = if second { self.tmp[i] } else { self.ynew[i] - self.ya[i] };
+            let e = if second { CURVATURE_WEIGHT * self.tmp[i] } else { self.ynew[i] - self.ya[i] };
             self.tmp[i] = e / sc;
         }
         let err = (lane_sum(&self.tmp, |v| v * v) / n as f64).sqrt();
