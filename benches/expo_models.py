@@ -7,7 +7,10 @@ benchmark models, side by side in one run.
 - the gear-rattle rig (backlash, pulsating engine torque; 0.5 s at 20 kHz): wall time, steps and
   the error against DOPRI5 at rtol 1e-11, so the two methods compare at equal error.
 
-Run: python benches/expo_models.py [--repeat 3] [--pairs 1 2 4 8]
+Prints both tables and draws them into docs/figures/expo_models.png (cost per simulated second
+against the DOFs; wall time against the wheel-speed error).
+
+Run: python benches/expo_models.py [--repeat 3] [--pairs 1 2 4 8] [--no-plot]
 """
 from __future__ import annotations
 
@@ -38,7 +41,9 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--pairs", type=int, nargs="+", default=[1, 2, 4, 8])
+    ap.add_argument("--no-plot", action="store_true")
     a = ap.parse_args()
+    chains, rattle = [], []
     print("| chain | tsit5 ms per simulated s | exponential ms per simulated s | exponential bases | exponential 0.5 s run (ms) |")
     print("|---|---|---|---|---|")
     for pairs in a.pairs:
@@ -48,6 +53,7 @@ def main():
             t1, _ = best(m, 0.5, 50_000.0, method, 1e-3, ["generator.i_abc"], a.repeat)
             t2, r2 = best(m, 1.5, 50_000.0, method, 1e-3, ["generator.i_abc"], a.repeat)
             cost[method] = ((t2 - t1) * 1e3, t1 * 1e3, r2.stats.get("jacobians", 0))
+        chains.append((len(m.summary()["dofs"]), cost["tsit5"][0], cost["exponential"][0]))
         print(f"| {2 * pairs} stages | {cost['tsit5'][0]:.1f} | {cost['exponential'][0]:.1f} | "
               f"{cost['exponential'][2]} | {cost['exponential'][1]:.0f} |", flush=True)
     print()
@@ -66,8 +72,47 @@ def main():
     for method in ("dopri5", "exponential"):
         for rtol in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7):
             t, r = best(rig, 0.5, 20_000.0, method, rtol, names, a.repeat)
+            rattle.append((method, rtol, t * 1e3, err(r, names[0])))
             print(f"| {method} rtol {rtol:g} | {t * 1e3:.1f} | {r.stats['steps']} | {err(r, names[0]):.1e} | "
                   f"{err(r, names[1]):.1e} |", flush=True)
+    if not a.no_plot:
+        plot(chains, rattle, Path(__file__).resolve().parent.parent / "docs" / "figures" / "expo_models.png")
+
+
+def plot(chains, rattle, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4.2))
+    if chains:
+        d = [c[0] for c in chains]
+        ax1.loglog(d, [c[1] for c in chains], "s--", label="tsit5")
+        ax1.loglog(d, [c[2] for c in chains], "o-", lw=2, label="exponential")
+        ax1.set_xticks(d, [str(x) for x in d])
+        ax1.minorticks_off()
+        ax1.set_xlabel("DOFs of the chain (2, 4, 8, 16 planetary stages)")
+        ax1.set_ylabel("ms per simulated second (50 kHz i_abc, rtol 1e-3)")
+        ax1.set_title("Chains of planetary stages: cost against size", fontsize=9)
+        ax1.grid(True, which="both", alpha=0.3)
+        ax1.legend(fontsize=8)
+    for method, style in (("dopri5", "s--"), ("exponential", "o-")):
+        rr = [r for r in rattle if r[0] == method]
+        ax2.loglog([r[3] for r in rr], [r[2] for r in rr], style, lw=2 if method == "exponential" else 1, label=method)
+        for r in rr:
+            ax2.annotate(f"{r[1]:.0e}", (r[3], r[2]), textcoords="offset points",
+                         xytext=(4, 4) if method == "exponential" else (4, -11), fontsize=7)
+    ax2.set_xlabel("wheel-speed error: max deviation / peak-to-peak")
+    ax2.set_ylabel("wall time for 0.5 s at 20 kHz (ms)")
+    ax2.set_title("Gear-rattle rig: work-precision (labels: rtol)", fontsize=9)
+    ax2.grid(True, which="both", alpha=0.3)
+    ax2.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    print(f"figure: {path}")
 
 
 if __name__ == "__main__":
