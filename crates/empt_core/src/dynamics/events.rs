@@ -301,7 +301,7 @@ impl Dynamics<'_> {
         // a min-heap on the earliest times (built in linear time; few are popped)
         let mut heap = std::collections::BinaryHeap::from(std::mem::take(cand));
         while let Some(&Earliest(tn, s)) = heap.peek() {
-            if !(tn < next) {
+            if tn >= next {
                 break;
             }
             heap.pop();
