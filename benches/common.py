@@ -89,3 +89,13 @@ def save(name, payload):
     RESULTS.mkdir(exist_ok=True)
     payload = dict(payload, machine=machine())
     (RESULTS / f"{name}.json").write_text(json.dumps(payload, indent=1, default=float))
+
+
+def save_figure(fig, path):
+    """Lay out, write (at 90 dpi, making the folder) and close a matplotlib figure."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)

@@ -24,6 +24,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import empt  # noqa: E402
+from benches.common import save_figure  # noqa: E402
 from benches.peers import chain_model  # noqa: E402
 from empt.rattle import rattle_rig  # noqa: E402
 
@@ -108,10 +109,7 @@ def plot(chains, rattle, path):
     ax2.set_title("Gear-rattle rig: work-precision (labels: rtol)", fontsize=9)
     ax2.grid(True, which="both", alpha=0.3)
     ax2.legend(fontsize=8)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save_figure(fig, path)
     print(f"figure: {path}")
 
 

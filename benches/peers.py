@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import CHANNELS, CURRENT, FORCE, FS, errors, machine, model, reference, run_empt, save
+from .common import CHANNELS, CURRENT, FORCE, FS, errors, machine, model, reference, run_empt, save, save_figure
 from .numpy_testbed import NumpyTestbed, error_scales
 
 FIG = Path(__file__).resolve().parent.parent / "docs" / "figures"
@@ -381,10 +381,7 @@ def plot(rows, path):
     ax.set_title("Faulty testbed, condition I: work-precision\n" + machine()[:90], fontsize=8)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 # ---------------------------------------------------------------- growth and memory
@@ -517,9 +514,7 @@ def plot_growth(g, path):
     for ax in (a, b, c):
         ax.grid(True, which="both", alpha=0.3)
     fig.suptitle("empt dopri5 rtol 1e-6, 50 kHz output: " + machine()[:70], fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 # ---------------------------------------------------------------- summary and tables
