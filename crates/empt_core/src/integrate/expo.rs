@@ -427,7 +427,6 @@ pub(super) struct Expo {
     ya: Vec<f64>,
     ynew: Vec<f64>,
     f0: Vec<f64>,
-    f0_valid: bool,
     fa: Vec<f64>,
     tmp: Vec<f64>,
     samples: RefCell<SampleCache>,
@@ -456,7 +455,7 @@ pub(super) struct Expo {
     f_new: Vec<f64>,
     g_new: Vec<f64>,
     end_ready: bool,
-    /// `w0`, `g0` and `f0` are those of the present step's start
+    /// `w0`, `g0` and `f0` are those of the present step's start (else made by the next trial)
     start_ready: bool,
 }
 
@@ -905,7 +904,6 @@ impl Expo {
             ya: vec![0.0; n],
             ynew: vec![0.0; n],
             f0: vec![0.0; n],
-            f0_valid: false,
             fa: vec![0.0; n],
             tmp: vec![0.0; n],
             samples: RefCell::new(SampleCache::default()),
@@ -1050,10 +1048,7 @@ impl Expo {
         let n = self.n;
         self.end_ready = false;
         if !self.start_ready {
-            if !self.f0_valid {
-                dy.rhs(t, y, &mut self.f0);
-                self.f0_valid = true;
-            }
+            dy.rhs(t, y, &mut self.f0);
             d.pinv.mul(y, &mut self.w0);
             d.remainder(&self.f0, &self.w0, &mut self.g0);
             self.start_ready = true;
@@ -1148,7 +1143,7 @@ impl Expo {
     /// remainder is linear in time and state (constant forcing, a linear model) the estimate
     /// is zero, as the step's error is.
     fn curvature_error(&mut self, dy: &mut Dynamics, d: &Rc<Decomp>, t: f64, h: f64) -> bool {
-        if !self.g_prev_basis.as_ref().is_some_and(|b| Rc::ptr_eq(b, d)) || self.h_prev <= 0.0 {
+        if !self.g_prev_basis.as_ref().is_some_and(|b| Rc::ptr_eq(b, d)) {
             return false;
         }
         dy.rhs(t + h, &self.ynew, &mut self.f_new);
@@ -1429,10 +1424,8 @@ impl Stepper for Expo {
                 std::mem::swap(&mut self.f0, &mut self.f_new);
                 std::mem::swap(&mut self.g0, &mut self.g_new);
                 self.w0.copy_from_slice(&self.w1);
-                self.f0_valid = true;
                 self.start_ready = true;
             } else {
-                self.f0_valid = false;
                 self.start_ready = false;
             }
             self.end_ready = false;
@@ -1442,12 +1435,10 @@ impl Stepper for Expo {
             if self.short {
                 // the next step is the basis's again, from its own step size
                 self.short = false;
-                self.f0_valid = false;
             }
         }
     }
     fn reset(&mut self, dy: &mut Dynamics, t: f64, y: &[f64]) {
-        self.f0_valid = false;
         self.start_ready = false;
         self.end_ready = false;
         self.g_prev_basis = None;
